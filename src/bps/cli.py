@@ -1,0 +1,165 @@
+"""The `bps` command line. Only this module prints."""
+
+from __future__ import annotations
+
+import logging
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated
+
+import tyro
+
+from bps.config import Config
+from bps.errors import BPSError
+
+USAGE = """usage: bps COMMAND ...
+
+commands:
+  run METHOD TASK [options]   run a method on a task (`bps run METHOD TASK --help` for options)
+  list                        methods, tasks and presets
+  evaluate RUN_DIR            fresh episodes of a run's final and best policy
+  plot RUN_DIR...             learning curves (mean ± 68% band over seeds) as PNG
+"""
+
+
+@dataclass(frozen=True)
+class RunArgs:
+    config: Annotated[Config, tyro.conf.arg(name="")]
+    resume: bool = False
+    """Continue the interrupted run in --out from its checkpoint (same numbers as uninterrupted)."""
+    progress: bool = True
+    """Show a progress bar."""
+
+
+def _run(argv: list[str]) -> None:
+    from bps.presets import make_config
+
+    if len(argv) < 2 or argv[0].startswith("-") or argv[1].startswith("-"):
+        raise BPSError("Usage: bps run METHOD TASK [options]; e.g. `bps run mpd inverted-pendulum`."
+                       " `bps list` shows the methods and tasks.")
+    method, task, rest = argv[0], argv[1], argv[2:]
+    default = make_config(method, task)
+    args = tyro.cli(RunArgs, default=RunArgs(default), args=rest, prog=f"bps run {method} {task}")
+    from bps.run.runner import Runner
+
+    config = args.config
+    with _Progress(config, enabled=args.progress) as progress:
+        runner = Runner(config, resume=args.resume, on_record=progress.update)
+        progress.start(runner.state.episodes)
+        state = runner.run()
+    print(f"done: {state.episodes} learning episodes, best return {state.best_return:.1f} "
+          f"(best discounted {state.best_objective:.4f}); run folder {runner.folder}")
+
+
+class _Progress:
+    """A rich progress bar over learning episodes, with the best return and the ETA."""
+
+    def __init__(self, config: Config, enabled: bool) -> None:
+        self.config, self.enabled, self.bar = config, enabled, None
+
+    def __enter__(self) -> _Progress:
+        if self.enabled:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                TextColumn("episodes · best {task.fields[best]}"),
+                                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
+            self.bar.__enter__()
+        return self
+
+    def start(self, done: int) -> None:
+        if self.bar is not None:
+            self.task = self.bar.add_task(f"{self.config.method} {self.config.task}",
+                                          total=self.config.run.episodes, completed=done, best="–")
+
+    def update(self, record: dict) -> None:
+        if self.bar is not None:
+            self.bar.update(self.task, completed=record["episodes"],
+                            best=f"{record['best_return']:.1f}")
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+
+
+def _list(argv: list[str]) -> None:
+    from bps.methods.registry import METHODS
+    from bps.presets import TASKS
+
+    print("methods:")
+    for spec in METHODS.values():
+        print(f"  {spec.name:<14} {spec.summary}")
+    print("\ntasks (v4-compatible settings; add -v5 for plain Gymnasium v5, e.g. hopper-v5):")
+    for name, t in TASKS.items():
+        print(f"  {name:<18} {t.env_id:<20} d={'?':>3} γ={t.gamma} N={t.queries} "
+              f"n_max={t.window} E={t.center_rollouts} budget={t.episodes}")
+    print("\nany other Gymnasium id with Box spaces works too (e.g. `bps run mpd Pendulum-v1`),"
+          "\nwith Hopper's settings; set --env.reward-scale to the size of its returns.")
+
+
+@dataclass(frozen=True)
+class EvaluateArgs:
+    run_dir: tyro.conf.Positional[Path]
+    """A run folder written by `bps run`."""
+    episodes: int = 10
+    """Fresh episodes per policy."""
+    seed: int = 0
+    """Seed of the evaluation episodes (a stream separate from learning and its evaluations)."""
+    workers: int = 0
+    """Worker processes (0: one per core)."""
+
+
+def _evaluate(argv: list[str]) -> None:
+    from bps.run.deploy import evaluate_run
+
+    args = tyro.cli(EvaluateArgs, args=argv, prog="bps evaluate")
+    for name, stats in evaluate_run(args.run_dir, args.episodes, args.seed, args.workers).items():
+        print(f"{name:<6} return {stats.mean_return:9.2f} ± {stats.std_return:7.2f}   "
+              f"discounted {stats.mean_objective:.4f}   length {stats.mean_length:6.1f}   "
+              f"({stats.episodes} episodes)")
+
+
+@dataclass(frozen=True)
+class PlotArgs:
+    run_dirs: tyro.conf.Positional[list[Path]]
+    """Run folders, or folders that contain them."""
+    out: Path = Path("curves.png")
+    """The PNG to write."""
+
+
+def _plot(argv: list[str]) -> None:
+    from bps.report.curves import find_runs, plot_learning_curves
+
+    args = tyro.cli(PlotArgs, args=argv, prog="bps plot")
+    path = plot_learning_curves(find_runs(args.run_dirs), args.out)
+    print(f"wrote {path}")
+
+
+COMMANDS = {"run": _run, "list": _list, "evaluate": _evaluate, "plot": _plot}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+        print(USAGE, end="")
+        return 0 if not argv or argv[0] in ("-h", "--help") else 2
+    try:
+        COMMANDS[argv[0]](argv[1:])
+    except BPSError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+

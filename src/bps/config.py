@@ -1,0 +1,178 @@
+"""Configuration: frozen dataclasses nested by concern, validated in one place.
+
+Field docstrings become the CLI help (tyro). Per-task defaults live in `bps.presets`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import tyro
+
+from bps.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The task: a Gymnasium environment and the training objective on it."""
+
+    env_id: str = "InvertedPendulum-v5"
+    """Gymnasium id (any registered id with Box observation and action spaces)."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments for gymnasium.make."""
+    v4_compatible: bool = False
+    """Apply the paper's v4-compatible settings (Ant observation and contact cost, Walker2d
+    foot friction)."""
+    max_episode_steps: int = 1000
+    """Episode length limit."""
+    gamma: float = 0.99
+    """Discount of the training objective J = Σ γ^t (r_t − survival_bonus) / reward_scale."""
+    reward_scale: float = 100.0
+    """Divisor of rewards in the training objective (scaled discounted returns lie in (−1, 1))."""
+    survival_bonus: float = 0.0
+    """Subtracted from every training reward (the original ARS paper's trick); 0 in ABS."""
+    normalize_observations: bool = False
+    """ARS-V2 running observation normalization (ignored by ARS, whose variant decides)."""
+
+
+@dataclass(frozen=True)
+class BOConfig:
+    """Local Bayesian optimization (MPD, GIBO, ABS): GP, acquisition, iteration sizes."""
+
+    sigma: float = 0.02
+    """Std of the initial random design θ₀ + σ·N(0, I) and of acquisition restarts."""
+    queries: int = 6
+    """N: acquisition queries per iteration (1 rollout each)."""
+    window: int = 21
+    """n_max: the GP keeps the newest this many points."""
+    center_rollouts: int = 2
+    """E: rollouts of each new center."""
+    lengthscale_bounds: tuple[float, float] = (0.0025, 0.05)
+    """[a, b]: box of the ARD lengthscales ℓ_j (the kernel uses ℓ_j·√d)."""
+    gp_restarts: int = 32
+    """Random starts of the marginal-likelihood fit."""
+    acquisition_restarts: int = 32
+    """Random starts of the acquisition optimization."""
+    acquisition_box: float = 0.1
+    """Queries z = θ + u with u in [−box, box]^d."""
+    mpd_step: float = 0.01
+    """MPD walk: length of each step along the most probable ascent direction."""
+    mpd_probability: float = 0.65
+    """MPD walk: keep stepping while the ascent probability exceeds this."""
+    mpd_max_steps: int = 1000
+    """MPD walk: at most this many steps per iteration."""
+    gibo_lr: float = 0.5
+    """GIBO step: θ ← θ + lr·(μ′/‖μ′‖)⊙ℓ."""
+    noise_floor: float = 1e-4
+    """Lower floor of σ̂ and s in the hyperparameter boxes (deterministic returns give 0)."""
+
+
+@dataclass(frozen=True)
+class ARSConfig:
+    """Augmented Random Search (Mania et al., 2018)."""
+
+    variant: Literal["v1", "v2", "v1-t", "v2-t"] = "v1-t"
+    """v2: observation normalization; -t: update with the top_b best directions only."""
+    step_size: float = 0.02
+    """α."""
+    noise: float = 0.02
+    """σ of the perturbations θ ± σδ."""
+    directions: int = 3
+    """Directions δ per iteration (2 rollouts each)."""
+    top_b: int = 2
+    """b: directions kept by max(r⁺, r⁻) (variants with -t; else all)."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """The run: budget, seed, output, parallelism, evaluation, checkpoints."""
+
+    seed: int = 0
+    """Run seed; every episode seed derives from it."""
+    episodes: int = 1000
+    """Budget of learning episodes (every one counts, the initial design included)."""
+    out: Path | None = None
+    """Run folder (default: runs/METHOD-TASK-sSEED)."""
+    workers: int = 0
+    """Rollout worker processes; 0: one per core, 1: serial in this process."""
+    eval_episodes: int = 5
+    """Fresh episodes to re-evaluate each candidate (not counted in the budget)."""
+    eval_candidates: Literal["all", "centers"] = "all"
+    """Re-evaluate every center and query (the paper's best-so-far) or only centers (cheaper)."""
+    checkpoint_every: int = 5
+    """Write a checkpoint every this many iterations (and on SIGTERM / Ctrl-C)."""
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything a run needs. Build one with `bps.presets.make_config(method, task)`."""
+
+    method: tyro.conf.Suppress[str] = "mpd"
+    """Registered method name (see `bps list`)."""
+    task: tyro.conf.Suppress[str] = "inverted-pendulum"
+    """Task preset name or Gymnasium id."""
+    env: EnvConfig = EnvConfig()
+    bo: BOConfig = BOConfig()
+    ars: ARSConfig = ARSConfig()
+    run: Annotated[RunConfig, tyro.conf.OmitArgPrefixes] = RunConfig()
+
+    def replace(self, **sections: Any) -> Config:
+        return dataclasses.replace(self, **sections)
+
+    def validate(self) -> Config:
+        """Raise ConfigError naming the fields if the options are inconsistent; else self."""
+        problems: list[str] = []
+        e, b, a, r = self.env, self.bo, self.ars, self.run
+
+        def need(ok: bool, message: str) -> None:
+            if not ok:
+                problems.append(message)
+
+        need(0.0 < e.gamma <= 1.0, f"env.gamma must lie in (0, 1], got {e.gamma}")
+        need(e.reward_scale > 0, f"env.reward_scale must be positive, got {e.reward_scale}")
+        need(e.max_episode_steps >= 1, f"env.max_episode_steps must be ≥ 1, got {e.max_episode_steps}")
+        lo, hi = b.lengthscale_bounds
+        need(0 < lo <= hi, f"bo.lengthscale_bounds must satisfy 0 < a ≤ b, got {b.lengthscale_bounds}")
+        need(b.sigma > 0, f"bo.sigma must be positive, got {b.sigma}")
+        need(b.queries >= 1, f"bo.queries must be ≥ 1, got {b.queries}")
+        need(b.center_rollouts >= 1, f"bo.center_rollouts must be ≥ 1, got {b.center_rollouts}")
+        need(b.window >= b.queries + 1,
+             f"bo.window (n_max={b.window}) must hold at least one iteration "
+             f"(bo.queries + 1 = {b.queries + 1}); the paper uses 3·(N+1)")
+        need(b.gp_restarts >= 1 and b.acquisition_restarts >= 1,
+             "bo.gp_restarts and bo.acquisition_restarts must be ≥ 1")
+        need(b.acquisition_box > 0, f"bo.acquisition_box must be positive, got {b.acquisition_box}")
+        need(0.5 <= b.mpd_probability < 1.0,
+             f"bo.mpd_probability must lie in [0.5, 1), got {b.mpd_probability}")
+        need(a.directions >= 1, f"ars.directions must be ≥ 1, got {a.directions}")
+        need(1 <= a.top_b <= a.directions,
+             f"ars.top_b must lie in [1, ars.directions={a.directions}], got {a.top_b}")
+        need(a.step_size > 0 and a.noise > 0, "ars.step_size and ars.noise must be positive")
+        need(r.episodes >= 1, f"run.episodes must be ≥ 1, got {r.episodes}")
+        need(r.workers >= 0, f"run.workers must be ≥ 0 (0 = one per core), got {r.workers}")
+        need(r.eval_episodes >= 1, f"run.eval_episodes must be ≥ 1, got {r.eval_episodes}")
+        need(r.checkpoint_every >= 1, f"run.checkpoint_every must be ≥ 1, got {r.checkpoint_every}")
+        if self.method in ("mpd", "gibo", "abs"):
+            first = b.center_rollouts + b.window - 1
+            need(r.episodes >= first,
+                 f"run.episodes={r.episodes} is below the initial design of {self.method} "
+                 f"(bo.center_rollouts + bo.window − 1 = {first}); raise run.episodes")
+        if problems:
+            raise ConfigError("Invalid configuration: " + "; ".join(problems) + ".")
+        return self
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Dataclasses, paths and tuples as plain JSON values (for config.json)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj

@@ -1,0 +1,75 @@
+"""Environment construction and the checks that make bad tasks fail early and clearly."""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from bps.config import EnvConfig
+from bps.errors import EnvironmentSpecError
+
+V4_WALKER_XML = "walker2d.xml"
+"""Gymnasium ships the v4 Walker2d model (left foot friction 0.9) beside the v5 one."""
+
+
+class EnvSpec(NamedTuple):
+    """What a policy needs to know of an environment: `obs` and `act` dimensions, action box."""
+
+    obs_dim: int
+    act_dim: int
+    action_low: np.ndarray
+    action_high: np.ndarray
+
+    @property
+    def policy_dim(self) -> int:
+        return self.obs_dim * self.act_dim
+
+
+def make_kwargs(config: EnvConfig) -> dict[str, Any]:
+    kwargs = dict(config.env_kwargs)
+    if config.v4_compatible and config.env_id.startswith("Walker2d"):
+        kwargs.setdefault("xml_file", V4_WALKER_XML)
+    return kwargs
+
+
+def make_env(config: EnvConfig) -> Any:
+    """gymnasium.make with the time limit, the v4-compatible settings and no env checker."""
+    import gymnasium as gym
+
+    try:
+        return gym.make(config.env_id, max_episode_steps=config.max_episode_steps,
+                        disable_env_checker=True, **make_kwargs(config))
+    except gym.error.Error as e:
+        raise EnvironmentSpecError(
+            f"Gymnasium cannot make {config.env_id!r}: {e}. Check the id (`bps list`) and "
+            "env.env_kwargs.") from e
+    except TypeError as e:
+        raise EnvironmentSpecError(
+            f"Bad keyword arguments for {config.env_id!r}: {e}. Fix env.env_kwargs.") from e
+
+
+def inspect_env(config: EnvConfig) -> EnvSpec:
+    """Make the environment once and check that a linear tanh policy can drive it."""
+    import gymnasium as gym
+
+    env = make_env(config)
+    try:
+        obs_space, act_space = env.observation_space, env.action_space
+    finally:
+        env.close()
+    if not isinstance(act_space, gym.spaces.Box):
+        raise EnvironmentSpecError(
+            f"{config.env_id} has a {type(act_space).__name__} action space; BPS's policies are "
+            "continuous (a = tanh(W s)) and need a Box action space. Use a continuous-control "
+            "task, or wrap the environment so that its actions are a Box.")
+    if not isinstance(obs_space, gym.spaces.Box) or len(obs_space.shape) != 1:
+        raise EnvironmentSpecError(
+            f"{config.env_id} has observation space {obs_space}; BPS needs a flat Box. "
+            "Wrap it with gymnasium.wrappers.FlattenObservation.")
+    low, high = np.asarray(act_space.low, float), np.asarray(act_space.high, float)
+    if len(act_space.shape) != 1 or not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+        raise EnvironmentSpecError(
+            f"{config.env_id} has action space {act_space}; BPS needs a flat, bounded Box "
+            "(tanh is rescaled onto it).")
+    return EnvSpec(int(obs_space.shape[0]), int(act_space.shape[0]), low, high)

@@ -1,0 +1,74 @@
+"""One episode of a deterministic policy, and what it leaves behind."""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from bps.errors import RolloutError
+from bps.policies.linear import LinearPolicy
+
+
+class Transitions(NamedTuple):
+    """(s, a, r, s', terminated) of an episode of length `T`, raw (unscaled, unnormalized)."""
+
+    observations: np.ndarray  # T x o
+    actions: np.ndarray  # T x a
+    rewards: np.ndarray  # T
+    next_observations: np.ndarray  # T x o
+    terminated: np.ndarray  # T, bool
+
+
+class Episode(NamedTuple):
+    """The result of one episode.
+
+    `objective` is J = Σ γ^t (r_t − bonus) / scale, `ret` the plain sum of raw rewards.
+    `weights` (shape `T`) are γ^t for the visited states `transitions.observations`.
+    `transitions` is None for evaluation episodes, which do not keep their data.
+    """
+
+    objective: float
+    ret: float
+    length: int
+    weights: np.ndarray | None
+    transitions: Transitions | None
+
+
+def play_episode(env: Any, policy: LinearPolicy, seed: int, gamma: float, reward_scale: float,
+                 survival_bonus: float = 0.0, record: bool = True) -> Episode:
+    """Run `policy` from `env.reset(seed=seed)` until termination or truncation."""
+    obs, _ = env.reset(seed=seed)
+    observations, actions, rewards, next_obs, terminated_flags = [], [], [], [], []
+    objective, ret, discount, t = 0.0, 0.0, 1.0, 0
+    while True:
+        if not np.all(np.isfinite(obs)):
+            raise RolloutError(
+                f"The environment returned a non-finite observation at step {t} "
+                f"(seed {seed}): {obs}. Check the environment; BPS cannot learn from NaN or inf.")
+        action = policy(obs)
+        next_o, reward, terminated, truncated, _ = env.step(action)
+        reward = float(reward)
+        if not np.isfinite(reward):
+            raise RolloutError(
+                f"The environment returned a non-finite reward {reward} at step {t} "
+                f"(seed {seed}). Check the environment's reward function.")
+        if record:
+            observations.append(obs)
+            actions.append(action)
+            rewards.append(reward)
+            next_obs.append(next_o)
+            terminated_flags.append(terminated)
+        objective += discount * (reward - survival_bonus) / reward_scale
+        ret += reward
+        discount *= gamma
+        t += 1
+        obs = next_o
+        if terminated or truncated:
+            break
+    if not record:
+        return Episode(objective, ret, t, None, None)
+    transitions = Transitions(np.asarray(observations, np.float64), np.asarray(actions, np.float64),
+                              np.asarray(rewards, np.float64), np.asarray(next_obs, np.float64),
+                              np.asarray(terminated_flags, bool))
+    return Episode(objective, ret, t, gamma ** np.arange(t, dtype=np.float64), transitions)

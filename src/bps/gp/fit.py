@@ -1,0 +1,92 @@
+"""Fitting the GP's hyperparameters: bounded marginal likelihood of the residuals y − m(X).
+
+Boxes are recomputed before each fit (ALGORITHM §3): ℓ_j ∈ [a, b]; σ_n ∈ [σ̂/3, 3σ̂] with σ̂
+the noise of center rollouts; σ_f ∈ [s/3, 3s] with s = std(y − m(X)); c ∈ [−1, 1] when the
+mean function learns a constant. Parameters are optimized as [log ℓ, log σ_f, log σ_n, c].
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from bps.gp.cholesky import cholesky, solve
+from bps.gp.kernel import inverse_squared_lengthscales, rbf
+from bps.optim import minimize_multistart
+
+
+class Hyperparameters(NamedTuple):
+    """ℓ (`d`, before the √d scaling), σ_f, σ_n and the constant c."""
+
+    lengthscale: np.ndarray
+    outputscale: float
+    noise: float
+    constant: float
+
+    def pack(self) -> np.ndarray:
+        return np.concatenate([np.log(self.lengthscale),
+                               [math.log(self.outputscale), math.log(self.noise), self.constant]])
+
+    @classmethod
+    def unpack(cls, p: np.ndarray) -> Hyperparameters:
+        return cls(np.exp(p[:-3]), math.exp(p[-3]), math.exp(p[-2]), float(p[-1]))
+
+
+class HyperparameterBounds(NamedTuple):
+    lengthscale: tuple[float, float]
+    outputscale: tuple[float, float]
+    noise: tuple[float, float]
+    constant: tuple[float, float]
+
+    @classmethod
+    def from_data(cls, lengthscale: tuple[float, float], residual_std: float, noise_std: float,
+                  learns_constant: bool, floor: float) -> HyperparameterBounds:
+        s, sn = max(residual_std, floor), max(noise_std, floor)
+        return cls(lengthscale, (s / 3, 3 * s), (sn / 3, 3 * sn),
+                   (-1.0, 1.0) if learns_constant else (0.0, 0.0))
+
+    def packed(self, d: int) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of the packed parameters (`d + 3` each)."""
+        lo = [math.log(self.lengthscale[0])] * d + [math.log(self.outputscale[0]),
+                                                   math.log(self.noise[0]), self.constant[0]]
+        hi = [math.log(self.lengthscale[1])] * d + [math.log(self.outputscale[1]),
+                                                   math.log(self.noise[1]), self.constant[1]]
+        return np.array(lo), np.array(hi)
+
+
+def negative_log_likelihood(p: np.ndarray, X: np.ndarray,
+                            residual: np.ndarray) -> tuple[float, np.ndarray]:
+    """−log N(residual − c; 0, K) and its gradient in the packed parameters `p`.
+
+    With W = K⁻¹ − ααᵀ, ∂NLL/∂p = ½ tr(W ∂K/∂p); for the lengthscales this is
+    (rowsum(M)·X² − Σ_a X ⊙ MX) Λ with M = W ⊙ K_f, which never forms n x n x d arrays.
+    """
+    h = Hyperparameters.unpack(p)
+    n = X.shape[0]
+    X = X - X.mean(axis=0)
+    K_f = rbf(X, X, h.lengthscale, h.outputscale)
+    L = cholesky(K_f + h.noise**2 * np.eye(n), "GP training covariance")
+    r = residual - h.constant
+    alpha = solve(L, r)
+    value = 0.5 * r @ alpha + np.log(np.diag(L)).sum() + 0.5 * n * math.log(2 * math.pi)
+    W = solve(L, np.eye(n)) - np.outer(alpha, alpha)
+    M = W * K_f
+    lam = inverse_squared_lengthscales(h.lengthscale)
+    grad_log_l = (M.sum(1) @ (X * X) - (X * (M @ X)).sum(0)) * lam
+    grad = np.concatenate([grad_log_l, [M.sum(), h.noise**2 * np.trace(W), -alpha.sum()]])
+    return float(value), grad
+
+
+def fit_hyperparameters(X: np.ndarray, residual: np.ndarray, bounds: HyperparameterBounds,
+                        restarts: int, rng: np.random.Generator) -> Hyperparameters:
+    """Maximize the marginal likelihood by L-BFGS-B from `restarts` random starts; keep the best.
+
+    Starts are uniform in the (log-scaled) box.
+    """
+    d = X.shape[1]
+    lo, hi = bounds.packed(d)
+    starts = lo + rng.random((restarts, d + 3)) * (hi - lo)
+    result = minimize_multistart(lambda p: negative_log_likelihood(p, X, residual), starts, lo, hi)
+    return Hyperparameters.unpack(result.x)

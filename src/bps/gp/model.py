@@ -1,0 +1,85 @@
+"""The GP over returns J(θ) and its gradient posterior (ALGORITHM §3).
+
+With K = K(X,X) + σ_n²I, residuals r = y − m(X) − c and α = K⁻¹r, at a point x:
+
+    μ′(x) = ∇m(x) + ∂K α,      Σ′(x) = σ_f² diag(1/(ℓ² d)) − ∂K K⁻¹ ∂Kᵀ,
+
+where ∂K = ∂k(x, X)/∂x is `d x n`. The mean function's gradient ∇m and the residuals (not y)
+are what make ABS's advantage mean work; the GIBO/MPD code forgot both.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from bps.gp.cholesky import cholesky, half_solve, solve
+from bps.gp.fit import HyperparameterBounds, Hyperparameters, fit_hyperparameters
+from bps.gp.kernel import rbf, rbf_grad_first, rbf_grad_prior
+from bps.gp.means import MeanFunction
+
+
+class GradientPosterior(NamedTuple):
+    """μ′ (`d`) and Σ′ (`d x d`): the posterior of ∇J at a point."""
+
+    mean: np.ndarray
+    covariance: np.ndarray
+
+
+class Ascent(NamedTuple):
+    """Most probable ascent direction v* = Σ′⁻¹μ′ (`d`) and P = Φ(√(μ′ᵀΣ′⁻¹μ′))."""
+
+    direction: np.ndarray
+    probability: float
+
+
+class GradientGP:
+    """A GP conditioned on `X` (`n x d`) and `y` (`n`) with prior mean `mean` + c."""
+
+    def __init__(self, X: np.ndarray, y: np.ndarray, mean: MeanFunction,
+                 hypers: Hyperparameters) -> None:
+        self.X, self.y, self.mean, self.hypers = X, y, mean, hypers
+        K = self.kernel(X, X) + hypers.noise**2 * np.eye(X.shape[0])
+        self.L = cholesky(K, "GP covariance")
+        self.residual = y - mean(X) - hypers.constant
+        self.alpha = solve(self.L, self.residual)
+
+    @classmethod
+    def fit(cls, X: np.ndarray, y: np.ndarray, mean: MeanFunction,
+            lengthscale_bounds: tuple[float, float], noise_std: float, restarts: int,
+            rng: np.random.Generator, floor: float = 1e-4) -> GradientGP:
+        """Fit the hyperparameters on y − m(X) in their data-dependent boxes, then condition."""
+        residual = y - mean(X)
+        bounds = HyperparameterBounds.from_data(lengthscale_bounds, float(residual.std()),
+                                                noise_std, mean.learns_constant, floor)
+        return cls(X, y, mean, fit_hyperparameters(X, residual, bounds, restarts, rng))
+
+    def kernel(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        return rbf(A, B, self.hypers.lengthscale, self.hypers.outputscale)
+
+    def predict(self, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and variance (noise-free) of J at `Z` (`q x d`), each of shape `q`."""
+        k_XZ = self.kernel(self.X, Z)
+        v = half_solve(self.L, k_XZ)
+        mean = self.mean(Z) + self.hypers.constant + k_XZ.T @ self.alpha
+        return mean, self.hypers.outputscale**2 - (v * v).sum(0)
+
+    def grad_cross(self, x: np.ndarray) -> np.ndarray:
+        """∂K = ∂k(x, X)/∂x, `d x n`."""
+        k_xX = self.kernel(x[None, :], self.X)[0]
+        return rbf_grad_first(x, self.X, k_xX, self.hypers.lengthscale)
+
+    def gradient_posterior(self, x: np.ndarray) -> GradientPosterior:
+        dK = self.grad_cross(x)
+        mu_grad = self.mean.gradient(x) + dK @ self.alpha
+        V = half_solve(self.L, dK.T)
+        Sigma_grad = rbf_grad_prior(self.hypers.lengthscale, self.hypers.outputscale) - V.T @ V
+        return GradientPosterior(mu_grad, 0.5 * (Sigma_grad + Sigma_grad.T))
+
+    def ascent(self, x: np.ndarray) -> Ascent:
+        post = self.gradient_posterior(x)
+        v_star = solve(cholesky(post.covariance, "gradient covariance Σ′"), post.mean)
+        z = math.sqrt(max(float(post.mean @ v_star), 0.0))
+        return Ascent(v_star, 0.5 * (1.0 + math.erf(z / math.sqrt(2.0))))

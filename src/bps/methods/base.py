@@ -1,0 +1,69 @@
+"""The ask/tell contract every method follows; the runner owns the loop around it."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import NamedTuple
+
+import numpy as np
+
+from bps.config import Config
+from bps.envs.make import EnvSpec
+from bps.envs.rollout import Episode
+from bps.policies.linear import LinearPolicy
+from bps.policies.normalizer import Normalizer
+
+Metrics = dict[str, float]
+
+
+class Request(NamedTuple):
+    """Play each policy `episodes` times. `role` names what they are ("center", "query",
+    "design", "directions"); after `ends_iteration` requests, `tell` closes the iteration."""
+
+    policies: list[LinearPolicy]
+    episodes: int
+    role: str
+    ends_iteration: bool
+
+
+class Method(ABC):
+    """A policy-search method as an ask/tell object with explicit, picklable state.
+
+    `tell` returns the iteration's flat metrics when the request ended an iteration,
+    else an empty dict. It never prints.
+    """
+
+    name = "method"
+
+    def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
+        self.config, self.spec = config, spec
+        self.rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(99,)))
+        self.iteration = 0
+        self.theta = np.zeros(spec.policy_dim)  # θ₀ = 0 for every method
+        self.normalizer = Normalizer.identity(spec.obs_dim)
+
+    def policy(self, theta: np.ndarray) -> LinearPolicy:
+        """The policy with parameters θ and the current (frozen) normalizer."""
+        return LinearPolicy(np.asarray(theta, dtype=np.float64), self.normalizer,
+                            self.spec.action_low, self.spec.action_high)
+
+    @property
+    def center(self) -> LinearPolicy:
+        """The current center policy: what a user would deploy."""
+        return self.policy(self.theta)
+
+    @abstractmethod
+    def ask(self) -> Request: ...
+
+    @abstractmethod
+    def tell(self, episodes: list[list[Episode]]) -> Metrics: ...
+
+
+def mean_objective(episodes: list[Episode]) -> float:
+    return float(np.mean([e.objective for e in episodes]))
+
+
+def visited_states(groups: list[list[Episode]]) -> np.ndarray:
+    """All visited (raw) states of learning episodes, `b x o`."""
+    return np.concatenate([e.transitions.observations for g in groups for e in g
+                           if e.transitions is not None])

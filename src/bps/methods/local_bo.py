@@ -1,0 +1,134 @@
+"""The iteration of local Bayesian optimization shared by MPD, GIBO and ABS (ALGORITHM §7).
+
+    iteration 0: evaluate θ₀ = 0 with E rollouts; evaluate n_max − 1 random policies
+                 θ + σ·N(0, I) once each; fit the GP
+    iteration i: evaluate the center with E rollouts; fit the GP
+                 N times: z = argmax acquisition; evaluate z once; fit the GP
+                 step the center on this GP; update the normalizer with this iteration's
+                 query states (so the next center is played with it)
+
+Subclasses give the mean function, the acquisition and the step.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import abstractmethod
+
+import numpy as np
+
+from bps.acquisition.gradient_information import GradientInformation
+from bps.acquisition.optimize import maximize_in_box
+from bps.config import Config
+from bps.envs.make import EnvSpec
+from bps.envs.rollout import Episode
+from bps.gp.means import MeanFunction
+from bps.gp.model import GradientGP
+from bps.methods.base import Method, Metrics, Request, mean_objective, visited_states
+
+
+class LocalBO(Method):
+    def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
+        super().__init__(config, spec, seed)
+        self.X: list[np.ndarray] = []
+        self.y: list[float] = []
+        self.center_noise: list[float | None] = []  # std of a center's E returns; None: query
+        self.gp: GradientGP | None = None
+        self.queries_done = 0
+        self.phase = "center"  # center → design (iteration 0) | query × N
+        self.query_states: list[list[Episode]] = []
+        self.metrics: Metrics = {}
+        self.pending: Request | None = None
+
+    # --- what subclasses provide -------------------------------------------------------
+    @abstractmethod
+    def mean_function(self) -> MeanFunction: ...
+
+    @abstractmethod
+    def acquisition(self, gp: GradientGP, theta: np.ndarray) -> GradientInformation: ...
+
+    @abstractmethod
+    def step(self, gp: GradientGP, theta: np.ndarray) -> tuple[np.ndarray, Metrics]: ...
+
+    def observe(self, role: str, policies: list[np.ndarray], episodes: list[list[Episode]]) -> None:
+        """Hook: new learning data arrived (ABS trains its critics here)."""
+
+    # --- ask / tell ----------------------------------------------------------------------
+    def ask(self) -> Request:
+        self.pending = self._next_request()
+        return self.pending
+
+    def _next_request(self) -> Request:
+        bo = self.config.bo
+        if self.phase == "center":
+            return Request([self.center], bo.center_rollouts, "center", False)
+        if self.phase == "design":
+            noise = bo.sigma * self.rng.standard_normal((bo.window - 1, self.theta.shape[0]))
+            return Request([self.policy(self.theta + u) for u in noise], 1, "design", True)
+        assert self.gp is not None
+        start = time.perf_counter()
+        theta = self.theta
+        z, value = maximize_in_box(self.acquisition(self.gp, theta), theta, bo.acquisition_box,
+                                   bo.sigma, bo.acquisition_restarts, self.rng)
+        self._add_time("time/acquisition", start)
+        self.metrics["acquisition/last_value"] = value
+        return Request([self.policy(z)], 1, "query", self.queries_done + 1 == bo.queries)
+
+    def tell(self, episodes: list[list[Episode]]) -> Metrics:
+        request_role = self.phase
+        assert self.pending is not None, "tell() before ask()"
+        thetas = [p.theta for p in self.pending.policies]
+        for theta, group in zip(thetas, episodes, strict=True):
+            self.X.append(theta)
+            self.y.append(mean_objective(group))
+            self.center_noise.append(float(np.std([e.objective for e in group]))
+                                     if request_role == "center" else None)
+        self.observe(request_role, thetas, episodes)
+        if request_role != "center":
+            self.query_states.extend(episodes)
+        self.gp = self._fit_gp()
+        if request_role == "center":
+            self.phase = "design" if self.iteration == 0 else "query"
+            return {}
+        if request_role == "query":
+            self.queries_done += 1
+            if self.queries_done < self.config.bo.queries:
+                return {}
+        return self._end_iteration()
+
+    # --- internals ---------------------------------------------------------------------
+    def _fit_gp(self) -> GradientGP:
+        bo = self.config.bo
+        start = time.perf_counter()
+        X = np.stack(self.X[-bo.window:])
+        y = np.array(self.y[-bo.window:])
+        noises = [s for s in self.center_noise[-bo.window:] if s is not None]
+        noise_std = float(np.mean(noises)) if noises else bo.noise_floor
+        gp = GradientGP.fit(X, y, self.mean_function(), bo.lengthscale_bounds, noise_std,
+                            bo.gp_restarts, self.rng, bo.noise_floor)
+        self._add_time("time/gp_fit", start)
+        return gp
+
+    def _end_iteration(self) -> Metrics:
+        assert self.gp is not None
+        h = self.gp.hypers
+        start = time.perf_counter()
+        new_theta, step_metrics = self.step(self.gp, self.theta)
+        self._add_time("time/step", start)
+        metrics = {**self.metrics, **step_metrics,
+                   "gp/lengthscale_mean": float(h.lengthscale.mean()),
+                   "gp/lengthscale_min": float(h.lengthscale.min()),
+                   "gp/lengthscale_max": float(h.lengthscale.max()),
+                   "gp/outputscale": float(h.outputscale), "gp/noise": float(h.noise),
+                   "gp/constant": float(h.constant), "gp/points": float(len(self.gp.y)),
+                   "step/norm": float(np.linalg.norm(new_theta - self.theta))}
+        self.theta = new_theta
+        if self.config.env.normalize_observations and self.query_states:
+            self.normalizer = self.normalizer.update(visited_states(self.query_states))
+        self.query_states, self.metrics = [], {}
+        self.queries_done, self.phase = 0, "center"
+        self.iteration += 1
+        return metrics
+
+    def _add_time(self, key: str, start: float) -> None:
+        self.metrics[key] = self.metrics.get(key, 0.0) + time.perf_counter() - start

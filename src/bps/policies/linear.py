@@ -1,0 +1,67 @@
+"""The deterministic linear policy a = tanh(W ŝ), rescaled to the action box (ALGORITHM §2)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bps.errors import CheckpointError
+from bps.policies.normalizer import Normalizer
+
+
+@dataclass(frozen=True)
+class LinearPolicy:
+    """θ = vec(W) with W of shape `act x obs`, row-major; no bias.
+
+    `action_low`/`action_high` (shape `act`) define the box that tanh's (−1, 1) is mapped onto.
+    """
+
+    theta: np.ndarray
+    normalizer: Normalizer
+    action_low: np.ndarray
+    action_high: np.ndarray
+
+    @property
+    def obs_dim(self) -> int:
+        return int(self.normalizer.mean.shape[0])
+
+    @property
+    def act_dim(self) -> int:
+        return int(self.action_low.shape[0])
+
+    @property
+    def W(self) -> np.ndarray:
+        return np.asarray(self.theta, dtype=np.float64).reshape(self.act_dim, self.obs_dim)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Actions for observations of shape `... x obs` (raw, not normalized)."""
+        squashed = np.tanh(self.normalizer(obs) @ self.W.T)
+        half = (self.action_high - self.action_low) / 2.0
+        return self.action_low + half * (squashed + 1.0)
+
+    def with_theta(self, theta: np.ndarray) -> LinearPolicy:
+        return LinearPolicy(np.asarray(theta, dtype=np.float64), self.normalizer,
+                            self.action_low, self.action_high)
+
+    def save(self, path: str | Path, **metadata: str) -> None:
+        """Write the policy, its normalizer and metadata (such as the env id) to a `.npz`."""
+        np.savez(path, theta=self.theta, count=self.normalizer.count, mean=self.normalizer.mean,
+                 m2=self.normalizer.m2, action_low=self.action_low, action_high=self.action_high,
+                 **{f"meta_{k}": np.array(v) for k, v in metadata.items()})
+
+    @classmethod
+    def load(cls, path: str | Path) -> tuple[LinearPolicy, dict[str, str]]:
+        """Read a policy written by `save`; returns it with its metadata."""
+        try:
+            with np.load(path) as f:
+                policy = cls(f["theta"], Normalizer(float(f["count"]), f["mean"], f["m2"]),
+                             f["action_low"], f["action_high"])
+                meta = {k[5:]: str(f[k]) for k in f.files if k.startswith("meta_")}
+        except (OSError, KeyError, ValueError) as e:
+            raise CheckpointError(
+                f"Cannot read a policy from {path}: {e}. Expected a .npz written by "
+                "LinearPolicy.save (a run folder's final_policy.npz or best_policy.npz)."
+            ) from e
+        return policy, meta

@@ -1,0 +1,53 @@
+"""Observation normalization of ARS "V2": running mean and std, frozen between updates."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+STD_FLOOR = 1e-6
+
+
+class Normalizer(NamedTuple):
+    """Running statistics of observations (Chan et al.'s weighted merge of Welford moments).
+
+    `count` is the number of states seen; `mean` and `m2` (sum of squared deviations) have the
+    observation's shape `o`. With no data the normalizer is the identity.
+    """
+
+    count: float
+    mean: np.ndarray
+    m2: np.ndarray
+
+    @classmethod
+    def identity(cls, obs_dim: int) -> Normalizer:
+        return cls(0.0, np.zeros(obs_dim), np.zeros(obs_dim))
+
+    @property
+    def std(self) -> np.ndarray:
+        if self.count < 2:
+            return np.ones_like(self.mean)
+        return np.maximum(np.sqrt(self.m2 / self.count), STD_FLOOR)
+
+    @property
+    def shift(self) -> np.ndarray:
+        return self.mean if self.count >= 2 else np.zeros_like(self.mean)
+
+    def update(self, states: np.ndarray) -> Normalizer:
+        """Merge a batch `states` (`b x o`) into the statistics; returns a new normalizer."""
+        states = np.asarray(states, dtype=np.float64).reshape(-1, self.mean.shape[0])
+        n_b = float(states.shape[0])
+        if n_b == 0:
+            return self
+        mean_b = states.mean(axis=0)
+        m2_b = ((states - mean_b) ** 2).sum(axis=0)
+        total = self.count + n_b
+        delta = mean_b - self.mean
+        mean = self.mean + delta * (n_b / total)
+        m2 = self.m2 + m2_b + delta**2 * (self.count * n_b / total)
+        return Normalizer(total, mean, m2)
+
+    def __call__(self, states: np.ndarray) -> np.ndarray:
+        """ŝ = (s − μ)/σ for `states` of shape `... x o`."""
+        return (states - self.shift) / self.std

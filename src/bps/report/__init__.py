@@ -1,0 +1,1 @@
+"""Learning curves, tables and figures from run folders."""

@@ -1,0 +1,98 @@
+"""Learning curves from run folders: mean ± 68% band over seeds on the episode axis."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from bps.errors import BPSError
+from bps.run.records import CONFIG_FILE, read_config, read_metrics
+
+
+class RunData(NamedTuple):
+    folder: Path
+    method: str
+    task: str
+    seed: int
+    budget: int
+    rows: list[dict[str, Any]]
+
+
+def find_runs(paths: list[Path]) -> list[RunData]:
+    """Run folders among `paths` and their subfolders (any depth)."""
+    folders: list[Path] = []
+    for path in paths:
+        if not path.exists():
+            raise BPSError(f"{path} does not exist. Pass run folders written by `bps run` "
+                           "(or folders that contain them).")
+        folders += sorted({p.parent for p in path.rglob(CONFIG_FILE)})
+    runs = []
+    for folder in folders:
+        config = read_config(folder)
+        runs.append(RunData(folder, config.method, config.task, config.run.seed,
+                            config.run.episodes, read_metrics(folder)))
+    return runs
+
+
+def step_curve(rows: list[dict[str, Any]], key: str, grid: np.ndarray) -> np.ndarray:
+    """The last logged value of `key` at or before each episode count of `grid` (NaN before)."""
+    episodes = np.array([r["episodes"] for r in rows], dtype=float)
+    values = np.array([r[key] for r in rows], dtype=float)
+    index = np.searchsorted(episodes, grid, side="right") - 1
+    return np.where(index >= 0, values[np.clip(index, 0, None)], np.nan)
+
+
+def band(curves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and standard error over seeds (rows): the 68% band of a normal mean."""
+    with np.errstate(invalid="ignore"):
+        mean = np.nanmean(curves, axis=0)
+        n = np.sum(np.isfinite(curves), axis=0)
+        sem = np.nanstd(curves, axis=0, ddof=1) / np.sqrt(np.maximum(n, 1)) if len(curves) > 1 \
+            else np.zeros_like(mean)
+    return mean, np.nan_to_num(sem)
+
+
+METRICS = (("best_objective", "best discounted scaled return"),
+           ("best_return", "best undiscounted return"))
+
+
+def plot_learning_curves(runs: list[RunData], out: Path,
+                         metrics: tuple[tuple[str, str], ...] = METRICS) -> Path:
+    """One column per task, one row per metric, one line per method (mean ± SEM over seeds)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [r for r in runs if r.rows]
+    if not runs:
+        raise BPSError("No run with logged iterations to plot; check the folders.")
+    by_task: dict[str, dict[str, list[RunData]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        by_task[r.task][r.method].append(r)
+    tasks = sorted(by_task)
+    fig, axes = plt.subplots(len(metrics), len(tasks), figsize=(4.5 * len(tasks), 3.4 * len(metrics)),
+                             squeeze=False)
+    for j, task in enumerate(tasks):
+        budget = max(r.budget for m in by_task[task].values() for r in m)
+        grid = np.linspace(0, budget, 200)
+        for i, (key, label) in enumerate(metrics):
+            ax = axes[i][j]
+            for method, group in sorted(by_task[task].items()):
+                curves = np.stack([step_curve(r.rows, key, grid) for r in group])
+                mean, sem = band(curves)
+                line, = ax.plot(grid, mean, label=f"{method} ({len(group)} seeds)")
+                ax.fill_between(grid, mean - sem, mean + sem, color=line.get_color(), alpha=0.25)
+            ax.set_xlabel("learning episodes")
+            ax.set_ylabel(label)
+            ax.set_title(task)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

@@ -1,0 +1,5 @@
+"""Running methods: the loop, checkpoints and metrics."""
+
+from bps.run.runner import RunInterrupted, Runner, RunState, run
+
+__all__ = ["RunInterrupted", "RunState", "Runner", "run"]

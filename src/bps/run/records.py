@@ -1,0 +1,96 @@
+"""Run-folder files: config.json (with package versions), metrics.jsonl, policies."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import platform
+import types
+import typing
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from bps.config import ARSConfig, BOConfig, Config, EnvConfig, RunConfig, to_jsonable
+from bps.errors import CheckpointError
+
+CONFIG_FILE, METRICS_FILE = "config.json", "metrics.jsonl"
+PACKAGES = ("bps", "torch", "gymnasium", "mujoco", "gpytorch", "botorch", "numpy", "scipy")
+
+
+def package_versions() -> dict[str, str]:
+    versions = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+def write_config(folder: Path, config: Config) -> None:
+    payload = {"config": to_jsonable(config), "versions": package_versions()}
+    (folder / CONFIG_FILE).write_text(json.dumps(payload, indent=2) + "\n")
+
+
+def _section(cls: type, values: dict[str, Any]) -> Any:
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in values:
+            continue
+        v, hint = values[f.name], hints[f.name]
+        if typing.get_origin(hint) is tuple:
+            v = tuple(v)
+        elif hint == Path | None or (isinstance(hint, types.UnionType) and Path in hint.__args__):
+            v = None if v is None else Path(v)
+        kwargs[f.name] = v
+    return cls(**kwargs)
+
+
+def read_config(folder: Path) -> Config:
+    path = folder / CONFIG_FILE
+    try:
+        d = json.loads(path.read_text())["config"]
+        return Config(method=d["method"], task=d["task"], env=_section(EnvConfig, d["env"]),
+                      bo=_section(BOConfig, d["bo"]), ars=_section(ARSConfig, d["ars"]),
+                      run=_section(RunConfig, d["run"]), **_extra_sections(d))
+    except (OSError, KeyError, TypeError, json.JSONDecodeError) as e:
+        raise CheckpointError(
+            f"{folder} is not a readable BPS run folder ({path}: {e}). Expected the folder that "
+            "`bps run` wrote, with config.json and metrics.jsonl.") from e
+
+
+def _extra_sections(d: dict[str, Any]) -> dict[str, Any]:
+    """Sections of Config beyond the base ones (added by later methods)."""
+    base = {"method", "task", "env", "bo", "ars", "run"}
+    hints = typing.get_type_hints(Config)
+    return {k: _section(hints[k], v) for k, v in d.items() if k not in base and k in hints}
+
+
+def read_metrics(folder: Path) -> list[dict[str, Any]]:
+    path = folder / METRICS_FILE
+    if not path.exists():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        if line.strip():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                break  # a line cut by a crash: everything before it is good
+    return rows
+
+
+class MetricsWriter:
+    """Appends one JSON object per iteration; on resume, cuts the file to `keep` lines."""
+
+    def __init__(self, folder: Path, keep: int | None = None) -> None:
+        self.path = folder / METRICS_FILE
+        if keep is not None:
+            lines = self.path.read_text().splitlines(keepends=True) if self.path.exists() else []
+            self.path.write_text("".join(lines[:keep]))
+
+    def write(self, record: dict[str, Any]) -> None:
+        with self.path.open("a") as f:
+            f.write(json.dumps(record) + "\n")

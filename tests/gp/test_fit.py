@@ -1,0 +1,68 @@
+"""The marginal likelihood against GPyTorch, its analytic gradient against finite differences,
+and the multi-start fit inside its box."""
+
+import math
+
+import gpytorch
+import numpy as np
+import pytest
+import torch
+
+from bps.gp import ConstantMean, GradientGP
+from bps.gp.fit import HyperparameterBounds, Hyperparameters, negative_log_likelihood
+
+
+def data(d=6, n=15, seed=0):
+    rng = np.random.default_rng(seed)
+    X = 0.03 * rng.standard_normal((n, d)) + 0.5  # away from the origin on purpose
+    return X, np.cos(15 * X).sum(-1) * 0.05 + 0.01 * rng.standard_normal(n), rng
+
+
+def test_nll_matches_gpytorch_exact_marginal_likelihood():
+    X, y, rng = data()
+    n, d = X.shape
+    h = Hyperparameters(0.01 + 0.04 * rng.random(d), 0.3, 0.02, 0.1)
+    ours, _ = negative_log_likelihood(h.pack(), X, y)
+    kernel = gpytorch.kernels.ScaleKernel(gpytorch.kernels.RBFKernel(ard_num_dims=d)).double()
+    kernel.base_kernel.lengthscale = torch.tensor(h.lengthscale * math.sqrt(d))
+    kernel.outputscale = torch.tensor(h.outputscale**2)
+    with torch.no_grad():
+        K = kernel(torch.tensor(X)).to_dense() + h.noise**2 * torch.eye(n)
+        dist = torch.distributions.MultivariateNormal(torch.full((n,), h.constant), K)
+        expected = -float(dist.log_prob(torch.tensor(y)))
+    assert ours == pytest.approx(expected, rel=1e-6)  # GPyTorch computes distances in its own way
+
+
+def test_nll_gradient_matches_finite_differences():
+    X, y, rng = data()
+    h = Hyperparameters(0.01 + 0.04 * rng.random(X.shape[1]), 0.3, 0.02, 0.1)
+    p = h.pack()
+    _, grad = negative_log_likelihood(p, X, y)
+    eps = 1e-6
+    fd = np.array([(negative_log_likelihood(p + eps * e, X, y)[0]
+                    - negative_log_likelihood(p - eps * e, X, y)[0]) / (2 * eps)
+                   for e in np.eye(len(p))])
+    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-6)
+
+
+def test_fit_stays_in_box_and_beats_random_points_of_it():
+    X, y, rng = data()
+    gp = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 32, rng)
+    h = gp.hypers
+    bounds = HyperparameterBounds.from_data((0.005, 0.05), float(y.std()), 0.01, True, 1e-4)
+    assert np.all(h.lengthscale >= 0.005 - 1e-12) and np.all(h.lengthscale <= 0.05 + 1e-12)
+    assert bounds.noise[0] - 1e-12 <= h.noise <= bounds.noise[1] + 1e-12
+    assert bounds.outputscale[0] - 1e-12 <= h.outputscale <= bounds.outputscale[1] + 1e-12
+    assert -1 <= h.constant <= 1
+    lo, hi = bounds.packed(X.shape[1])
+    fitted, _ = negative_log_likelihood(h.pack(), X, y)
+    random = [negative_log_likelihood(lo + rng.random(len(lo)) * (hi - lo), X, y)[0]
+              for _ in range(200)]
+    assert fitted <= min(random)
+
+
+def test_fit_is_deterministic_given_the_generator():
+    X, y, _ = data()
+    a = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 8, np.random.default_rng(3))
+    b = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 8, np.random.default_rng(3))
+    np.testing.assert_array_equal(a.hypers.pack(), b.hypers.pack())
