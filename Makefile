@@ -16,7 +16,8 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/bps run abs inverted-pendulum --out runs/demo
+	rm -rf runs/demo
+	$(BIN)/bps run mpd inverted-pendulum --out runs/demo
 	$(BIN)/bps plot runs/demo --out runs/demo/curves.png
 	@echo "learning curves written to runs/demo/curves.png"
 

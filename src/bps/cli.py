@@ -91,15 +91,17 @@ class _Progress:
 
 
 def _list(argv: list[str]) -> None:
+    from bps.envs.make import inspect_env
     from bps.methods.registry import METHODS
-    from bps.presets import TASKS
+    from bps.presets import TASKS, make_config
 
     print("methods:")
     for spec in METHODS.values():
         print(f"  {spec.name:<14} {spec.summary}")
     print("\ntasks (v4-compatible settings; add -v5 for plain Gymnasium v5, e.g. hopper-v5):")
     for name, t in TASKS.items():
-        print(f"  {name:<18} {t.env_id:<20} d={'?':>3} γ={t.gamma} N={t.queries} "
+        d = inspect_env(make_config("mpd", name).env).policy_dim
+        print(f"  {name:<18} {t.env_id:<20} d={d:>3} γ={t.gamma} N={t.queries} "
               f"n_max={t.window} E={t.center_rollouts} budget={t.episodes}")
     print("\nany other Gymnasium id with Box spaces works too (e.g. `bps run mpd Pendulum-v1`),"
           "\nwith Hopper's settings; set --env.reward-scale to the size of its returns.")

@@ -29,9 +29,10 @@ _worker_env: Any = None
 _worker_config: EnvConfig | None = None
 
 
-def _init_worker(config: EnvConfig) -> None:
+def _init_worker(config: EnvConfig, worker_process: bool = True) -> None:
     global _worker_env, _worker_config
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and checkpoints
+    if worker_process:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and checkpoints
     _worker_config = config
     _worker_env = make_env(config)
 
@@ -44,7 +45,9 @@ def _play(task: tuple[LinearPolicy, int, bool]) -> Episode:
 
 
 def default_workers() -> int:
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
 
 
 class Evaluator:
@@ -55,8 +58,7 @@ class Evaluator:
         self.workers = workers if workers > 0 else default_workers()
         self._pool: Any = None
         if self.workers == 1:
-            _init_worker(config)
-            signal.signal(signal.SIGINT, signal.default_int_handler)
+            _init_worker(config, worker_process=False)
         else:
             self._pool = mp.get_context("forkserver").Pool(
                 self.workers, initializer=_init_worker, initargs=(config,))
@@ -66,7 +68,7 @@ class Evaluator:
         tasks = [(job.policy, seed, job.record) for job in jobs for seed in job.seeds]
         if self._pool is None:
             if _worker_config != self.config:
-                _init_worker(self.config)
+                _init_worker(self.config, worker_process=False)
             flat = [_play(t) for t in tasks]
         else:
             chunk = max(1, len(tasks) // (4 * self.workers))

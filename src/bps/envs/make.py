@@ -37,10 +37,14 @@ def make_env(config: EnvConfig) -> Any:
     """gymnasium.make with the time limit, the v4-compatible settings and no env checker."""
     import gymnasium as gym
 
+    env_id: Any = config.env_id
+    if ":" in env_id and env_id.split(":")[-1] not in gym.registry:
+        # "package.module:EnvClass": an entry point rather than a registered id
+        env_id = gym.envs.registration.EnvSpec(id=env_id.split(":")[-1], entry_point=env_id)
     try:
-        return gym.make(config.env_id, max_episode_steps=config.max_episode_steps,
+        return gym.make(env_id, max_episode_steps=config.max_episode_steps,
                         disable_env_checker=True, **make_kwargs(config))
-    except gym.error.Error as e:
+    except (gym.error.Error, ImportError, AttributeError) as e:
         raise EnvironmentSpecError(
             f"Gymnasium cannot make {config.env_id!r}: {e}. Check the id (`bps list`) and "
             "env.env_kwargs.") from e

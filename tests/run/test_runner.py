@@ -1,0 +1,68 @@
+"""The runner: budgets, determinism, and resume equals uninterrupted."""
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from bps.methods.registry import METHODS
+from bps.run import RunInterrupted, Runner
+from bps.run.records import read_metrics
+from tests.run.tiny import strip_times, tiny_config
+
+
+@pytest.mark.parametrize("method", ["mpd", "ars"])
+def test_same_seed_gives_identical_metrics_serial_or_parallel(tmp_path, method):
+    a = Runner(tiny_config(method, tmp_path / "a", workers=1)).run()
+    b = Runner(tiny_config(method, tmp_path / "b", workers=2)).run()
+    rows_a, rows_b = read_metrics(tmp_path / "a"), read_metrics(tmp_path / "b")
+    assert len(rows_a) >= 3
+    assert strip_times(rows_a) == strip_times(rows_b)
+    np.testing.assert_array_equal(a.method.theta, b.method.theta)
+    c = Runner(tiny_config(method, tmp_path / "c", seed=1)).run()
+    assert not np.array_equal(a.method.theta, c.method.theta)
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_budget_counts_every_learning_episode(tmp_path, method):
+    state = Runner(tiny_config(method, tmp_path / "r", episodes=30)).run()
+    rows = read_metrics(tmp_path / "r")
+    assert state.episodes <= 30 and rows[-1]["episodes"] == state.episodes
+    assert all(b["episodes"] > a["episodes"] for a, b in zip(rows, rows[1:], strict=False))
+    if method in ("mpd", "gibo"):  # iteration 0: E center rollouts + n_max − 1 design points
+        assert rows[0]["episodes"] == 2 + 6 - 1
+    assert rows[-1]["eval_episodes"] > 0
+    for key in ("best_return", "best_objective", "center_return", "time/simulation", "time/total"):
+        assert key in rows[-1]
+    assert all(b["best_return"] >= a["best_return"] for a, b in zip(rows, rows[1:], strict=False))
+    assert (tmp_path / "r" / "final_policy.npz").exists()
+
+
+def _interrupt_after(monkeypatch, runner, tells):
+    """Send SIGTERM to ourselves after `tells` calls of the method's tell (mid-iteration)."""
+    cls = type(runner.state.method)
+    original, count = cls.tell, [0]
+
+    def tell(self, episodes):
+        out = original(self, episodes)
+        count[0] += 1
+        if count[0] == tells:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return out
+
+    monkeypatch.setattr(cls, "tell", tell)
+
+
+@pytest.mark.parametrize("method,tells", [("mpd", 5), ("mpd", 9), ("ars", 4)])
+def test_resume_equals_uninterrupted(tmp_path, monkeypatch, method, tells):
+    full = Runner(tiny_config(method, tmp_path / "full")).run()
+    runner = Runner(tiny_config(method, tmp_path / "cut"))
+    _interrupt_after(monkeypatch, runner, tells)
+    with pytest.raises(RunInterrupted, match="--resume"):
+        runner.run()
+    monkeypatch.undo()
+    resumed = Runner(tiny_config(method, tmp_path / "cut"), resume=True).run()
+    assert strip_times(read_metrics(tmp_path / "cut")) == strip_times(read_metrics(tmp_path / "full"))
+    np.testing.assert_array_equal(resumed.method.theta, full.method.theta)
+    assert resumed.episodes == full.episodes

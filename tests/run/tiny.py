@@ -1,0 +1,19 @@
+"""A tiny but complete configuration, so that runner tests take seconds."""
+
+import dataclasses
+
+from bps.presets import make_config
+
+
+def tiny_config(method: str, out, seed: int = 0, episodes: int = 40, workers: int = 1):
+    config = make_config(method, "inverted-pendulum")
+    return config.replace(
+        env=dataclasses.replace(config.env, max_episode_steps=60),
+        bo=dataclasses.replace(config.bo, queries=2, window=6, center_rollouts=2, gp_restarts=4,
+                               acquisition_restarts=4),
+        run=dataclasses.replace(config.run, seed=seed, episodes=episodes, out=out, workers=workers,
+                                eval_episodes=2, checkpoint_every=2))
+
+
+def strip_times(rows):
+    return [{k: v for k, v in r.items() if not k.startswith("time/")} for r in rows]

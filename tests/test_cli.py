@@ -1,0 +1,100 @@
+"""The command line end to end: every registered method, and each kind of bad input."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from bps.cli import main
+from bps.methods.registry import METHODS
+
+TINY = ["--episodes", "30", "--bo.window", "6", "--bo.queries", "2", "--bo.gp-restarts", "4",
+        "--bo.acquisition-restarts", "4", "--env.max-episode-steps", "50", "--eval-episodes", "1",
+        "--workers", "1", "--no-progress"]
+
+
+def bps(*args):
+    return subprocess.run([sys.executable, "-m", "bps.cli", *map(str, args)], capture_output=True,
+                          text=True, timeout=300)
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_every_method_runs_through_the_cli(tmp_path, method):
+    out = tmp_path / method
+    result = bps("run", method, "inverted-pendulum", *TINY, "--out", out)
+    assert result.returncode == 0, result.stderr
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert rows and rows[-1]["episodes"] <= 30
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["config"]["method"] == method and "torch" in saved["versions"]
+    ev = bps("evaluate", out, "--episodes", "2", "--workers", "1")
+    assert ev.returncode == 0, ev.stderr
+    assert "final" in ev.stdout and "best" in ev.stdout
+
+
+def test_plot_writes_a_png(tmp_path):
+    for seed in (0, 1):
+        assert main(["run", "ars", "inverted-pendulum", *TINY, "--seed", str(seed),
+                     "--out", str(tmp_path / f"runs/ars-{seed}")]) == 0
+    assert main(["plot", str(tmp_path / "runs"), "--out", str(tmp_path / "c.png")]) == 0
+    assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_list_names_methods_and_tasks(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in list(METHODS) + ["inverted-pendulum", "ant", "hopper-v5"]:
+        assert name in out
+
+
+def run_error(capsys, *args):
+    assert main(["run", *map(str, args)]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.startswith("error: ")
+    return err
+
+
+def test_unknown_task_and_method(capsys, tmp_path):
+    assert "Unknown task 'hoper'" in run_error(capsys, "mpd", "hoper", "--out", tmp_path / "x")
+    assert "Unknown method 'mdp'" in run_error(capsys, "mdp", "hopper", "--out", tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+
+
+def test_discrete_action_space(capsys, tmp_path):
+    err = run_error(capsys, "ars", "CartPole-v1", "--out", tmp_path / "x")
+    assert "Box action space" in err and not (tmp_path / "x").exists()
+
+
+def test_nan_observations_leave_no_half_written_folder(capsys, tmp_path):
+    err = run_error(capsys, "ars", "tests.fixtures.nan_env:NanEnv", "--out", tmp_path / "x",
+                    "--workers", "1")
+    assert "non-finite observation" in err and not (tmp_path / "x").exists()
+
+
+def test_inconsistent_options_name_the_fields(capsys, tmp_path):
+    err = run_error(capsys, "mpd", "hopper", "--bo.window", "5", "--out", tmp_path / "x")
+    assert "bo.window" in err and "bo.queries" in err and not (tmp_path / "x").exists()
+
+
+def test_unwritable_output_folder(capsys, tmp_path):
+    (tmp_path / "file").write_text("")
+    err = run_error(capsys, "ars", "inverted-pendulum", "--out", tmp_path / "file" / "run")
+    assert "Cannot write to the run folder" in err
+
+
+def test_existing_folder_without_resume_and_corrupt_checkpoint(capsys, tmp_path):
+    out = tmp_path / "r"
+    assert main(["run", "ars", "inverted-pendulum", *TINY, "--out", str(out)]) == 0
+    assert "--resume" in run_error(capsys, "ars", "inverted-pendulum", *TINY, "--out", out)
+    (out / "checkpoint.pkl").write_bytes(b"not a pickle")
+    err = run_error(capsys, "ars", "inverted-pendulum", *TINY, "--out", out, "--resume")
+    assert "corrupt" in err
+
+
+def test_resume_with_changed_options_is_refused(capsys, tmp_path):
+    out = tmp_path / "r"
+    assert main(["run", "ars", "inverted-pendulum", *TINY, "--out", str(out)]) == 0
+    err = run_error(capsys, "ars", "inverted-pendulum", *TINY, "--out", out, "--resume",
+                    "--ars.step-size", "0.5")
+    assert "ars.step_size" in err
