@@ -11,7 +11,8 @@ from bps.methods.registry import METHODS
 
 TINY = ["--episodes", "30", "--bo.window", "6", "--bo.queries", "2", "--bo.gp-restarts", "4",
         "--bo.acquisition-restarts", "4", "--env.max-episode-steps", "50", "--eval-episodes", "1",
-        "--workers", "1", "--no-progress"]
+        "--workers", "1", "--no-progress", "--abs.hidden", "16", "--abs.td-steps-first", "20",
+        "--abs.td-steps-center", "20", "--abs.td-steps-query", "5", "--abs.max-states", "32"]
 
 
 def bps(*args):

@@ -6,7 +6,7 @@ import logging
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import tyro
 
@@ -56,7 +56,8 @@ class _Progress:
     """A rich progress bar over learning episodes, with the best return and the ETA."""
 
     def __init__(self, config: Config, enabled: bool) -> None:
-        self.config, self.enabled, self.bar = config, enabled, None
+        self.config, self.enabled = config, enabled
+        self.bar: Any = None
 
     def __enter__(self) -> _Progress:
         if self.enabled:

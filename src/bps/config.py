@@ -87,6 +87,48 @@ class ARSConfig:
 
 
 @dataclass(frozen=True)
+class ABSConfig:
+    """ABS: the advantage mean function and its critic ensemble (ALGORITHM §5–6, §10)."""
+
+    mode: Literal["paper", "released"] = "paper"
+    """paper: as the paper describes. released: the released code's behaviour (B1: GP
+    hyperparameters fitted as if the mean were its window average; B2: the worst critic is never
+    re-initialized; B4: uniform aggregation), overriding aggregation and reset_worst."""
+    aggregation: Literal["softmax", "mean", "max", "single"] = "softmax"
+    """Critic weights: softmax of R² (the paper), uniform mean, the best critic, or critic 0."""
+    reset_worst: bool = True
+    """At each new center, re-initialize the critic with the worst R² if it is negative."""
+    critics: int = 5
+    """K independent twin critics (2K networks)."""
+    hidden: int = 64
+    """Width of the critics' two hidden layers (the paper: 256)."""
+    dropout: float = 0.01
+    """Dropout rate of the hidden layers."""
+    critic_lr: float = 3e-4
+    """Adam learning rate of the critics."""
+    batch_size: int = 256
+    """TD minibatch per critic."""
+    tau: float = 0.005
+    """Polyak factor of the target networks."""
+    target_every: int = 2
+    """Polyak update every this many TD steps."""
+    td_steps_first: int = 500
+    """TD steps of the first critic fit (the paper: 1,000)."""
+    td_steps_center: int = 1000
+    """TD steps after each new center (the paper: 10,000)."""
+    td_steps_query: int = 100
+    """TD steps after each query (the paper: 5,000)."""
+    max_states: int = 256
+    """States kept per policy for the advantage mean and R², sampled ∝ γ^t (0: all)."""
+    replay_capacity: int = 1_000_000
+    """Replay buffer capacity (transitions)."""
+    step_lr: float = 0.0025
+    """ABS step Δ = lr·Σ′⁻¹μ′, capped so that mean|Δ| ≤ the upper lengthscale bound."""
+    threads: int = 0
+    """Torch threads for critic work (0: torch's default)."""
+
+
+@dataclass(frozen=True)
 class RunConfig:
     """The run: budget, seed, output, parallelism, evaluation, checkpoints."""
 
@@ -117,6 +159,7 @@ class Config:
     env: EnvConfig = EnvConfig()
     bo: BOConfig = BOConfig()
     ars: ARSConfig = ARSConfig()
+    abs: ABSConfig = ABSConfig()
     run: Annotated[RunConfig, tyro.conf.OmitArgPrefixes] = RunConfig()
 
     def replace(self, **sections: Any) -> Config:
@@ -155,7 +198,14 @@ class Config:
         need(r.workers >= 0, f"run.workers must be ≥ 0 (0 = one per core), got {r.workers}")
         need(r.eval_episodes >= 1, f"run.eval_episodes must be ≥ 1, got {r.eval_episodes}")
         need(r.checkpoint_every >= 1, f"run.checkpoint_every must be ≥ 1, got {r.checkpoint_every}")
-        if self.method in ("mpd", "gibo", "abs"):
+        c = self.abs
+        need(c.critics >= 1 and c.hidden >= 1 and c.batch_size >= 1,
+             "abs.critics, abs.hidden and abs.batch_size must be ≥ 1")
+        need(min(c.td_steps_first, c.td_steps_center, c.td_steps_query) >= 0,
+             "abs.td_steps_* must be ≥ 0")
+        need(0 <= c.dropout < 1, f"abs.dropout must lie in [0, 1), got {c.dropout}")
+        need(c.step_lr > 0, f"abs.step_lr must be positive, got {c.step_lr}")
+        if self.method.startswith(("mpd", "gibo", "abs")):
             first = b.center_rollouts + b.window - 1
             need(r.episodes >= first,
                  f"run.episodes={r.episodes} is below the initial design of {self.method} "

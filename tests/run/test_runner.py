@@ -12,7 +12,7 @@ from bps.run.records import read_metrics
 from tests.run.tiny import strip_times, tiny_config
 
 
-@pytest.mark.parametrize("method", ["mpd", "ars"])
+@pytest.mark.parametrize("method", ["mpd", "ars", "abs"])
 def test_same_seed_gives_identical_metrics_serial_or_parallel(tmp_path, method):
     a = Runner(tiny_config(method, tmp_path / "a", workers=1)).run()
     b = Runner(tiny_config(method, tmp_path / "b", workers=2)).run()
@@ -30,7 +30,7 @@ def test_budget_counts_every_learning_episode(tmp_path, method):
     rows = read_metrics(tmp_path / "r")
     assert state.episodes <= 30 and rows[-1]["episodes"] == state.episodes
     assert all(b["episodes"] > a["episodes"] for a, b in zip(rows, rows[1:], strict=False))
-    if method in ("mpd", "gibo"):  # iteration 0: E center rollouts + n_max − 1 design points
+    if method.startswith(("mpd", "gibo", "abs")):  # iteration 0: E center rollouts + n_max − 1 design points
         assert rows[0]["episodes"] == 2 + 6 - 1
     assert rows[-1]["eval_episodes"] > 0
     for key in ("best_return", "best_objective", "center_return", "time/simulation", "time/total"):
@@ -54,7 +54,7 @@ def _interrupt_after(monkeypatch, runner, tells):
     monkeypatch.setattr(cls, "tell", tell)
 
 
-@pytest.mark.parametrize("method,tells", [("mpd", 5), ("mpd", 9), ("ars", 4)])
+@pytest.mark.parametrize("method,tells", [("mpd", 5), ("mpd", 9), ("ars", 4), ("abs", 6)])
 def test_resume_equals_uninterrupted(tmp_path, monkeypatch, method, tells):
     full = Runner(tiny_config(method, tmp_path / "full")).run()
     runner = Runner(tiny_config(method, tmp_path / "cut"))

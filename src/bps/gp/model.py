@@ -49,9 +49,14 @@ class GradientGP:
     @classmethod
     def fit(cls, X: np.ndarray, y: np.ndarray, mean: MeanFunction,
             lengthscale_bounds: tuple[float, float], noise_std: float, restarts: int,
-            rng: np.random.Generator, floor: float = 1e-4) -> GradientGP:
-        """Fit the hyperparameters on y − m(X) in their data-dependent boxes, then condition."""
-        residual = y - mean(X)
+            rng: np.random.Generator, floor: float = 1e-4,
+            fit_on_mean_average: bool = False) -> GradientGP:
+        """Fit the hyperparameters on y − m(X) in their data-dependent boxes, then condition.
+
+        `fit_on_mean_average` reproduces the released ABS code (B1): the fit sees y − mean(m(X)).
+        """
+        m = mean(X)
+        residual = y - (m.mean() if fit_on_mean_average else m)
         bounds = HyperparameterBounds.from_data(lengthscale_bounds, float(residual.std()),
                                                 noise_std, mean.learns_constant, floor)
         return cls(X, y, mean, fit_hyperparameters(X, residual, bounds, restarts, rng))

@@ -58,6 +58,11 @@ class Method(ABC):
     @abstractmethod
     def tell(self, episodes: list[list[Episode]]) -> Metrics: ...
 
+    def evaluation_metrics(self, candidates: list[LinearPolicy], objectives: list[float]) -> Metrics:
+        """Metrics from the runner's fresh re-evaluation of the iteration's candidates (the
+        center first); not counted in the budget."""
+        return {}
+
 
 def mean_objective(episodes: list[Episode]) -> float:
     return float(np.mean([e.objective for e in episodes]))

@@ -53,6 +53,11 @@ class LocalBO(Method):
     def observe(self, role: str, policies: list[np.ndarray], episodes: list[list[Episode]]) -> None:
         """Hook: new learning data arrived (ABS trains its critics here)."""
 
+    @property
+    def fits_on_mean_average(self) -> bool:
+        """Fit hyperparameters as if the prior mean were its window average (released ABS, B1)."""
+        return False
+
     # --- ask / tell ----------------------------------------------------------------------
     def ask(self) -> Request:
         self.pending = self._next_request()
@@ -83,6 +88,8 @@ class LocalBO(Method):
             self.y.append(mean_objective(group))
             self.center_noise.append(float(np.std([e.objective for e in group]))
                                      if request_role == "center" else None)
+        for history in (self.X, self.y, self.center_noise):
+            del history[: -self.config.bo.window]
         self.observe(request_role, thetas, episodes)
         if request_role != "center":
             self.query_states.extend(episodes)
@@ -105,7 +112,7 @@ class LocalBO(Method):
         noises = [s for s in self.center_noise[-bo.window:] if s is not None]
         noise_std = float(np.mean(noises)) if noises else bo.noise_floor
         gp = GradientGP.fit(X, y, self.mean_function(), bo.lengthscale_bounds, noise_std,
-                            bo.gp_restarts, self.rng, bo.noise_floor)
+                            bo.gp_restarts, self.rng, bo.noise_floor, self.fits_on_mean_average)
         self._add_time("time/gp_fit", start)
         return gp
 

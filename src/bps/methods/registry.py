@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from bps.config import Config
 from bps.errors import ConfigError
@@ -38,6 +38,37 @@ def _ars_original(config: Config, preset: TaskPreset) -> Config:
     return config.replace(env=env, ars=preset.ars_original or preset.ars)
 
 
+PAPER_TD_BUDGET: dict[str, Any] = {"hidden": 256, "td_steps_first": 1000, "td_steps_center": 10_000,
+                   "td_steps_query": 5000, "max_states": 0}
+"""The paper's critic budget and width, with every visited state in the mean."""
+
+ABS_VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
+    "abs": ("ABS (softmax + reset) with the CPU critic budget", {}),
+    "abs-paper-budget": ("ABS with the paper's critic budget (256 wide; 10k/5k TD steps)",
+                         PAPER_TD_BUDGET),
+    "abs-released": ("ABS as the released code behaves (B1, B2, B4)", {"mode": "released"}),
+    "abs-single": ("Fig. 4 ablation: a single critic", {"critics": 1, "aggregation": "single",
+                                                        "reset_worst": False}),
+    "abs-average": ("Fig. 4 ablation: uniform average of 5 critics, no reset",
+                    {"aggregation": "mean", "reset_worst": False}),
+    "abs-softmax": ("Fig. 4 ablation: softmax of R², no reset", {"reset_worst": False}),
+    "abs-average-reset": ("Fig. 4 ablation: uniform average with reset", {"aggregation": "mean"}),
+}
+
+
+def _abs_adapt(overrides: dict[str, Any]) -> Callable[[Config, TaskPreset], Config]:
+    def adapt(config: Config, preset: TaskPreset) -> Config:
+        return config.replace(abs=dataclasses.replace(config.abs, step_lr=preset.abs_lr, **overrides))
+
+    return adapt
+
+
+def _abs() -> type[Method]:
+    from bps.methods.abs import ABS
+
+    return ABS
+
+
 def _mpd() -> type[Method]:
     from bps.methods.mpd import MPD
 
@@ -66,6 +97,10 @@ METHODS: dict[str, MethodSpec] = {
     "ars-original": MethodSpec("ars-original", "ARS with the original ARS paper's settings "
                                "(undiscounted return minus survival bonus)", _ars, _ars_original),
 }
+
+
+METHODS.update({name: MethodSpec(name, summary, _abs, _abs_adapt(overrides))
+                for name, (summary, overrides) in ABS_VARIANTS.items()})
 
 
 def get_method(name: str) -> MethodSpec:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -47,16 +48,17 @@ class LinearPolicy:
 
     def save(self, path: str | Path, **metadata: str) -> None:
         """Write the policy, its normalizer and metadata (such as the env id) to a `.npz`."""
-        np.savez(path, theta=self.theta, count=self.normalizer.count, mean=self.normalizer.mean,
+        arrays: dict[str, Any] = {f"meta_{k}": np.array(v) for k, v in metadata.items()}
+        np.savez(path, theta=self.theta, n=self.normalizer.n, mean=self.normalizer.mean,
                  m2=self.normalizer.m2, action_low=self.action_low, action_high=self.action_high,
-                 **{f"meta_{k}": np.array(v) for k, v in metadata.items()})
+                 **arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> tuple[LinearPolicy, dict[str, str]]:
         """Read a policy written by `save`; returns it with its metadata."""
         try:
             with np.load(path) as f:
-                policy = cls(f["theta"], Normalizer(float(f["count"]), f["mean"], f["m2"]),
+                policy = cls(f["theta"], Normalizer(float(f["n"]), f["mean"], f["m2"]),
                              f["action_low"], f["action_high"])
                 meta = {k[5:]: str(f[k]) for k in f.files if k.startswith("meta_")}
         except (OSError, KeyError, ValueError) as e:

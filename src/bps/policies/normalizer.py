@@ -12,11 +12,11 @@ STD_FLOOR = 1e-6
 class Normalizer(NamedTuple):
     """Running statistics of observations (Chan et al.'s weighted merge of Welford moments).
 
-    `count` is the number of states seen; `mean` and `m2` (sum of squared deviations) have the
+    `n` is the number of states seen; `mean` and `m2` (sum of squared deviations) have the
     observation's shape `o`. With no data the normalizer is the identity.
     """
 
-    count: float
+    n: float
     mean: np.ndarray
     m2: np.ndarray
 
@@ -26,13 +26,13 @@ class Normalizer(NamedTuple):
 
     @property
     def std(self) -> np.ndarray:
-        if self.count < 2:
+        if self.n < 2:
             return np.ones_like(self.mean)
-        return np.maximum(np.sqrt(self.m2 / self.count), STD_FLOOR)
+        return np.maximum(np.sqrt(self.m2 / self.n), STD_FLOOR)
 
     @property
     def shift(self) -> np.ndarray:
-        return self.mean if self.count >= 2 else np.zeros_like(self.mean)
+        return self.mean if self.n >= 2 else np.zeros_like(self.mean)
 
     def update(self, states: np.ndarray) -> Normalizer:
         """Merge a batch `states` (`b x o`) into the statistics; returns a new normalizer."""
@@ -42,10 +42,10 @@ class Normalizer(NamedTuple):
             return self
         mean_b = states.mean(axis=0)
         m2_b = ((states - mean_b) ** 2).sum(axis=0)
-        total = self.count + n_b
+        total = self.n + n_b
         delta = mean_b - self.mean
         mean = self.mean + delta * (n_b / total)
-        m2 = self.m2 + m2_b + delta**2 * (self.count * n_b / total)
+        m2 = self.m2 + m2_b + delta**2 * (self.n * n_b / total)
         return Normalizer(total, mean, m2)
 
     def __call__(self, states: np.ndarray) -> np.ndarray:

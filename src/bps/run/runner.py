@@ -217,6 +217,7 @@ class Runner:
         if returns[best] > s.best_return:
             s.best_return, s.best_policy = returns[best], candidates[best]
         s.best_objective = max(s.best_objective, max(objectives))
+        metrics = {**metrics, **s.method.evaluation_metrics(candidates, objectives)}
         self._add_time("time/evaluation", time.perf_counter() - eval_start)
         if start is not None:
             self._add_time("time/loop", time.perf_counter() - start)

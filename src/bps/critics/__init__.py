@@ -1,0 +1,1 @@
+"""Q-function critics: batched ensemble, replay, TD training, advantage mean, validation."""

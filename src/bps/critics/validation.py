@@ -1,0 +1,52 @@
+"""How well each critic predicts measured returns (R²), and the aggregation weights (§6)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+import torch
+
+from bps.critics.ensemble import CriticEnsemble
+from bps.critics.state_sample import StateSample
+from bps.policies.normalizer import Normalizer
+
+Aggregation = Literal["softmax", "mean", "max", "single"]
+
+
+def r_squared(y: np.ndarray, predictions: np.ndarray) -> np.ndarray:
+    """R² = 1 − Σ(y − ŷ)²/Σ(y − ȳ)² of each row of `predictions` (`K x n`) against `y` (`n`)."""
+    total = float(((y - y.mean()) ** 2).sum())
+    residual = ((predictions - y) ** 2).sum(-1)
+    return 1.0 - residual / max(total, 1e-300)
+
+
+def predict_returns(ensemble: CriticEnsemble, thetas: np.ndarray, samples: list[StateSample],
+                    center: np.ndarray, center_return: float, normalizer: Normalizer) -> np.ndarray:
+    """Each critic's prediction of J(x_i) on x_i's **own** visited states (performance-
+    difference lemma with Q ≈ Q^{π_θ}): Ĵ(θ) + Σ_j ω_ij [Q̄_k(s, π_{x_i}(s)) − Q̄_k(s, π_θ(s))].
+    Returns `K x n`."""
+    dtype = ensemble.dtype
+    obs = torch.as_tensor(normalizer(np.concatenate([s.states for s in samples])), dtype=dtype)
+    omega = torch.as_tensor(np.concatenate([s.weights for s in samples]), dtype=dtype)
+    owner = torch.as_tensor(np.repeat(np.arange(len(samples)), [len(s.weights) for s in samples]))
+    W = torch.as_tensor(thetas, dtype=dtype).reshape(len(thetas), ensemble.act_dim, -1)
+    W_center = torch.as_tensor(center, dtype=dtype).reshape(ensemble.act_dim, -1)
+    with torch.no_grad():
+        u_own = torch.tanh(torch.einsum("bo,bao->ba", obs, W[owner]))
+        u_center = torch.tanh(obs @ W_center.T)
+        diff = (ensemble.q_mean(obs, u_own) - ensemble.q_mean(obs, u_center)) * omega  # K x b
+        adv = torch.zeros(ensemble.critics, len(samples), dtype=dtype).index_add_(1, owner, diff)
+    return center_return + adv.double().numpy()
+
+
+def aggregation_weights(r2: np.ndarray, rule: Aggregation) -> np.ndarray:
+    """w over the K critics: softmax(R²) (the paper), uniform mean, argmax, or critic 0."""
+    if rule == "softmax":
+        z = np.exp(r2 - r2.max())
+        return z / z.sum()
+    if rule == "mean":
+        return np.full(len(r2), 1.0 / len(r2))
+    w = np.zeros(len(r2))
+    w[int(np.argmax(r2)) if rule == "max" else 0] = 1.0
+    return w

@@ -1,0 +1,148 @@
+"""ABS: augmented Bayesian policy search (Kallel et al., ICLR 2024), ALGORITHM §5–7.
+
+MPD's acquisition on a GP whose prior mean is the advantage mean m_θ of a critic ensemble,
+and one capped step Δ = lr·Σ′⁻¹μ′ per iteration. After every new datum the critics are trained
+on all transitions so far, scored by R² on the window, and re-weighted; at each new center
+their Adam states are reset and the worst one is re-initialized if its R² < 0.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+
+from bps.acquisition.gradient_information import GradientInformation, MPDAcquisition
+from bps.config import Config
+from bps.critics.advantage_mean import AdvantageMean
+from bps.critics.ensemble import CriticEnsemble
+from bps.critics.replay import ReplayBuffer
+from bps.critics.state_sample import StateSample
+from bps.critics.validation import aggregation_weights, predict_returns, r_squared
+from bps.envs.make import EnvSpec
+from bps.envs.rollout import Episode
+from bps.gp.means import MeanFunction
+from bps.gp.model import GradientGP
+from bps.methods.base import Metrics, mean_objective
+from bps.methods.local_bo import LocalBO
+from bps.policies.linear import LinearPolicy
+
+
+class ABS(LocalBO):
+    name = "abs"
+
+    def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
+        super().__init__(config, spec, seed)
+        a = config.abs
+        released = a.mode == "released"
+        self.aggregation = "mean" if released else a.aggregation  # B4
+        self.reset_worst = a.reset_worst and not released  # B2
+        critic_seed = int(np.random.SeedSequence(entropy=seed, spawn_key=(7,)).generate_state(1)[0])
+        self.ensemble = CriticEnsemble(a.critics, spec.obs_dim, spec.act_dim, a.hidden, a.dropout,
+                                       a.critic_lr, critic_seed)
+        self.buffer = ReplayBuffer(spec.obs_dim, spec.act_dim, a.replay_capacity)
+        self.samples: list[StateSample] = []  # aligned with self.X: each point's own states
+        self.center_sample: StateSample | None = None
+        self.center_return = 0.0
+        self.r2 = np.zeros(a.critics)
+        self.weights = aggregation_weights(self.r2, self.aggregation)
+        self.mean: AdvantageMean | None = None
+        self.iteration_mean: AdvantageMean | None = None  # m_θ of the last finished iteration
+
+    @property
+    def fits_on_mean_average(self) -> bool:
+        return self.config.abs.mode == "released"  # B1
+
+    def mean_function(self) -> MeanFunction:
+        assert self.mean is not None, "the center is observed before the first GP fit"
+        return self.mean
+
+    def acquisition(self, gp: GradientGP, theta: np.ndarray) -> GradientInformation:
+        return MPDAcquisition(gp, theta)
+
+    def step(self, gp: GradientGP, theta: np.ndarray) -> tuple[np.ndarray, Metrics]:
+        """Δ = lr·Σ′⁻¹μ′; if mean_j |Δ_j| > b (the upper lengthscale bound), rescale it to b."""
+        ascent = gp.ascent(theta)
+        delta = self.config.abs.step_lr * ascent.direction
+        b = self.config.bo.lengthscale_bounds[1]
+        size = float(np.mean(np.abs(delta)))
+        if size > b:
+            delta *= b / size
+        self.iteration_mean = self.mean
+        return theta + delta, {"ascent/probability": ascent.probability,
+                               "step/capped": float(size > b), "step/mean_abs_uncapped": size}
+
+    def observe(self, role: str, policies: list[np.ndarray], episodes: list[list[Episode]]) -> None:
+        a = self.config.abs
+        for group in episodes:
+            for e in group:
+                assert e.transitions is not None
+                self.buffer.add(e.transitions, self.spec.action_low, self.spec.action_high)
+            self.samples.append(StateSample.from_episodes(group, a.max_states, self.rng))
+        del self.samples[: -self.config.bo.window]
+        if role == "center":
+            self.center_sample, self.center_return = self.samples[-1], mean_objective(episodes[0])
+            if self.iteration > 0:
+                self._reset()
+            steps = a.td_steps_first if self.iteration == 0 else a.td_steps_center
+        elif role == "design":
+            steps = a.td_steps_center
+        else:
+            steps = a.td_steps_query
+        self._train(steps)
+        self._validate()
+
+    def _reset(self) -> None:
+        """Primacy bias (§6): fresh Adam states for all; re-initialize the worst if R² < 0."""
+        self.ensemble.reset_optimizer()
+        worst = int(np.argmin(self.r2))
+        if self.reset_worst and self.r2[worst] < 0:
+            self.ensemble.reinitialize(worst)
+            self.metrics["critics/reinitialized"] = self.metrics.get("critics/reinitialized", 0) + 1
+
+    def _train(self, steps: int) -> None:
+        a, env = self.config.abs, self.config.env
+        start = time.perf_counter()
+        threads = torch.get_num_threads()
+        if a.threads > 0:
+            torch.set_num_threads(a.threads)
+        try:
+            loss = self.ensemble.train(
+                steps, self.buffer, self.theta.reshape(self.spec.act_dim, self.spec.obs_dim),
+                self.normalizer.shift, self.normalizer.std, env.reward_scale, env.gamma,
+                a.batch_size, a.tau, a.target_every, self.rng)
+        finally:
+            torch.set_num_threads(threads)
+        self.metrics["critics/loss"] = loss
+        self.metrics["critics/td_steps"] = self.metrics.get("critics/td_steps", 0) + steps
+        self._add_time("time/critic_training", start)
+
+    def _validate(self) -> None:
+        """R² of every critic on the window (each policy on its own states), then the weights
+        and the advantage mean for the current center."""
+        start = time.perf_counter()
+        window = self.config.bo.window
+        X, y = np.stack(self.X[-window:]), np.array(self.y[-window:])
+        predictions = predict_returns(self.ensemble, X, self.samples[-window:], self.theta,
+                                      self.center_return, self.normalizer)
+        self.r2 = r_squared(y, predictions)
+        self.weights = aggregation_weights(self.r2, self.aggregation)
+        assert self.center_sample is not None
+        self.mean = AdvantageMean(self.ensemble, self.weights, self.theta, self.center_return,
+                                  self.center_sample, self.normalizer)
+        for k, (r2, w) in enumerate(zip(self.r2, self.weights, strict=True)):
+            self.metrics[f"critics/r2_{k}"] = float(r2)
+            self.metrics[f"critics/weight_{k}"] = float(w)
+        self.metrics["critics/r2_median"] = float(np.median(self.r2))
+        self.metrics["critics/r2_aggregate"] = float(r_squared(y, (self.weights @ predictions)[None])[0])
+        self._add_time("time/critic_validation", start)
+
+    def evaluation_metrics(self, candidates: list[LinearPolicy], objectives: list[float]) -> Metrics:
+        """Test R² (the paper's Fig. 2): the iteration's m_θ on its queries against their fresh
+        re-evaluations (done by the runner; not counted in the budget)."""
+        queries = [c.theta for c in candidates[1:]]
+        if self.iteration_mean is None or len(queries) < 2:
+            return {}
+        predicted = self.iteration_mean(np.stack(queries))
+        return {"critics/test_r2": float(r_squared(np.array(objectives[1:]), predicted[None])[0])}

@@ -1,0 +1,97 @@
+"""The advantage mean: m_θ(θ) = Ĵ(θ), ∇m_θ(θ) is the deterministic policy gradient of the
+critics (computed independently here), and its gradient matches finite differences."""
+
+import numpy as np
+import pytest
+import torch
+
+from bps.critics.advantage_mean import AdvantageMean
+from bps.critics.ensemble import CriticEnsemble
+from bps.critics.state_sample import StateSample
+from bps.critics.validation import aggregation_weights, predict_returns, r_squared
+from bps.envs.rollout import Episode, Transitions
+from bps.policies import Normalizer
+
+OBS, ACT = 3, 2
+
+
+def setup(seed=0):
+    rng = np.random.default_rng(seed)
+    ens = CriticEnsemble(3, OBS, ACT, 16, 0.01, 1e-3, seed=seed, dtype=torch.float64)
+    states = rng.standard_normal((40, OBS))
+    sample = StateSample(states, 0.99 ** np.arange(40) / 2)
+    norm = Normalizer.identity(OBS).update(rng.standard_normal((100, OBS)) * 2 + 1)
+    theta = 0.3 * rng.standard_normal(OBS * ACT)
+    weights = np.array([0.2, 0.5, 0.3])
+    return ens, AdvantageMean(ens, weights, theta, 0.7, sample, norm), theta, sample, norm, weights
+
+
+def test_mean_at_the_center_is_the_measured_return():
+    _, mean, theta, *_ = setup()
+    assert mean(theta[None])[0] == pytest.approx(0.7, abs=1e-12)
+
+
+def test_gradient_at_the_center_is_the_deterministic_policy_gradient():
+    ens, mean, theta, sample, norm, weights = setup()
+    # DPG written out: Σ_k w_k Σ_j ω_j ∇_a Q̄_k(s_j, a)|_{a=π_θ(s_j)} ∂π_θ(s_j)/∂θ
+    s = torch.tensor(norm(sample.states))
+    W = torch.tensor(theta).reshape(ACT, OBS)
+    a = torch.tanh(s @ W.T).requires_grad_(True)
+    q = ens.q_mean(s, a)  # K x b
+    (dq_da,) = torch.autograd.grad((torch.tensor(weights)[:, None] * q).sum(0)
+                                   @ torch.tensor(sample.weights), a)
+    # ∂a_i/∂W_ij = (1 − a_i²) ŝ_j
+    dpg = torch.einsum("ba,bo->ao", dq_da * (1 - a.detach() ** 2), s).reshape(-1).numpy()
+    np.testing.assert_allclose(mean.gradient(theta), dpg, rtol=1e-9, atol=1e-12)
+
+
+def test_gradient_matches_finite_differences_away_from_the_center():
+    _, mean, theta, *_ = setup(1)
+    x = theta + 0.05 * np.random.default_rng(3).standard_normal(theta.shape)
+    h = 1e-6
+    fd = np.array([(mean((x + h * e)[None])[0] - mean((x - h * e)[None])[0]) / (2 * h)
+                   for e in np.eye(len(x))])
+    np.testing.assert_allclose(mean.gradient(x), fd, rtol=1e-5, atol=1e-8)
+
+
+def test_batched_values_equal_one_by_one():
+    _, mean, theta, *_ = setup(2)
+    X = theta + 0.1 * np.random.default_rng(4).standard_normal((37, len(theta)))
+    np.testing.assert_allclose(mean(X), np.concatenate([mean(x[None]) for x in X]), rtol=1e-12)
+
+
+def test_validation_uses_each_policys_own_states():
+    ens, mean, theta, sample, norm, _ = setup(3)
+    X = np.stack([theta, theta + 0.1])
+    own = [sample, StateSample(sample.states[:10] + 1.0, sample.weights[:10])]
+    pred = predict_returns(ens, X, own, theta, 0.7, norm)
+    assert pred.shape == (3, 2)
+    np.testing.assert_allclose(pred[:, 0], 0.7, atol=1e-12)  # the center predicts Ĵ(θ) exactly
+    alone = AdvantageMean(ens, np.eye(3)[1], theta, 0.7, own[1], norm)
+    assert pred[1, 1] == pytest.approx(alone(X[1:])[0], rel=1e-10)
+
+
+def test_r_squared_and_weights():
+    y = np.array([1.0, 2.0, 3.0])
+    np.testing.assert_allclose(r_squared(y, np.stack([y, y.mean() + 0 * y, 2 * y])),
+                               [1.0, 0.0, 1 - 14 / 2])
+    w = aggregation_weights(np.array([0.5, -1.0, 0.2]), "softmax")
+    np.testing.assert_allclose(w, np.exp([0.5, -1.0, 0.2]) / np.exp([0.5, -1.0, 0.2]).sum())
+    np.testing.assert_array_equal(aggregation_weights(np.array([0.1, 0.9]), "max"), [0.0, 1.0])
+    np.testing.assert_array_equal(aggregation_weights(np.array([0.1, 0.9]), "single"), [1.0, 0.0])
+
+
+def test_state_sample_is_exact_or_unbiased():
+    rng = np.random.default_rng(0)
+    eps = [Episode(0.0, 0.0, T, 0.99 ** np.arange(T),
+                   Transitions(rng.standard_normal((T, 2)), np.zeros((T, 1)), np.zeros(T),
+                               np.zeros((T, 2)), np.zeros(T, bool))) for T in (50, 80)]
+    exact = StateSample.from_episodes(eps, 0, rng)
+    f = exact.states[:, 0] ** 2
+    total = (exact.weights * f).sum()
+    assert exact.weights.sum() == pytest.approx((eps[0].weights.sum() + eps[1].weights.sum()) / 2)
+    estimates = []
+    for _ in range(300):
+        s = StateSample.from_episodes(eps, 20, rng)
+        estimates.append((s.weights * s.states[:, 0] ** 2).sum())
+    assert np.mean(estimates) == pytest.approx(total, rel=4 * np.std(estimates) / np.sqrt(300) / total)
