@@ -27,24 +27,29 @@ class MultistartResult(NamedTuple):
 
 
 def minimize_multistart(f: Objective, starts: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                        max_iter: int = 200) -> MultistartResult:
+                        max_iter: int = 200, ftol: float | None = None) -> MultistartResult:
     """Minimize `f` from each row of `starts` (`r x p`) within [lower, upper].
+
+    `ftol` is L-BFGS-B's relative tolerance on f (SciPy's default ≈ 2.2e-9 when None).
 
     BLAS runs single-threaded here: at these sizes (n ≤ 75, d ≤ 216) threads cost up to 30×
     (measured in BENCHMARKS.md).
     """
     with threadpool_limits(limits=1, user_api="blas"):
-        return _minimize_each(f, starts, lower, upper, max_iter)
+        return _minimize_each(f, starts, lower, upper, max_iter, ftol)
 
 
 def _minimize_each(f: Objective, starts: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                   max_iter: int) -> MultistartResult:
+                   max_iter: int, ftol: float | None) -> MultistartResult:
     bounds = list(zip(lower, upper, strict=True))
+    options: dict[str, float] = {"maxiter": max_iter}
+    if ftol is not None:
+        options["ftol"] = ftol
     best_x, values = None, np.full(len(starts), np.inf)
     for i, x0 in enumerate(np.clip(starts, lower, upper)):
         try:
             result = minimize(f, x0, jac=True, method="L-BFGS-B", bounds=bounds,
-                              options={"maxiter": max_iter})
+                              options=options)
         except NumericalError:
             continue
         if np.isfinite(result.fun):

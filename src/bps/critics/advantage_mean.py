@@ -24,13 +24,12 @@ def policy_actions(thetas: Tensor, obs: Tensor, act_dim: int) -> Tensor:
     return torch.tanh(torch.einsum("bo,qao->qba", obs, W))
 
 
-def advantages(ensemble: CriticEnsemble, thetas: Tensor, center: Tensor, obs: Tensor,
+def advantages(ensemble: CriticEnsemble, thetas: Tensor, q_center: Tensor, obs: Tensor,
                weights: Tensor) -> Tensor:
-    """Σ_j ω_j [Q̄_k(s_j, π_x(s_j)) − Q̄_k(s_j, π_θ(s_j))] per critic and policy: `K x q`."""
-    act_dim = ensemble.act_dim
-    q_x = ensemble.q_mean(obs, policy_actions(thetas, obs, act_dim))  # K x q x b
-    q_theta = ensemble.q_mean(obs, policy_actions(center[None], obs, act_dim))  # K x 1 x b
-    return ((q_x - q_theta) * weights).sum(-1)
+    """Σ_j ω_j [Q̄_k(s_j, π_x(s_j)) − Q̄_k(s_j, π_θ(s_j))] per critic and policy: `K x q`,
+    given `q_center` = Q̄_k(s_j, π_θ(s_j)) (`K x b`)."""
+    q_x = ensemble.q_mean(obs, policy_actions(thetas, obs, ensemble.act_dim))  # K x q x b
+    return ((q_x - q_center.unsqueeze(1)) * weights).sum(-1)
 
 
 class AdvantageMean:
@@ -48,18 +47,21 @@ class AdvantageMean:
         self.center = torch.as_tensor(center, dtype=dtype)
         self.obs = torch.as_tensor(normalizer(sample.states), dtype=dtype)
         self.omega = torch.as_tensor(sample.weights, dtype=dtype)
+        with torch.no_grad():
+            self.q_center = ensemble.q_mean(self.obs, policy_actions(self.center[None], self.obs,
+                                                                     ensemble.act_dim)[0])
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         out = []
         with torch.no_grad():
             for i in range(0, len(X), self.chunk):
                 thetas = torch.as_tensor(X[i : i + self.chunk], dtype=self.ensemble.dtype)
-                adv = advantages(self.ensemble, thetas, self.center, self.obs, self.omega)
+                adv = advantages(self.ensemble, thetas, self.q_center, self.obs, self.omega)
                 out.append((self.w @ adv).double().numpy())
         return self.center_return + np.concatenate(out) if out else np.zeros(0)
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
         theta = torch.as_tensor(x, dtype=self.ensemble.dtype).requires_grad_(True)
-        adv = advantages(self.ensemble, theta[None], self.center, self.obs, self.omega)
+        adv = advantages(self.ensemble, theta[None], self.q_center, self.obs, self.omega)
         (grad,) = torch.autograd.grad(self.w @ adv[:, 0], theta)
         return grad.double().numpy()

@@ -27,7 +27,7 @@ class CriticEnsemble:
         self.online = EnsembleMLP(2 * critics, obs_dim + act_dim, hidden, dropout, self.generator,
                                   dtype)
         self.target = copy.deepcopy(self.online).eval()
-        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=lr)
+        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=lr, fused=True)
         self.dtype = dtype
         self.steps = 0
 
@@ -44,7 +44,7 @@ class CriticEnsemble:
         optimizer_state = state["optimizer"]
         self.__dict__.update(state)
         self.generator = generator
-        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=self.lr)
+        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=self.lr, fused=True)
         self.optimizer.load_state_dict(optimizer_state)
 
     # --- evaluation ------------------------------------------------------------------------------
@@ -106,7 +106,7 @@ class CriticEnsemble:
 
     # --- resets ----------------------------------------------------------------------------------
     def reset_optimizer(self) -> None:
-        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=self.lr)
+        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=self.lr, fused=True)
 
     def reinitialize(self, critic: int) -> None:
         """Fresh online and target weights for both twin heads of critic `critic`."""

@@ -17,6 +17,11 @@ from bps.gp.kernel import inverse_squared_lengthscales, rbf
 from bps.optim import minimize_multistart
 
 
+FIT_FTOL = 1e-6
+"""Relative tolerance on the NLL: reaches the same optima as SciPy's 2.2e-9 at ~30% less time
+(BENCHMARKS.md)."""
+
+
 class Hyperparameters(NamedTuple):
     """ℓ (`d`, before the √d scaling), σ_f, σ_n and the constant c."""
 
@@ -88,5 +93,6 @@ def fit_hyperparameters(X: np.ndarray, residual: np.ndarray, bounds: Hyperparame
     d = X.shape[1]
     lo, hi = bounds.packed(d)
     starts = lo + rng.random((restarts, d + 3)) * (hi - lo)
-    result = minimize_multistart(lambda p: negative_log_likelihood(p, X, residual), starts, lo, hi)
+    result = minimize_multistart(lambda p: negative_log_likelihood(p, X, residual), starts, lo, hi,
+                                 ftol=FIT_FTOL)
     return Hyperparameters.unpack(result.x)

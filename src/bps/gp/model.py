@@ -38,12 +38,13 @@ class Ascent(NamedTuple):
 class GradientGP:
     """A GP conditioned on `X` (`n x d`) and `y` (`n`) with prior mean `mean` + c."""
 
-    def __init__(self, X: np.ndarray, y: np.ndarray, mean: MeanFunction,
-                 hypers: Hyperparameters) -> None:
+    def __init__(self, X: np.ndarray, y: np.ndarray, mean: MeanFunction, hypers: Hyperparameters,
+                 mean_values: np.ndarray | None = None) -> None:
+        """`mean_values` = m(X) when already computed (an advantage mean is not cheap)."""
         self.X, self.y, self.mean, self.hypers = X, y, mean, hypers
         K = self.kernel(X, X) + hypers.noise**2 * np.eye(X.shape[0])
         self.L = cholesky(K, "GP covariance")
-        self.residual = y - mean(X) - hypers.constant
+        self.residual = y - (mean(X) if mean_values is None else mean_values) - hypers.constant
         self.alpha = solve(self.L, self.residual)
 
     @classmethod
@@ -59,7 +60,7 @@ class GradientGP:
         residual = y - (m.mean() if fit_on_mean_average else m)
         bounds = HyperparameterBounds.from_data(lengthscale_bounds, float(residual.std()),
                                                 noise_std, mean.learns_constant, floor)
-        return cls(X, y, mean, fit_hyperparameters(X, residual, bounds, restarts, rng))
+        return cls(X, y, mean, fit_hyperparameters(X, residual, bounds, restarts, rng), m)
 
     def kernel(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         return rbf(A, B, self.hypers.lengthscale, self.hypers.outputscale)
