@@ -37,3 +37,14 @@ def test_policy_action_box_rescaling_and_save_load(tmp_path):
     loaded, meta = LinearPolicy.load(tmp_path / "p.npz")
     np.testing.assert_array_equal(loaded(s), policy(s))
     assert meta == {"env_id": "X-v0"}
+
+
+def test_fast_actor_equals_the_policy():
+    rng = np.random.default_rng(2)
+    norm = Normalizer.identity(3).update(rng.normal(2.0, 3.0, size=(20, 3)))
+    for low, high in ((np.array([-1.0, -1.0]), np.array([1.0, 1.0])),
+                      (np.array([-3.0, 0.0]), np.array([3.0, 1.0]))):
+        policy = LinearPolicy(rng.normal(size=6), norm, low, high)
+        act = policy.actor()
+        for s in rng.normal(size=(5, 3)):
+            np.testing.assert_allclose(act(s), policy(s[None])[0], rtol=1e-12, atol=1e-14)

@@ -35,7 +35,8 @@ class EnsembleMLP(nn.Module):
         self.W1, self.b1 = nn.Parameter(W1), nn.Parameter(b1)
         self.W2, self.b2 = nn.Parameter(W2), nn.Parameter(b2)
         self.W3, self.b3 = nn.Parameter(W3), nn.Parameter(b3)
-        ones, zeros = torch.ones(members, 1, hidden, dtype=dtype), torch.zeros(members, 1, hidden, dtype=dtype)
+        ones = torch.ones(members, 1, hidden, dtype=dtype)
+        zeros = torch.zeros(members, 1, hidden, dtype=dtype)
         self.g1, self.beta1 = nn.Parameter(ones.clone()), nn.Parameter(zeros.clone())
         self.g2, self.beta2 = nn.Parameter(ones.clone()), nn.Parameter(zeros.clone())
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -38,15 +39,16 @@ class Episode(NamedTuple):
 def play_episode(env: Any, policy: LinearPolicy, seed: int, gamma: float, reward_scale: float,
                  survival_bonus: float = 0.0, record: bool = True) -> Episode:
     """Run `policy` from `env.reset(seed=seed)` until termination or truncation."""
+    act = policy.actor()
     obs, _ = env.reset(seed=seed)
     observations, actions, rewards, next_obs, terminated_flags = [], [], [], [], []
     objective, ret, discount, t = 0.0, 0.0, 1.0, 0
     while True:
-        if not np.all(np.isfinite(obs)):
+        if not math.isfinite(obs.sum()):
             raise RolloutError(
                 f"The environment returned a non-finite observation at step {t} "
                 f"(seed {seed}): {obs}. Check the environment; BPS cannot learn from NaN or inf.")
-        action = policy(obs)
+        action = act(obs)
         next_o, reward, terminated, truncated, _ = env.step(action)
         reward = float(reward)
         if not np.isfinite(reward):

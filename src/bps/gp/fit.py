@@ -16,7 +16,6 @@ from bps.gp.cholesky import cholesky, solve
 from bps.gp.kernel import inverse_squared_lengthscales, rbf
 from bps.optim import minimize_multistart
 
-
 FIT_FTOL = 1e-6
 """Relative tolerance on the NLL: reaches the same optima as SciPy's 2.2e-9 at ~30% less time
 (BENCHMARKS.md)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,6 +42,17 @@ class LinearPolicy:
         squashed = np.tanh(self.normalizer(obs) @ self.W.T)
         half = (self.action_high - self.action_low) / 2.0
         return self.action_low + half * (squashed + 1.0)
+
+    def actor(self) -> Callable[[np.ndarray], np.ndarray]:
+        """A fast a = π(s) for one raw observation `o` (constants hoisted out of the step loop)."""
+        # tanh(W (s − μ)/σ) = tanh(W' s + c) with W' = W/σ, c = −W'μ
+        W = self.W / self.normalizer.std
+        c = -W @ self.normalizer.shift
+        half = (self.action_high - self.action_low) / 2.0
+        mid = self.action_low + half
+        if np.all(mid == 0.0) and np.all(half == 1.0):
+            return lambda obs: np.tanh(W @ obs + c)
+        return lambda obs: mid + half * np.tanh(W @ obs + c)
 
     def with_theta(self, theta: np.ndarray) -> LinearPolicy:
         return LinearPolicy(np.asarray(theta, dtype=np.float64), self.normalizer,
