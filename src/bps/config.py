@@ -88,7 +88,10 @@ class ARSConfig:
 
 @dataclass(frozen=True)
 class ABSConfig:
-    """ABS: the advantage mean function and its critic ensemble (ALGORITHM §5–6, §10)."""
+    """ABS: the advantage mean function and its critic ensemble (ALGORITHM §5–6, §10).
+
+    The defaults are the CPU preset (BENCHMARKS.md gives the evidence); `abs-paper-budget`
+    restores the paper's width, batch and TD-step budget."""
 
     mode: Literal["paper", "released"] = "paper"
     """paper: as the paper describes. released: the released code's behaviour (B1: GP
@@ -106,17 +109,17 @@ class ABSConfig:
     """Dropout rate of the hidden layers."""
     critic_lr: float = 3e-4
     """Adam learning rate of the critics."""
-    batch_size: int = 256
-    """TD minibatch per critic."""
+    batch_size: int = 64
+    """TD minibatch per critic (the paper: 256)."""
     tau: float = 0.005
     """Polyak factor of the target networks."""
     target_every: int = 2
     """Polyak update every this many TD steps."""
-    td_steps_first: int = 500
+    td_steps_first: int = 200
     """TD steps of the first critic fit (the paper: 1,000)."""
-    td_steps_center: int = 1000
+    td_steps_center: int = 200
     """TD steps after each new center (the paper: 10,000)."""
-    td_steps_query: int = 100
+    td_steps_query: int = 20
     """TD steps after each query (the paper: 5,000)."""
     max_states: int = 256
     """States kept per policy for the advantage mean and R², sampled ∝ γ^t (0: all)."""

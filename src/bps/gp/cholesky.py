@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import logging
 
+import math
+
 import numpy as np
-import scipy.linalg
+from scipy.linalg import lapack
 
 from bps.errors import NumericalError
 
@@ -17,18 +19,17 @@ JITTER, MAX_TRIES = 1e-10, 6
 
 def cholesky(A: np.ndarray, what: str = "matrix") -> np.ndarray:
     """Lower Cholesky factor of the s.p.d. `A` (`n x n`), adding jitter if it is only p.s.d."""
-    if not np.all(np.isfinite(A)):
+    if not math.isfinite(A.sum()):
         raise NumericalError(f"The {what} holds NaN or inf; check the returns and options.")
-    scale = float(np.mean(np.diag(A))) or 1.0
     jitter = 0.0
     for attempt in range(MAX_TRIES + 1):
         try:
-            L = scipy.linalg.cholesky(A + jitter * np.eye(A.shape[0]), lower=True, check_finite=False)
+            L = np.linalg.cholesky(A + jitter * np.eye(A.shape[0]) if jitter else A)
             if attempt:
                 log.debug("%s needed jitter %.1e", what, jitter)
             return L
         except np.linalg.LinAlgError:
-            jitter = scale * JITTER * 10.0**attempt
+            jitter = (float(np.mean(np.diag(A))) or 1.0) * JITTER * 10.0**attempt
     raise NumericalError(
         f"The {what} ({A.shape[0]}x{A.shape[0]}) is not positive definite even with jitter "
         f"{jitter:.1e}. Usually the data hold duplicate points with a near-zero noise bound; "
@@ -36,10 +37,15 @@ def cholesky(A: np.ndarray, what: str = "matrix") -> np.ndarray:
 
 
 def solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """A⁻¹B from the lower factor L of A."""
-    return scipy.linalg.cho_solve((L, True), B, check_finite=False)
+    """A⁻¹B from the lower factor L of A (LAPACK potrs directly: these matrices are small and
+    SciPy's wrappers cost more than the solve)."""
+    x, info = lapack.dpotrs(L, B, lower=1)
+    assert info == 0, info
+    return x
 
 
 def half_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
     """L⁻¹B (so that (L⁻¹B)ᵀ(L⁻¹B) = BᵀA⁻¹B)."""
-    return scipy.linalg.solve_triangular(L, B, lower=True, check_finite=False)
+    x, info = lapack.dtrtrs(L, B, lower=1)
+    assert info == 0, info
+    return x

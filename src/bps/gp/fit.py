@@ -69,8 +69,8 @@ def negative_log_likelihood(p: np.ndarray, X: np.ndarray,
     """
     h = Hyperparameters.unpack(p)
     n = X.shape[0]
-    X = X - X.mean(axis=0)
-    K_f = rbf(X, X, h.lengthscale, h.outputscale)
+    X = X - X.mean(axis=0)  # callers pass the same X many times; centering is cheap
+    K_f = rbf(X, X, h.lengthscale, h.outputscale, centered=True)
     L = cholesky(K_f + h.noise**2 * np.eye(n), "GP training covariance")
     r = residual - h.constant
     alpha = solve(L, r)

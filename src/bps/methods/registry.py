@@ -38,8 +38,9 @@ def _ars_original(config: Config, preset: TaskPreset) -> Config:
     return config.replace(env=env, ars=preset.ars_original or preset.ars)
 
 
-PAPER_TD_BUDGET: dict[str, Any] = {"hidden": 256, "td_steps_first": 1000, "td_steps_center": 10_000,
-                   "td_steps_query": 5000, "max_states": 0}
+PAPER_TD_BUDGET: dict[str, Any] = {"hidden": 256, "batch_size": 256, "td_steps_first": 1000,
+                                   "td_steps_center": 10_000, "td_steps_query": 5000,
+                                   "max_states": 0}
 """The paper's critic budget and width, with every visited state in the mean."""
 
 ABS_VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
