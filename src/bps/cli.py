@@ -20,6 +20,9 @@ commands:
   list                        methods, tasks and presets
   evaluate RUN_DIR            fresh episodes of a run's final and best policy
   plot RUN_DIR...             learning curves (mean ± 68% band over seeds) as PNG
+  sweep --methods ... --tasks ... --seeds N --out DIR [-- run options]
+                              a grid of runs on a local pool or a Ray cluster (resumable)
+  report DIR [--out DIR]      results table (Markdown, CSV) and figures from run folders
 """
 
 
@@ -55,7 +58,7 @@ def _run(argv: list[str]) -> None:
 class _Progress:
     """A rich progress bar over learning episodes, with the best return and the ETA."""
 
-    def __init__(self, config: Config, enabled: bool) -> None:
+    def __init__(self, config: Config | None, enabled: bool) -> None:
         self.config, self.enabled = config, enabled
         self.bar: Any = None
 
@@ -76,8 +79,18 @@ class _Progress:
             self.bar.__enter__()
         return self
 
-    def start(self, done: int) -> None:
+    def start_sweep(self, runs: int, episodes: int) -> None:
         if self.bar is not None:
+            self.runs = runs
+            self.task = self.bar.add_task(f"sweep of {runs} runs", total=episodes, best="–")
+
+    def update_sweep(self, episodes: int, ended: int, failed: int) -> None:
+        if self.bar is not None:
+            self.bar.update(self.task, completed=episodes,
+                            best=f"– · {ended}/{self.runs} runs ended, {failed} failed")
+
+    def start(self, done: int) -> None:
+        if self.bar is not None and self.config is not None:
             self.task = self.bar.add_task(f"{self.config.method} {self.config.task}",
                                           total=self.config.run.episodes, completed=done, best="–")
 
@@ -146,7 +159,80 @@ def _plot(argv: list[str]) -> None:
     print(f"wrote {path}")
 
 
-COMMANDS = {"run": _run, "list": _list, "evaluate": _evaluate, "plot": _plot}
+@dataclass(frozen=True)
+class SweepArgs:
+    methods: list[str]
+    """Registered methods (see `bps list`)."""
+    tasks: list[str]
+    """Task presets or Gymnasium ids."""
+    out: Path
+    """The sweep folder; each run goes to OUT/METHOD-TASK-sSEED."""
+    seeds: int = 5
+    """Seeds 0 .. N−1 per method and task."""
+    parallel: int = 0
+    """Runs at a time on the local pool (0: one per core)."""
+    retries: int = 2
+    """Retries of a failing run (it resumes from its checkpoint) before it is reported."""
+    ray: bool = False
+    """Run each grid point as a task on the existing Ray cluster (`ray start` on the nodes)."""
+    ray_address: str | None = None
+    """Address of the Ray cluster (implies --ray)."""
+    progress: bool = True
+    """Show a progress bar."""
+
+
+def _sweep(argv: list[str]) -> None:
+    from bps.envs.evaluator import default_workers
+    from bps.presets import config_from_options
+    from bps.run.sweep import plan, progress_of, sweep
+
+    split = argv.index("--") if "--" in argv else len(argv)
+    args = tyro.cli(SweepArgs, args=argv[:split], prog="bps sweep")
+    options = argv[split + 1 :]
+    runs = plan(args.methods, args.tasks, args.seeds, args.out)
+    budgets = {r: config_from_options(r.method, r.task, options).validate().run.episodes
+               for r in runs}  # checks every method, task and option before anything starts
+    ray_init = None
+    if args.ray or args.ray_address:
+        ray_init = {"address": args.ray_address or "auto"}
+    with _Progress(None, enabled=args.progress) as bar:
+        bar.start_sweep(len(runs), sum(budgets.values()))
+
+        def on_progress(outcomes: list) -> None:
+            done, _ = progress_of(runs, budgets.__getitem__)
+            bar.update_sweep(done, len(outcomes), sum(o.status == "failed" for o in outcomes))
+
+        outcomes = sweep(runs, options, args.parallel or default_workers(), args.retries,
+                         ray_init, on_progress)
+    for o in outcomes:
+        print(f"{o.status:<9} {o.run.folder}" + (f"\n          {o.error}" if o.error else ""))
+    failed = [o for o in outcomes if o.status == "failed"]
+    if failed:
+        raise BPSError(f"{len(failed)} of {len(outcomes)} runs failed (listed above); rerun the "
+                       "same command to retry them: finished runs are skipped.")
+
+
+@dataclass(frozen=True)
+class ReportArgs:
+    run_dirs: tyro.conf.Positional[list[Path]]
+    """Sweep folders or run folders."""
+    out: Path = Path("results")
+    """Where the table and figures go."""
+
+
+def _report(argv: list[str]) -> None:
+    from bps.report import make_report
+
+    args = tyro.cli(ReportArgs, args=argv, prog="bps report")
+    report = make_report(args.run_dirs, args.out)
+    for path in report.files:
+        print(f"wrote {path}")
+    for line in report.missing:
+        print(f"missing or partial: {line}")
+
+
+COMMANDS = {"run": _run, "list": _list, "evaluate": _evaluate, "plot": _plot, "sweep": _sweep,
+            "report": _report}
 
 
 def main(argv: list[str] | None = None) -> int:

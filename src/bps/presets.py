@@ -104,3 +104,12 @@ def make_config(method: str, task: str, **run_fields: Any) -> Config:
                     run=RunConfig(episodes=preset.episodes))
     config = spec.adapt_config(config, preset)
     return config.replace(run=dataclasses.replace(config.run, **run_fields))
+
+
+def config_from_options(method: str, task: str, options: list[str]) -> Config:
+    """The paper's configuration of `method` on `task`, overridden by `bps run`-style options
+    (e.g. ["--episodes", "200", "--bo.gp-restarts", "8"])."""
+    import tyro
+
+    return tyro.cli(Config, default=make_config(method, task), args=options,
+                    prog=f"bps run {method} {task}")

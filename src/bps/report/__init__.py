@@ -1,1 +1,39 @@
-"""Learning curves, tables and figures from run folders."""
+"""Learning curves, tables and figures from run folders alone (`bps report`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import NamedTuple
+
+from bps.errors import BPSError
+from bps.report.curves import find_runs, plot_learning_curves
+from bps.report.figures import plot_ablation, plot_r_squared
+from bps.report.table import build_rows, write_table
+
+
+class Report(NamedTuple):
+    files: list[Path]
+    missing: list[str]
+    """Runs without any logged iteration, and runs stopped well before their budget."""
+
+
+def make_report(folders: list[Path], out: Path) -> Report:
+    runs = find_runs(folders)
+    if not runs:
+        raise BPSError(f"No run folders under {', '.join(map(str, folders))}: expected folders "
+                       "written by `bps run` or `bps sweep` (with config.json).")
+    missing = [f"{r.folder.name}: no iteration logged" for r in runs if not r.rows]
+    missing += [f"{r.folder.name}: stopped at {r.rows[-1]['episodes']} of {r.budget} episodes"
+                for r in runs if r.rows and r.rows[-1]["episodes"] < r.budget - r.budget // 20]
+    files = list(write_table(build_rows(runs), out))
+    logged = [r for r in runs if r.rows]
+    if logged:
+        files.append(plot_learning_curves(logged, out / "curves.png"))
+    for path in (plot_ablation(logged, out / "ablation.png"),
+                 plot_r_squared(logged, out / "r_squared.png")):
+        if path is not None:
+            files.append(path)
+    if missing:
+        (out / "missing.txt").write_text("\n".join(missing) + "\n")
+        files.append(out / "missing.txt")
+    return Report(files, missing)

@@ -140,6 +140,7 @@ class Runner:
     def run(self) -> RunState:
         if not self.state.records:
             write_config(self.folder, self.config)
+            save_checkpoint(self.folder, self.state)  # a folder with a config is resumable
         writer = MetricsWriter(self.folder, keep=self.state.records)
         previous = {}
         if threading.current_thread() is threading.main_thread():

@@ -1,0 +1,65 @@
+"""The paper's other figures from run folders: the Fig. 4 ablation and the Fig. 2 R² panels."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from bps.report.curves import RunData, band, plot_learning_curves, step_curve
+
+ABLATION = ("abs", "abs-single", "abs-average", "abs-softmax", "abs-average-reset")
+
+
+def plot_ablation(runs: list[RunData], out: Path) -> Path | None:
+    """Fig. 4: the ablation arms on the tasks where they ran (discounted best-so-far)."""
+    arms = [r for r in runs if r.method in ABLATION]
+    tasks_with_arms = {r.task for r in arms if r.method != "abs"}
+    arms = [r for r in arms if r.task in tasks_with_arms]
+    if not arms:
+        return None
+    return plot_learning_curves(arms, out, (("best_objective", "best discounted scaled return"),))
+
+
+def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
+    """Fig. 2 and its appendix histograms: validation R² (aggregated mean on the window) and
+    test R² (on fresh re-evaluations of the queries) over episodes, and their distributions."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = (("critics/r2_aggregate", "validation R²"), ("critics/test_r2", "test R²"))
+    by_task: dict[str, list[RunData]] = defaultdict(list)
+    for r in runs:
+        if r.method.startswith("abs") and r.rows and keys[0][0] in r.rows[-1]:
+            by_task[r.task].append(r)
+    if not by_task:
+        return None
+    tasks = sorted(by_task)
+    fig, axes = plt.subplots(2, len(tasks), figsize=(4.5 * len(tasks), 6.4), squeeze=False)
+    for j, task in enumerate(tasks):
+        group = by_task[task]
+        budget = max(r.budget for r in group)
+        grid = np.linspace(0, budget, 100)
+        for key, label in keys:
+            rows = [[x for x in r.rows if key in x] for r in group]
+            curves = np.stack([step_curve(rs, key, grid) for rs in rows if rs])
+            mean, sem = band(np.clip(curves, -1.0, 1.0))
+            (line,) = axes[0][j].plot(grid, mean, label=label)
+            axes[0][j].fill_between(grid, mean - sem, mean + sem, color=line.get_color(), alpha=0.25)
+            values = np.clip([x[key] for rs in rows for x in rs], -1.0, 1.0)
+            axes[1][j].hist(values, bins=30, range=(-1, 1), alpha=0.5,
+                            label=f"{label} (median {np.median(values):.2f})")
+        axes[0][j].set(title=f"{task} ({len(group)} runs)", xlabel="learning episodes",
+                       ylabel="R² (clipped to [−1, 1])", ylim=(-1.05, 1.05))
+        axes[1][j].set(xlabel="R² (clipped to [−1, 1])", ylabel="iterations")
+        for ax in axes[:, j]:
+            ax.legend(fontsize=8)
+            ax.grid(alpha=0.3)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

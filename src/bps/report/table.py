@@ -1,0 +1,95 @@
+"""The results table: best return at the budget and at fractions of it, per method × task."""
+
+from __future__ import annotations
+
+import csv
+from collections import defaultdict
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from bps.report.curves import RunData, step_curve
+
+FRACTIONS = (0.25, 0.5, 1.0)
+PAPER = {("mpd", "inverted-pendulum"): 1000.0, ("abs", "inverted-pendulum"): 957.8,
+         ("ars", "inverted-pendulum"): 935.8}
+"""The paper's only exact numbers (ALGORITHM.md §9): undiscounted best at ~1,000 episodes, 5-seed
+means on InvertedPendulum."""
+
+
+class Cell(NamedTuple):
+    mean: float
+    sem: float
+    n: int
+
+    def text(self, digits: int) -> str:
+        if self.n == 0:
+            return "–"
+        return f"{self.mean:.{digits}f} ± {self.sem:.{digits}f}"
+
+
+def summarize(values: list[float]) -> Cell:
+    v = np.array([x for x in values if np.isfinite(x)])
+    if len(v) == 0:
+        return Cell(float("nan"), float("nan"), 0)
+    return Cell(float(v.mean()), float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else 0.0, len(v))
+
+
+class Row(NamedTuple):
+    method: str
+    task: str
+    budget: int
+    seeds: int
+    partial: int
+    undiscounted: list[Cell]
+    discounted: list[Cell]
+    center: Cell
+    paper: float | None
+
+
+def build_rows(runs: list[RunData]) -> list[Row]:
+    groups: dict[tuple[str, str], list[RunData]] = defaultdict(list)
+    for r in runs:
+        groups[(r.method, r.task)].append(r)
+    rows = []
+    for (method, task), group in sorted(groups.items()):
+        budget = max(r.budget for r in group)
+        logged = [r for r in group if r.rows]
+        partial = sum(1 for r in logged if r.rows[-1]["episodes"] < r.budget - r.budget // 20)
+        cells = {}
+        for key in ("best_return", "best_objective"):
+            cells[key] = [summarize([float(step_curve(r.rows, key, np.array([f * budget]))[0])
+                                     for r in logged]) for f in FRACTIONS]
+        center = summarize([r.rows[-1]["center_return"] for r in logged])
+        rows.append(Row(method, task, budget, len(logged), partial, cells["best_return"],
+                        cells["best_objective"], center, PAPER.get((method, task))))
+    return rows
+
+
+def write_table(rows: list[Row], out: Path) -> tuple[Path, Path]:
+    """Markdown and CSV tables; returns their paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    heads = [f"{f:.0%}" for f in FRACTIONS]
+    md = ["| method | task | budget | seeds | best return " + " | ".join(heads)
+          + " | best discounted " + " | ".join(heads) + " | final center return | paper |",
+          "|" + "---|" * (6 + 2 * len(FRACTIONS)) + ""]
+    for r in rows:
+        note = f" ({r.partial} partial)" if r.partial else ""
+        md.append(f"| {r.method} | {r.task} | {r.budget} | {r.seeds}{note} | "
+                  + " | ".join(c.text(1) for c in r.undiscounted) + " | "
+                  + " | ".join(c.text(3) for c in r.discounted) + f" | {r.center.text(1)} | "
+                  + (f"{r.paper:.1f}" if r.paper is not None else "–") + " |")
+    md_path, csv_path = out / "table.md", out / "table.csv"
+    md_path.write_text("\n".join(md) + "\n")
+    with csv_path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["method", "task", "budget", "seeds", "partial", "metric", "fraction", "mean",
+                    "sem", "n", "paper"])
+        for r in rows:
+            for metric, cells in (("best_return", r.undiscounted), ("best_objective", r.discounted)):
+                for frac, c in zip(FRACTIONS, cells, strict=True):
+                    paper = r.paper if metric == "best_return" and frac == 1.0 else None
+                    w.writerow([r.method, r.task, r.budget, r.seeds, r.partial, metric, frac,
+                                c.mean, c.sem, c.n, "" if paper is None else paper])
+    return md_path, csv_path

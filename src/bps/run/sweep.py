@@ -1,0 +1,193 @@
+"""Sweeps: a grid of independent runs on a local process pool or a Ray cluster.
+
+Every run lives in OUT/METHOD-TASK-sSEED. Finished runs are skipped, unfinished ones resume
+from their checkpoints, so rerunning the same sweep after a crash, a killed worker or a lost
+node completes it with nothing recomputed. A failing run is retried `retries` times; if it
+keeps failing it is reported with its error while the others go on.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import traceback
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from bps.errors import BPSError
+from bps.run.checkpoint import CHECKPOINT_FILE
+from bps.run.records import read_metrics
+
+log = logging.getLogger(__name__)
+FINISHED = "final_policy.npz"
+
+
+class SweepRun(NamedTuple):
+    method: str
+    task: str
+    seed: int
+    folder: Path
+
+
+class RunOutcome(NamedTuple):
+    run: SweepRun
+    status: str  # "finished", "skipped" (was finished before) or "failed"
+    error: str = ""
+    attempts: int = 0
+
+
+def plan(methods: list[str], tasks: list[str], seeds: int, out: Path) -> list[SweepRun]:
+    return [SweepRun(m, t, s, out / f"{m}-{t}-s{s}") for m in methods for t in tasks
+            for s in range(seeds)]
+
+
+def is_finished(folder: Path) -> bool:
+    return (folder / FINISHED).exists()
+
+
+def execute(run: SweepRun, options: list[str]) -> str:
+    """Run (or resume) one grid point to its budget, in this process; returns its folder."""
+    from bps.presets import config_from_options
+    from bps.run.runner import Runner
+
+    if is_finished(run.folder):
+        return str(run.folder)
+    if run.folder.exists() and not (run.folder / CHECKPOINT_FILE).exists():
+        shutil.rmtree(run.folder)  # killed before its first checkpoint: nothing to keep
+    config = config_from_options(run.method, run.task, [
+        *options, "--seed", str(run.seed), "--out", str(run.folder), "--workers", "1"])
+    Runner(config, resume=(run.folder / CHECKPOINT_FILE).exists()).run()
+    return str(run.folder)
+
+
+def _execute_catching(run: SweepRun, options: list[str]) -> str | None:
+    """`execute`, with its error as text (pools must not lose which run failed, and why)."""
+    try:
+        execute(run, options)
+        return None
+    except Exception as e:  # any failure of one run must not stop the sweep
+        detail = str(e) if isinstance(e, BPSError) else traceback.format_exc(limit=5)
+        return f"{type(e).__name__}: {detail}"
+
+
+def progress_of(runs: list[SweepRun], budget: Callable[[SweepRun], int]) -> tuple[int, int]:
+    """Episodes done so far and in all, read from the run folders."""
+    done = total = 0
+    for run in runs:
+        rows = read_metrics(run.folder)
+        done += rows[-1]["episodes"] if rows else 0
+        total += budget(run)
+    return done, total
+
+
+def sweep(runs: list[SweepRun], options: list[str], parallel: int = 2, retries: int = 2,
+          ray_init: dict[str, Any] | None = None,
+          on_progress: Callable[[list[RunOutcome]], None] | None = None,
+          poll_seconds: float = 2.0) -> list[RunOutcome]:
+    """Complete every run of the grid; returns one outcome per run, in grid order.
+
+    `ray_init` (e.g. {"address": "auto"} or {"num_cpus": 2}) runs each grid point as a Ray task;
+    otherwise a local pool of `parallel` processes does. `on_progress` is called every
+    `poll_seconds` with the outcomes so far (the run folders tell the episodes done).
+    """
+    outcomes: dict[SweepRun, RunOutcome] = {
+        r: RunOutcome(r, "skipped") for r in runs if is_finished(r.folder)}
+    backend: _Backend = _RayBackend(ray_init) if ray_init is not None else _PoolBackend(parallel)
+    attempts: dict[SweepRun, int] = {}
+    pending: dict[Any, SweepRun] = {}
+
+    def start(run: SweepRun) -> None:
+        attempts[run] = attempts.get(run, 0) + 1
+        pending[backend.submit(run, options)] = run
+
+    try:
+        for run in runs:
+            if run not in outcomes:
+                start(run)
+        while pending:
+            for handle, error in backend.collect(list(pending), poll_seconds):
+                run = pending.pop(handle)
+                if error is None:
+                    outcomes[run] = RunOutcome(run, "finished", attempts=attempts[run])
+                elif attempts[run] <= retries:
+                    log.warning("run %s failed (attempt %d), retrying: %s", run.folder.name,
+                                attempts[run], error)
+                    start(run)
+                else:
+                    outcomes[run] = RunOutcome(run, "failed", error, attempts[run])
+            if on_progress is not None:
+                on_progress(list(outcomes.values()))
+    finally:
+        backend.close()
+    return [outcomes[r] for r in runs]
+
+
+class _Backend:
+    def submit(self, run: SweepRun, options: list[str]) -> Any:
+        raise NotImplementedError
+
+    def collect(self, handles: list[Any], timeout: float) -> list[tuple[Any, str | None]]:
+        """Handles that completed within `timeout`, with their error (None: success)."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+
+class _PoolBackend(_Backend):
+    def __init__(self, parallel: int) -> None:
+        self.parallel = parallel
+        self.pool = ProcessPoolExecutor(max_workers=parallel, mp_context=get_context("forkserver"))
+
+    def submit(self, run: SweepRun, options: list[str]) -> Any:
+        return self.pool.submit(_execute_catching, run, options)
+
+    def collect(self, handles: list[Any], timeout: float) -> list[tuple[Any, str | None]]:
+        done, _ = wait(handles, timeout=timeout, return_when=FIRST_COMPLETED)
+        out = []
+        for f in done:
+            try:
+                out.append((f, f.result()))
+            except Exception as e:  # a worker process that died (killed, out of memory)
+                out.append((f, f"{type(e).__name__}: {e}"))
+                self._renew_if_broken()
+        return out
+
+    def _renew_if_broken(self) -> None:
+        """A killed worker breaks the whole pool: start a fresh one for the retries."""
+        if getattr(self.pool, "_broken", False):
+            self.pool.shutdown(wait=False, cancel_futures=True)
+            self.pool = ProcessPoolExecutor(max_workers=self.parallel,
+                                            mp_context=get_context("forkserver"))
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class _RayBackend(_Backend):
+    def __init__(self, init: dict[str, Any]) -> None:
+        try:
+            import ray
+        except ImportError as e:
+            raise BPSError("Ray is not installed. Install the extra (pip install -e '.[ray]'), "
+                           "or drop --ray to use the local process pool.") from e
+        self.ray = ray
+        if not ray.is_initialized():
+            ray.init(**init, log_to_driver=False)
+        self.remote = ray.remote(num_cpus=1, max_retries=0)(_execute_catching)
+
+    def submit(self, run: SweepRun, options: list[str]) -> Any:
+        return self.remote.remote(run, options)
+
+    def collect(self, handles: list[Any], timeout: float) -> list[tuple[Any, str | None]]:
+        done, _ = self.ray.wait(handles, num_returns=1, timeout=timeout)
+        out = []
+        for ref in done:
+            try:
+                out.append((ref, self.ray.get(ref)))
+            except Exception as e:  # a lost node or a killed worker: retried like a failure
+                out.append((ref, f"{type(e).__name__}: {e}"))
+        return out

@@ -1,0 +1,91 @@
+"""Sweeps: Ray equals the local pool, an interrupted sweep completes to the same table, and the
+report copes with missing and partial runs."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from bps.report import make_report
+from bps.run.records import read_metrics
+from bps.run.sweep import plan, sweep
+from tests.run.tiny import strip_times
+
+OPTIONS = ["--episodes", "30", "--bo.window", "6", "--bo.queries", "2", "--bo.gp-restarts", "4",
+           "--bo.acquisition-restarts", "4", "--env.max-episode-steps", "50", "--eval-episodes", "1",
+           "--checkpoint-every", "1", "--abs.hidden", "16", "--abs.td-steps-first", "20",
+           "--abs.td-steps-center", "20", "--abs.td-steps-query", "5", "--abs.max-states", "32"]
+GRID = (["mpd", "ars"], ["inverted-pendulum"], 2)
+
+
+def metrics_of(runs):
+    return {r.folder.name: strip_times(read_metrics(r.folder)) for r in runs}
+
+
+def test_ray_sweep_equals_local_pool(tmp_path):
+    ray = pytest.importorskip("ray")
+    local = plan(*GRID, tmp_path / "local")
+    assert all(o.status == "finished" for o in sweep(local, OPTIONS, parallel=2))
+    remote = plan(*GRID, tmp_path / "ray")
+    try:
+        outcomes = sweep(remote, OPTIONS, ray_init={"num_cpus": 2, "include_dashboard": False})
+    finally:
+        ray.shutdown()
+    assert all(o.status == "finished" for o in outcomes)
+    assert metrics_of(local) == metrics_of(remote)
+    assert all(rows for rows in metrics_of(local).values())
+
+
+def test_finished_runs_are_skipped_and_a_failing_run_is_reported(tmp_path):
+    runs = plan(["ars"], ["inverted-pendulum", "CartPole-v1"], 1, tmp_path)
+    outcomes = sweep(runs, OPTIONS, parallel=2, retries=1)
+    assert [o.status for o in outcomes] == ["finished", "failed"]
+    assert "Box action space" in outcomes[1].error and outcomes[1].attempts == 2
+    again = sweep(runs[:1], OPTIONS, parallel=1)
+    assert again[0].status == "skipped"
+
+
+def bps_sweep(out):
+    return [sys.executable, "-m", "bps.cli", "sweep", "--methods", "mpd", "abs", "--tasks",
+            "inverted-pendulum", "--seeds", "2", "--out", str(out), "--parallel", "2",
+            "--no-progress", "--", *OPTIONS]
+
+
+def test_a_sweep_killed_part_way_and_rerun_gives_the_same_table(tmp_path):
+    subprocess.run(bps_sweep(tmp_path / "whole"), check=True, capture_output=True, timeout=600)
+    proc = subprocess.Popen(bps_sweep(tmp_path / "cut"), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline:  # kill it once some run has logged a few iterations
+        rows = [read_metrics(p) for p in (tmp_path / "cut").glob("*-s*")]
+        if any(len(r) >= 2 for r in rows):
+            break
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not all((p / "final_policy.npz").exists() for p in (tmp_path / "cut").glob("*-s*"))
+    subprocess.run(bps_sweep(tmp_path / "cut"), check=True, capture_output=True, timeout=600)
+    make_report([tmp_path / "whole"], tmp_path / "report-whole")
+    make_report([tmp_path / "cut"], tmp_path / "report-cut")
+    assert (tmp_path / "report-whole/table.md").read_text() == \
+        (tmp_path / "report-cut/table.md").read_text()
+    for name in ("mpd-inverted-pendulum-s0", "abs-inverted-pendulum-s1"):
+        assert strip_times(read_metrics(tmp_path / "whole" / name)) == \
+            strip_times(read_metrics(tmp_path / "cut" / name))
+
+
+def test_report_says_what_is_missing(tmp_path):
+    runs = plan(["ars"], ["inverted-pendulum"], 3, tmp_path / "sweep")
+    sweep(runs, OPTIONS, parallel=2)
+    (runs[1].folder / "metrics.jsonl").write_text("")  # a run that logged nothing
+    lines = (runs[2].folder / "metrics.jsonl").read_text().splitlines()
+    (runs[2].folder / "metrics.jsonl").write_text("\n".join(lines[:2]) + "\n")  # stopped early
+    report = make_report([tmp_path / "sweep"], tmp_path / "out")
+    assert any("ars-inverted-pendulum-s1: no iteration logged" in m for m in report.missing)
+    assert any("ars-inverted-pendulum-s2: stopped at" in m for m in report.missing)
+    table = (tmp_path / "out/table.md").read_text()
+    assert "| ars | inverted-pendulum | 30 | 2 (1 partial) |" in table
+    assert (tmp_path / "out/curves.png").exists() and (tmp_path / "out/table.csv").exists()
