@@ -218,13 +218,15 @@ class ReportArgs:
     """Sweep folders or run folders."""
     out: Path = Path("results")
     """Where the table and figures go."""
+    landscape: bool = True
+    """Also draw Fig. 1, the acquisition landscape on Pendulum (runs a short ABS, ~1 minute)."""
 
 
 def _report(argv: list[str]) -> None:
     from bps.report import make_report
 
     args = tyro.cli(ReportArgs, args=argv, prog="bps report")
-    report = make_report(args.run_dirs, args.out)
+    report = make_report(args.run_dirs, args.out, args.landscape)
     for path in report.files:
         print(f"wrote {path}")
     for line in report.missing:

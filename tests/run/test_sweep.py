@@ -89,3 +89,10 @@ def test_report_says_what_is_missing(tmp_path):
     table = (tmp_path / "out/table.md").read_text()
     assert "| ars | inverted-pendulum | 30 | 2 (1 partial) |" in table
     assert (tmp_path / "out/curves.png").exists() and (tmp_path / "out/table.csv").exists()
+
+
+def test_landscape_figure(tmp_path):
+    from bps.report.landscape import plot_landscape
+
+    path = plot_landscape(tmp_path / "landscape.png")
+    assert path.read_bytes()[:4] == b"\x89PNG"

@@ -17,7 +17,9 @@ class Report(NamedTuple):
     """Runs without any logged iteration, and runs stopped well before their budget."""
 
 
-def make_report(folders: list[Path], out: Path) -> Report:
+def make_report(folders: list[Path], out: Path, landscape: bool = False) -> Report:
+    """Table, curves, ablation and R² figures from the run folders; with `landscape`, also
+    Fig. 1 (it runs its own short ABS on Pendulum, about a minute)."""
     runs = find_runs(folders)
     if not runs:
         raise BPSError(f"No run folders under {', '.join(map(str, folders))}: expected folders "
@@ -33,6 +35,10 @@ def make_report(folders: list[Path], out: Path) -> Report:
                  plot_r_squared(logged, out / "r_squared.png")):
         if path is not None:
             files.append(path)
+    if landscape:
+        from bps.report.landscape import plot_landscape
+
+        files.append(plot_landscape(out / "landscape.png"))
     if missing:
         (out / "missing.txt").write_text("\n".join(missing) + "\n")
         files.append(out / "missing.txt")
