@@ -91,6 +91,13 @@ def plot_learning_curves(runs: list[RunData], out: Path,
             ax.set_title(task)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
+    return save_figure(fig, out)
+
+
+def save_figure(fig: Any, out: Path) -> Path:
+    """Lay out, write as PNG and close a matplotlib figure."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)

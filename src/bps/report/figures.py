@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bps.report.curves import RunData, band, plot_learning_curves, step_curve
+from bps.report.curves import RunData, band, plot_learning_curves, save_figure, step_curve
 
 ABLATION = ("abs", "abs-single", "abs-average", "abs-softmax", "abs-average-reset")
 
@@ -58,8 +58,4 @@ def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
         for ax in axes[:, j]:
             ax.legend(fontsize=8)
             ax.grid(alpha=0.3)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)

@@ -18,6 +18,7 @@ import bps.envs.pendulum2d as pendulum2d
 from bps.acquisition import MPDAcquisition, maximize_in_box
 from bps.methods.abs import ABS
 from bps.presets import make_config
+from bps.report.curves import save_figure
 from bps.run.runner import Runner
 
 
@@ -67,8 +68,4 @@ def plot_landscape(out: Path, seed: int = 0) -> Path:
     ax.set(xlabel="weight on sin θ", ylabel="weight on θ̇",
            title="ABS on Pendulum, 2-parameter policy")
     ax.legend(fontsize=7, loc="lower left")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
