@@ -17,7 +17,7 @@ install: $(STAMP)
 
 demo: $(STAMP)
 	rm -rf runs/demo
-	$(BIN)/bps run mpd inverted-pendulum --out runs/demo
+	$(BIN)/bps run abs inverted-pendulum --episodes 400 --out runs/demo
 	$(BIN)/bps plot runs/demo --out runs/demo/curves.png
 	@echo "learning curves written to runs/demo/curves.png"
 
