@@ -93,9 +93,12 @@ class LocalBO(Method):
         self.observe(request_role, thetas, episodes)
         if request_role != "center":
             self.query_states.extend(episodes)
+        if request_role == "center" and self.iteration == 0:
+            self.phase = "design"  # no GP on θ₀ alone: the design comes first
+            return {}
         self.gp = self._fit_gp()
         if request_role == "center":
-            self.phase = "design" if self.iteration == 0 else "query"
+            self.phase = "query"
             return {}
         if request_role == "query":
             self.queries_done += 1
