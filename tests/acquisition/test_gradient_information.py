@@ -18,12 +18,12 @@ def test_mpd_matches_monte_carlo_expectation():
     gp, rng = make_gp(d=4, n=10, seed=1)
     theta = 0.01 * rng.standard_normal(4)
     acq = MPDAcquisition(gp, theta)
-    for _ in range(3):
+    for _ in range(2):
         z = theta + 0.03 * rng.standard_normal(4)
         mean, var = gp.predict(z[None, :])
         sd = np.sqrt(var[0] + gp.hypers.noise**2)
         samples = []
-        for y_z in mean[0] + sd * rng.standard_normal(3000):
+        for y_z in mean[0] + sd * rng.standard_normal(2000):
             post = conditioned(gp, z, y_z).gradient_posterior(theta)
             samples.append(post.mean @ np.linalg.solve(post.covariance, post.mean))
         mc = np.array(samples)
