@@ -127,8 +127,9 @@ class ABSConfig:
     """Replay buffer capacity (transitions)."""
     step_lr: float = 0.0025
     """ABS step Δ = lr·Σ′⁻¹μ′, capped so that mean|Δ| ≤ the upper lengthscale bound."""
-    threads: int = 0
-    """Torch threads for critic work (0: torch's default)."""
+    threads: int = 1
+    """Torch threads for critic work (0: torch's default). One is as fast at the CPU preset's
+    size and never thrashes when runs share the cores (BENCHMARKS.md)."""
 
 
 @dataclass(frozen=True)
