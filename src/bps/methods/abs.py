@@ -9,6 +9,8 @@ their Adam states are reset and the worst one is re-initialized if its R² < 0.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import torch
@@ -24,9 +26,21 @@ from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.gp.means import MeanFunction
 from bps.gp.model import GradientGP
-from bps.methods.base import Metrics, mean_objective
+from bps.methods.base import Metrics, Request, mean_objective
 from bps.methods.local_bo import LocalBO
 from bps.policies.linear import LinearPolicy
+
+
+@contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """Torch's intra-op threads for the critic work of one call (0: leave torch's setting)."""
+    previous = torch.get_num_threads()
+    if threads > 0:
+        torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
 
 
 class ABS(LocalBO):
@@ -49,6 +63,14 @@ class ABS(LocalBO):
         self.weights = aggregation_weights(self.r2, self.aggregation)
         self.mean: AdvantageMean | None = None
         self.iteration_mean: AdvantageMean | None = None  # m_θ of the last finished iteration
+
+    def ask(self) -> Request:
+        with torch_threads(self.config.abs.threads):
+            return super().ask()
+
+    def tell(self, episodes: list[list[Episode]]) -> Metrics:
+        with torch_threads(self.config.abs.threads):
+            return super().tell(episodes)
 
     @property
     def fits_on_mean_average(self) -> bool:
@@ -104,16 +126,10 @@ class ABS(LocalBO):
     def _train(self, steps: int) -> None:
         a, env = self.config.abs, self.config.env
         start = time.perf_counter()
-        threads = torch.get_num_threads()
-        if a.threads > 0:
-            torch.set_num_threads(a.threads)
-        try:
-            loss = self.ensemble.train(
-                steps, self.buffer, self.theta.reshape(self.spec.act_dim, self.spec.obs_dim),
-                self.normalizer.shift, self.normalizer.std, env.reward_scale, env.gamma,
-                a.batch_size, a.tau, a.target_every, self.rng)
-        finally:
-            torch.set_num_threads(threads)
+        loss = self.ensemble.train(
+            steps, self.buffer, self.theta.reshape(self.spec.act_dim, self.spec.obs_dim),
+            self.normalizer.shift, self.normalizer.std, env.reward_scale, env.gamma,
+            a.batch_size, a.tau, a.target_every, self.rng)
         self.metrics["critics/loss"] = loss
         self.metrics["critics/td_steps"] = self.metrics.get("critics/td_steps", 0) + steps
         self._add_time("time/critic_training", start)
