@@ -66,3 +66,15 @@ def test_resume_equals_uninterrupted(tmp_path, monkeypatch, method, tells):
     assert strip_times(read_metrics(tmp_path / "cut")) == strip_times(read_metrics(tmp_path / "full"))
     np.testing.assert_array_equal(resumed.method.theta, full.method.theta)
     assert resumed.episodes == full.episodes
+
+
+def test_a_run_folder_in_use_is_refused(tmp_path):
+    from bps.errors import CheckpointError
+    from bps.run.runner import run_lock
+
+    runner = Runner(tiny_config("ars", tmp_path / "r", episodes=12))
+    runner.run()
+    again = Runner(tiny_config("ars", tmp_path / "r", episodes=12), resume=True)
+    with run_lock(tmp_path / "r"), pytest.raises(CheckpointError, match="in use by another"):
+        again.run()
+    assert again.run().finished  # once the other process is gone, it can go on

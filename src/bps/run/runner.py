@@ -9,12 +9,14 @@ object per iteration.
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import logging
 import shutil
 import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,6 +38,7 @@ from bps.run.records import METRICS_FILE, MetricsWriter, read_config, write_conf
 log = logging.getLogger(__name__)
 
 Record = dict[str, Any]
+LOCK_FILE = ".lock"
 RESUMABLE_CHANGES = {"episodes", "workers", "out", "checkpoint_every"}
 """RunConfig fields that may differ on --resume (they do not change the numbers)."""
 
@@ -90,6 +93,22 @@ def prepare_folder(folder: Path, resume: bool) -> bool:
     return created
 
 
+@contextmanager
+def run_lock(folder: Path) -> Iterator[None]:
+    """One process at a time per run folder: two writers would interleave metrics.jsonl."""
+    with (folder / LOCK_FILE).open("a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError as e:
+            raise CheckpointError(
+                f"The run folder {folder} is in use by another BPS process. Wait for it to "
+                "finish (or stop it), or use another --out.") from e
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 def _check_resume_config(stored: Config, given: Config) -> Config:
     diffs = []
     for section in dataclasses.fields(stored):
@@ -138,6 +157,10 @@ class Runner:
 
     # --- the loop ------------------------------------------------------------------------
     def run(self) -> RunState:
+        with run_lock(self.folder):
+            return self._run_locked()
+
+    def _run_locked(self) -> RunState:
         if not self.state.records:
             write_config(self.folder, self.config)
             save_checkpoint(self.folder, self.state)  # a folder with a config is resumable
