@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections import defaultdict
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -47,7 +48,8 @@ def step_curve(rows: list[dict[str, Any]], key: str, grid: np.ndarray) -> np.nda
 
 def band(curves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Mean and standard error over seeds (rows): the 68% band of a normal mean."""
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # grid points before a run's first record
         mean = np.nanmean(curves, axis=0)
         n = np.sum(np.isfinite(curves), axis=0)
         sem = np.nanstd(curves, axis=0, ddof=1) / np.sqrt(np.maximum(n, 1)) if len(curves) > 1 \

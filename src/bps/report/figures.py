@@ -33,7 +33,7 @@ def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
     keys = (("critics/r2_aggregate", "validation R²"), ("critics/test_r2", "test R²"))
     by_task: dict[str, list[RunData]] = defaultdict(list)
     for r in runs:
-        if r.method.startswith("abs") and r.rows and keys[0][0] in r.rows[-1]:
+        if r.method.startswith("abs") and any(keys[0][0] in x for x in r.rows):
             by_task[r.task].append(r)
     if not by_task:
         return None
