@@ -184,7 +184,7 @@ class SweepArgs:
 def _sweep(argv: list[str]) -> None:
     from bps.envs.evaluator import default_workers
     from bps.presets import config_from_options
-    from bps.run.sweep import plan, progress_of, sweep
+    from bps.run.sweep import episodes_done, plan, sweep
 
     split = argv.index("--") if "--" in argv else len(argv)
     args = tyro.cli(SweepArgs, args=argv[:split], prog="bps sweep")
@@ -199,8 +199,7 @@ def _sweep(argv: list[str]) -> None:
         bar.start_sweep(len(runs), sum(budgets.values()))
 
         def on_progress(outcomes: list) -> None:
-            done, _ = progress_of(runs, budgets.__getitem__)
-            bar.update_sweep(done, len(outcomes), sum(o.status == "failed" for o in outcomes))
+            bar.update_sweep(episodes_done(runs), len(outcomes), sum(o.status == "failed" for o in outcomes))
 
         outcomes = sweep(runs, options, args.parallel or default_workers(), args.retries,
                          ray_init, on_progress)

@@ -102,7 +102,7 @@ def make_config(method: str, task: str, **run_fields: Any) -> Config:
         center_rollouts=preset.center_rollouts, lengthscale_bounds=preset.lengthscale_bounds)
     config = Config(method=method, task=task, env=env, bo=bo, ars=preset.ars,
                     run=RunConfig(episodes=preset.episodes))
-    config = spec.adapt_config(config, preset)
+    config = spec.adapt(config, preset)
     return config.replace(run=dataclasses.replace(config.run, **run_fields))
 
 

@@ -20,9 +20,6 @@ class MethodSpec(NamedTuple):
     factory: Callable[[], type[Method]]
     adapt: Callable[[Config, TaskPreset], Config]
 
-    def adapt_config(self, config: Config, preset: TaskPreset) -> Config:
-        return self.adapt(config, preset)
-
     def build(self, config: Config, spec, seed: int) -> Method:  # type: ignore[no-untyped-def]
         return self.factory()(config, spec, seed)
 

@@ -54,10 +54,6 @@ class LinearPolicy:
             return lambda obs: np.tanh(W @ obs + c)
         return lambda obs: mid + half * np.tanh(W @ obs + c)
 
-    def with_theta(self, theta: np.ndarray) -> LinearPolicy:
-        return LinearPolicy(np.asarray(theta, dtype=np.float64), self.normalizer,
-                            self.action_low, self.action_high)
-
     def save(self, path: str | Path, **metadata: str) -> None:
         """Write the policy, its normalizer and metadata (such as the env id) to a `.npz`."""
         arrays: dict[str, Any] = {f"meta_{k}": np.array(v) for k, v in metadata.items()}

@@ -73,14 +73,9 @@ def _execute_catching(run: SweepRun, options: list[str]) -> str | None:
         return f"{type(e).__name__}: {detail}"
 
 
-def progress_of(runs: list[SweepRun], budget: Callable[[SweepRun], int]) -> tuple[int, int]:
-    """Episodes done so far and in all, read from the run folders."""
-    done = total = 0
-    for run in runs:
-        rows = read_metrics(run.folder)
-        done += rows[-1]["episodes"] if rows else 0
-        total += budget(run)
-    return done, total
+def episodes_done(runs: list[SweepRun]) -> int:
+    """Learning episodes logged so far by all runs, read from their folders."""
+    return sum(rows[-1]["episodes"] for rows in map(read_metrics, (r.folder for r in runs)) if rows)
 
 
 def sweep(runs: list[SweepRun], options: list[str], parallel: int = 2, retries: int = 2,
