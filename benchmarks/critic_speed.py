@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from functools import partial
 
 import numpy as np
 import torch
@@ -37,8 +38,9 @@ def main() -> None:
         for width in (32, 64, 128, 256):
             for batch in (64, 256):
                 ens = CriticEnsemble(args.critics, o, a, width, 0.01, 3e-4, seed=0)
-                train = lambda k: ens.train(k, buffer, W, np.zeros(o), np.ones(o), 270.0,  # noqa: E731
-                                            0.99, batch, 0.005, 2, rng)
+                train = partial(ens.train, buffer=buffer, center_W=W, shift=np.zeros(o), scale=np.ones(o),
+                                reward_scale=270.0, gamma=0.99, batch_size=batch, tau=0.005,
+                                target_every=2, rng=rng)
                 train(5)
                 start = time.perf_counter()
                 train(args.steps)

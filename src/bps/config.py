@@ -54,6 +54,9 @@ class BOConfig:
     """[a, b]: box of the ARD lengthscales ℓ_j (the kernel uses ℓ_j·√d)."""
     gp_restarts: int = 32
     """Random starts of the marginal-likelihood fit."""
+    gp_warm_start: bool = False
+    """Also start each fit from the previous fit's optimum. With `gp_restarts 8` the fits cost
+    ~1/4 and mostly reach the 32-start optimum (BENCHMARKS.md); off in the paper's protocol."""
     acquisition_restarts: int = 32
     """Random starts of the acquisition optimization."""
     acquisition_box: float = 0.1

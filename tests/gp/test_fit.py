@@ -66,3 +66,15 @@ def test_fit_is_deterministic_given_the_generator():
     a = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 8, np.random.default_rng(3))
     b = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 8, np.random.default_rng(3))
     np.testing.assert_array_equal(a.hypers.pack(), b.hypers.pack())
+
+
+def test_warm_start_is_one_more_start_and_keeps_a_found_optimum():
+    X, y, _ = data(d=8, n=20, seed=1)  # a window where single random starts miss the optimum
+    best = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 32, np.random.default_rng(0))
+    cold = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 1, np.random.default_rng(1))
+    warm = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 1, np.random.default_rng(1),
+                          warm_start=best.hypers)
+    nll = {name: negative_log_likelihood(gp.hypers.pack(), X, y)[0]
+           for name, gp in [("best", best), ("cold", cold), ("warm", warm)]}
+    assert nll["warm"] <= min(nll["cold"], nll["best"] + 1e-6)
+    assert nll["cold"] > nll["best"] + 1e-3  # one random start alone does not find it here

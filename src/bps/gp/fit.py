@@ -84,14 +84,18 @@ def negative_log_likelihood(p: np.ndarray, X: np.ndarray,
 
 
 def fit_hyperparameters(X: np.ndarray, residual: np.ndarray, bounds: HyperparameterBounds,
-                        restarts: int, rng: np.random.Generator) -> Hyperparameters:
+                        restarts: int, rng: np.random.Generator,
+                        warm_start: Hyperparameters | None = None) -> Hyperparameters:
     """Maximize the marginal likelihood by L-BFGS-B from `restarts` random starts; keep the best.
 
-    Starts are uniform in the (log-scaled) box.
+    Starts are uniform in the (log-scaled) box; `warm_start` (e.g. the previous fit's optimum)
+    is one more start, moved into the box.
     """
     d = X.shape[1]
     lo, hi = bounds.packed(d)
     starts = lo + rng.random((restarts, d + 3)) * (hi - lo)
+    if warm_start is not None and warm_start.lengthscale.shape == (d,):
+        starts = np.vstack([np.clip(warm_start.pack(), lo, hi), starts])
     result = minimize_multistart(lambda p: negative_log_likelihood(p, X, residual), starts, lo, hi,
                                  ftol=FIT_FTOL)
     return Hyperparameters.unpack(result.x)

@@ -51,16 +51,19 @@ class GradientGP:
     def fit(cls, X: np.ndarray, y: np.ndarray, mean: MeanFunction,
             lengthscale_bounds: tuple[float, float], noise_std: float, restarts: int,
             rng: np.random.Generator, floor: float = 1e-4,
-            fit_on_mean_average: bool = False) -> GradientGP:
+            fit_on_mean_average: bool = False,
+            warm_start: Hyperparameters | None = None) -> GradientGP:
         """Fit the hyperparameters on y − m(X) in their data-dependent boxes, then condition.
 
         `fit_on_mean_average` reproduces the released ABS code (B1): the fit sees y − mean(m(X)).
+        `warm_start` is an extra start of the fit besides the `restarts` random ones.
         """
         m = mean(X)
         residual = y - (m.mean() if fit_on_mean_average else m)
         bounds = HyperparameterBounds.from_data(lengthscale_bounds, float(residual.std()),
                                                 noise_std, mean.learns_constant, floor)
-        return cls(X, y, mean, fit_hyperparameters(X, residual, bounds, restarts, rng), m)
+        return cls(X, y, mean, fit_hyperparameters(X, residual, bounds, restarts, rng, warm_start),
+                   m)
 
     def kernel(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         return rbf(A, B, self.hypers.lengthscale, self.hypers.outputscale)

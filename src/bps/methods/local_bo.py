@@ -115,7 +115,8 @@ class LocalBO(Method):
         noises = [s for s in self.center_noise[-bo.window:] if s is not None]
         noise_std = float(np.mean(noises)) if noises else bo.noise_floor
         gp = GradientGP.fit(X, y, self.mean_function(), bo.lengthscale_bounds, noise_std,
-                            bo.gp_restarts, self.rng, bo.noise_floor, self.fits_on_mean_average)
+                            bo.gp_restarts, self.rng, bo.noise_floor, self.fits_on_mean_average,
+                            self.gp.hypers if bo.gp_warm_start and self.gp is not None else None)
         self._add_time("time/gp_fit", start)
         return gp
 

@@ -1,0 +1,78 @@
+"""GP fit: 32 random starts (the paper) against fewer starts plus a warm start from the
+previous fit's optimum, on the real windows of a short run.
+
+    python benchmarks/gp_fit_starts.py --method abs --task hopper --episodes 110
+
+Records every fit's (X, y − m(X), box) of the run, then refits each window with each strategy
+(warm starts chain through the windows, as in a run) and reports the time per fit and the gap of
+the best negative log marginal likelihood to the 32-start fit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+import bps
+import bps.gp.model as gp_model
+from bps.gp.fit import FIT_FTOL, fit_hyperparameters
+from bps.gp.fit import negative_log_likelihood as nll_of
+from bps.optim import minimize_multistart
+
+STRATEGIES = [("32 random (paper)", 32, False), ("16 + warm", 15, True), ("8 + warm", 7, True),
+              ("4 + warm", 3, True), ("8 random", 8, False)]
+
+
+def record_windows(method: str, task: str, episodes: int) -> list[tuple]:
+    windows = []
+
+    def spy(X, residual, bounds, restarts, rng, warm_start=None):  # type: ignore[no-untyped-def]
+        windows.append((X.copy(), residual.copy(), bounds))
+        return fit_hyperparameters(X, residual, bounds, restarts, rng, warm_start)
+
+    gp_model.fit_hyperparameters = spy  # type: ignore[assignment]
+    with tempfile.TemporaryDirectory() as out:
+        bps.run(bps.make_config(method, task, episodes=episodes, workers=1, out=Path(out) / "run"))
+    gp_model.fit_hyperparameters = fit_hyperparameters  # type: ignore[assignment]
+    return windows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--method", default="abs")
+    parser.add_argument("--task", default="hopper")
+    parser.add_argument("--episodes", type=int, default=110)
+    args = parser.parse_args()
+    windows = record_windows(args.method, args.task, args.episodes)
+    times = np.zeros((len(windows), len(STRATEGIES)))
+    nll = np.zeros_like(times)
+    previous: dict[str, np.ndarray] = {}
+    for i, (X, residual, bounds) in enumerate(windows):
+        lo, hi = bounds.packed(X.shape[1])
+        starts = lo + np.random.default_rng(i).random((32, len(lo))) * (hi - lo)
+        for j, (name, k, warm) in enumerate(STRATEGIES):
+            s = starts[:k]
+            if warm and name in previous:
+                s = np.vstack([np.clip(previous[name], lo, hi), s])
+            t = time.perf_counter()
+            result = minimize_multistart(partial(nll_of, X=X, residual=residual), s, lo, hi,
+                                         ftol=FIT_FTOL)
+            times[i, j], nll[i, j] = time.perf_counter() - t, result.value
+            previous[name] = result.x
+    print(f"{len(windows)} fits of `{args.method} {args.task}` ({args.episodes} episodes), "
+          f"d = {windows[0][0].shape[1]}, n ≤ {max(w[0].shape[0] for w in windows)}\n")
+    print("| starts | median s / fit | NLL gap to 32 starts: median | 90% | max | share > 0.1 |")
+    print("|---|---|---|---|---|---|")
+    for j, (name, _, _) in enumerate(STRATEGIES):
+        gap = nll[:, j] - nll[:, 0]
+        print(f"| {name} | {np.median(times[:, j]):.3f} | {np.median(gap):.3f} | "
+              f"{np.quantile(gap, 0.9):.3f} | {gap.max():.3f} | {(gap > 0.1).mean():.2f} |")
+
+
+if __name__ == "__main__":
+    main()
