@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from bps.errors import BPSError
+from bps.report.costs import write_costs
 from bps.report.curves import find_runs, plot_learning_curves
 from bps.report.figures import plot_ablation, plot_r_squared
 from bps.report.table import build_rows, write_table
@@ -18,7 +19,7 @@ class Report(NamedTuple):
 
 
 def make_report(folders: list[Path], out: Path, landscape: bool = False) -> Report:
-    """Table, curves, ablation and R² figures from the run folders; with `landscape`, also
+    """Table, cost split, curves, ablation and R² figures from the run folders; with `landscape`, also
     Fig. 1 (it runs its own short ABS on Pendulum, about a minute)."""
     runs = find_runs(folders)
     if not runs:
@@ -31,7 +32,7 @@ def make_report(folders: list[Path], out: Path, landscape: bool = False) -> Repo
     logged = [r for r in runs if r.rows]
     if logged:
         files.append(plot_learning_curves(logged, out / "curves.png"))
-    for path in (plot_ablation(logged, out / "ablation.png"),
+    for path in (write_costs(logged, out), plot_ablation(logged, out / "ablation.png"),
                  plot_r_squared(logged, out / "r_squared.png")):
         if path is not None:
             files.append(path)

@@ -1,0 +1,39 @@
+"""The cost table: per-iteration means, learning/simulation ratios, iteration 0 left out."""
+
+from pathlib import Path
+
+import numpy as np
+
+from bps.report.costs import iteration_costs, write_costs
+from bps.report.curves import RunData
+
+
+def rows(sim, gp, evaluation):
+    out = [{"iteration": 0, "time/simulation": 99.0, "time/total": 999.0}]
+    for i, (s, g, e) in enumerate(zip(sim, gp, evaluation, strict=True), start=1):
+        out.append({"iteration": i, "time/simulation": s, "time/gp_fit": g,
+                    "time/evaluation": e, "time/total": s + g + e})
+    return out
+
+
+def test_ratio_is_learning_over_simulation_without_the_re_evaluations():
+    costs = iteration_costs(rows([1.0, 2.0], [9.0, 2.0], [5.0, 5.0]))
+    np.testing.assert_allclose(costs["learning"], [10.0, 4.0])
+    np.testing.assert_allclose(costs["ratio"], [10.0, 2.0])
+
+
+def test_table_pools_seeds(tmp_path: Path):
+    runs = [RunData(tmp_path, "abs", "hopper", 0, 100, rows([1.0, 2.0], [9.0, 2.0], [0.0, 0.0])),
+            RunData(tmp_path, "abs", "hopper", 1, 100, rows([1.0], [1.0], [3.0]))]
+    text = write_costs(runs, tmp_path).read_text()
+    # means over 3 iterations: simulation 4/3, GP 12/3, learning 16/3; ratios 10, 2, 2
+    line = next(line for line in text.splitlines() if line.startswith("| abs | hopper"))
+    cells = [c.strip() for c in line.split("|")[1:-1]]
+    assert cells[:5] == ["abs", "hopper", "2", "3", "1.33"]
+    assert cells[7] == "4.00" and cells[11] == "5.33"
+    assert cells[12] == "2.0×" and cells[13] == "4.0×" and cells[14] == "1.00"
+
+
+def test_no_table_without_timed_iterations(tmp_path: Path):
+    assert write_costs([RunData(tmp_path, "ars", "swimmer", 0, 10, rows([], [], []))],
+                       tmp_path) is None
