@@ -1,4 +1,9 @@
-"""The results table: best return at the budget and at fractions of it, per method × task."""
+"""The results table: best return at the budget and at fractions of it, per method × task.
+
+When the methods of a task ran different budgets (a cut run), every row also gives the best
+return at the task's shared budget (the smallest of them), so that rows compare on the same
+episode axis.
+"""
 
 from __future__ import annotations
 
@@ -46,15 +51,22 @@ class Row(NamedTuple):
     discounted: list[Cell]
     center: Cell
     paper: float | None
+    shared_budget: int
+    shared: Cell
+    """Best return (undiscounted) at `shared_budget`, the smallest budget of the task's methods."""
 
 
 def build_rows(runs: list[RunData]) -> list[Row]:
     groups: dict[tuple[str, str], list[RunData]] = defaultdict(list)
     for r in runs:
         groups[(r.method, r.task)].append(r)
+    shared_budgets: dict[str, int] = {}
+    for (_, task), group in groups.items():
+        budget = max(r.budget for r in group)
+        shared_budgets[task] = min(shared_budgets.get(task, budget), budget)
     rows = []
     for (method, task), group in sorted(groups.items()):
-        budget = max(r.budget for r in group)
+        budget, shared_budget = max(r.budget for r in group), shared_budgets[task]
         logged = [r for r in group if r.rows]
         partial = sum(1 for r in logged if r.rows[-1]["episodes"] < r.budget - r.budget // 20)
         cells = {}
@@ -62,8 +74,11 @@ def build_rows(runs: list[RunData]) -> list[Row]:
             cells[key] = [summarize([float(step_curve(r.rows, key, np.array([f * budget]))[0])
                                      for r in logged]) for f in FRACTIONS]
         center = summarize([r.rows[-1]["center_return"] for r in logged])
+        shared = summarize([float(step_curve(r.rows, "best_return", np.array([shared_budget]))[0])
+                            for r in logged])
         rows.append(Row(method, task, budget, len(logged), partial, cells["best_return"],
-                        cells["best_objective"], center, PAPER.get((method, task))))
+                        cells["best_objective"], center, PAPER.get((method, task)),
+                        shared_budget, shared))
     return rows
 
 
@@ -71,15 +86,18 @@ def write_table(rows: list[Row], out: Path) -> tuple[Path, Path]:
     """Markdown and CSV tables; returns their paths."""
     out.mkdir(parents=True, exist_ok=True)
     heads = [f"{f:.0%}" for f in FRACTIONS]
+    cut = any(r.shared_budget != r.budget for r in rows)
     md = ["| method | task | budget | seeds | best return " + " | ".join(heads)
-          + " | best discounted " + " | ".join(heads) + " | final center return | paper |",
-          "|" + "---|" * (6 + 2 * len(FRACTIONS)) + ""]
+          + " | best discounted " + " | ".join(heads) + " | final center return | paper |"
+          + (" best return at the task's shared budget |" if cut else ""),
+          "|" + "---|" * (6 + 2 * len(FRACTIONS) + cut) + ""]
     for r in rows:
         note = f" ({r.partial} partial)" if r.partial else ""
         md.append(f"| {r.method} | {r.task} | {r.budget} | {r.seeds}{note} | "
                   + " | ".join(c.text(1) for c in r.undiscounted) + " | "
                   + " | ".join(c.text(3) for c in r.discounted) + f" | {r.center.text(1)} | "
-                  + (f"{r.paper:.1f}" if r.paper is not None else "–") + " |")
+                  + (f"{r.paper:.1f}" if r.paper is not None else "–") + " |"
+                  + (f" {r.shared.text(1)} @ {r.shared_budget} |" if cut else ""))
     md_path, csv_path = out / "table.md", out / "table.csv"
     md_path.write_text("\n".join(md) + "\n")
     with csv_path.open("w", newline="") as f:
@@ -92,4 +110,7 @@ def write_table(rows: list[Row], out: Path) -> tuple[Path, Path]:
                     paper = r.paper if metric == "best_return" and frac == 1.0 else None
                     w.writerow([r.method, r.task, r.budget, r.seeds, r.partial, metric, frac,
                                 c.mean, c.sem, c.n, "" if paper is None else paper])
+            if r.shared_budget != r.budget:
+                w.writerow([r.method, r.task, r.budget, r.seeds, r.partial, "best_return",
+                            r.shared_budget / r.budget, r.shared.mean, r.shared.sem, r.shared.n, ""])
     return md_path, csv_path

@@ -1,0 +1,33 @@
+"""The results table: fractions of the budget, mean ± SE, and the shared budget of a task."""
+
+from pathlib import Path
+
+from bps.report.curves import RunData
+from bps.report.table import build_rows, write_table
+
+
+def run(method, seed, budget, best):
+    """A run whose best return is `best(e)` at each logged episode count e."""
+    rows = [{"episodes": e, "best_return": best(e), "best_objective": best(e) / 100,
+             "center_return": best(e)} for e in range(10, budget + 1, 10)]
+    return RunData(Path("."), method, "hopper", seed, budget, rows)
+
+
+def test_rows_compare_at_the_tasks_shared_budget(tmp_path):
+    runs = [run("ars", s, 200, lambda e, s=s: e + s) for s in (0, 2)]
+    runs += [run("abs", s, 100, lambda e, s=s: 2 * e + s) for s in (0, 2)]
+    rows = {r.method: r for r in build_rows(runs)}
+    assert rows["ars"].budget == 200 and rows["abs"].budget == 100
+    assert rows["ars"].shared_budget == rows["abs"].shared_budget == 100
+    assert rows["ars"].shared.mean == 101.0 and rows["ars"].shared.sem == 1.0
+    assert rows["abs"].shared.mean == 201.0 and rows["ars"].undiscounted[-1].mean == 201.0
+    assert rows["ars"].undiscounted[0].mean == 51.0  # 25% of 200 episodes
+    md, csv = write_table(list(rows.values()), tmp_path)
+    assert "101.0 ± 1.0 @ 100" in md.read_text()
+    assert "ars,hopper,200,2,0,best_return,0.5,101.0,1.0,2," in csv.read_text()
+
+
+def test_no_shared_column_when_budgets_agree(tmp_path):
+    md, _ = write_table(build_rows([run("ars", 0, 100, float), run("abs", 0, 100, float)]),
+                        tmp_path)
+    assert "shared" not in md.read_text()
