@@ -99,3 +99,8 @@ def test_resume_with_changed_options_is_refused(capsys, tmp_path):
     err = run_error(capsys, "ars", "inverted-pendulum", *TINY, "--out", out, "--resume",
                     "--ars.step-size", "0.5")
     assert "ars.step_size" in err
+
+
+def test_run_help_without_method_and_task_explains_the_usage(capsys):
+    assert main(["run", "--help"]) == 0
+    assert "bps run METHOD TASK" in capsys.readouterr().out

@@ -38,6 +38,11 @@ class RunArgs:
 def _run(argv: list[str]) -> None:
     from bps.presets import make_config
 
+    if argv[:1] in (["-h"], ["--help"]):
+        print("usage: bps run METHOD TASK [options]\n\nRuns METHOD on TASK (`bps list` shows "
+              "them). `bps run METHOD TASK --help` lists the options with their defaults for "
+              "that task.")
+        return
     if len(argv) < 2 or argv[0].startswith("-") or argv[1].startswith("-"):
         raise BPSError("Usage: bps run METHOD TASK [options]; e.g. `bps run mpd inverted-pendulum`."
                        " `bps list` shows the methods and tasks.")
