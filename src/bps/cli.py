@@ -252,6 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     except BPSError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("interrupted: the runs in flight wrote checkpoints. Rerun the same command to go "
+              "on (finished runs are skipped, the others resume).", file=sys.stderr)
+        return 130
     return 0
 
 

@@ -11,6 +11,7 @@ import pytest
 
 from bps.report import make_report
 from bps.run.records import read_metrics
+from bps.run.runner import run_lock
 from bps.run.sweep import plan, sweep
 from tests.run.tiny import strip_times
 
@@ -96,3 +97,27 @@ def test_landscape_figure(tmp_path):
 
     path = plot_landscape(tmp_path / "landscape.png")
     assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_sigterm_to_the_sweep_stops_its_workers_with_checkpoints(tmp_path):
+    command = bps_sweep(tmp_path)
+    command[command.index("30")] = "3000"  # runs that would take minutes
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not any(
+            len(read_metrics(p)) >= 2 for p in tmp_path.glob("*-s*")):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)  # the sweep process only, not its process group
+    assert proc.wait(timeout=120) == 130
+    assert "Rerun the same command" in proc.stderr.read()
+    def sizes():
+        return {p.name: sorted((f.name, f.stat().st_size) for f in p.iterdir())
+                for p in tmp_path.glob("*-s*")}
+
+    before = sizes()
+    time.sleep(2)
+    assert sizes() == before  # nobody writes any more
+    for folder in tmp_path.glob("*-s*"):
+        with run_lock(folder):  # no orphaned worker holds a run
+            if read_metrics(folder):
+                assert (folder / "checkpoint.pkl").exists()

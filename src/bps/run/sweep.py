@@ -3,13 +3,17 @@
 Every run lives in OUT/METHOD-TASK-sSEED. Finished runs are skipped, unfinished ones resume
 from their checkpoints, so rerunning the same sweep after a crash, a killed worker or a lost
 node completes it with nothing recomputed. A failing run is retried `retries` times; if it
-keeps failing it is reported with its error while the others go on.
+keeps failing it is reported with its error while the others go on. SIGTERM to the sweep
+stops its runs as Ctrl-C does: each checkpoints, and no worker is left running.
 """
 
 from __future__ import annotations
 
 import logging
 import shutil
+import signal
+import threading
+import time
 import traceback
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -98,6 +102,10 @@ def sweep(runs: list[SweepRun], options: list[str], parallel: int = 2, retries: 
         attempts[run] = attempts.get(run, 0) + 1
         pending[backend.submit(run, options)] = run
 
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    interrupted = True
     try:
         for run in runs:
             if run not in outcomes:
@@ -115,9 +123,16 @@ def sweep(runs: list[SweepRun], options: list[str], parallel: int = 2, retries: 
                     outcomes[run] = RunOutcome(run, "failed", error, attempts[run])
             if on_progress is not None:
                 on_progress(list(outcomes.values()))
+        interrupted = False
     finally:
-        backend.close()
+        backend.close(interrupted)
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return [outcomes[r] for r in runs]
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"sweep stopped by {signal.Signals(signum).name}")
 
 
 class _Backend:
@@ -128,8 +143,8 @@ class _Backend:
         """Handles that completed within `timeout`, with their error (None: success)."""
         raise NotImplementedError
 
-    def close(self) -> None:
-        pass
+    def close(self, interrupted: bool) -> None:
+        """Release the workers; when `interrupted`, stop the runs in flight first."""
 
 
 class _PoolBackend(_Backend):
@@ -158,8 +173,23 @@ class _PoolBackend(_Backend):
             self.pool = ProcessPoolExecutor(max_workers=self.parallel,
                                             mp_context=get_context("forkserver"))
 
-    def close(self) -> None:
-        self.pool.shutdown(wait=True, cancel_futures=True)
+    def close(self, interrupted: bool) -> None:
+        if not interrupted:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            return
+        # SIGTERM makes a worker's Runner checkpoint and stop; a worker may then take a run
+        # already queued to it, so repeat until all have exited (SIGKILL after a minute).
+        processes = list(getattr(self.pool, "_processes", {}).values())
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        deadline = time.monotonic() + 60.0
+        while any(p.is_alive() for p in processes) and time.monotonic() < deadline:
+            for p in processes:
+                if p.is_alive():
+                    p.terminate()
+            time.sleep(0.5)
+        for p in processes:
+            if p.is_alive():
+                p.kill()
 
 
 class _RayBackend(_Backend):
