@@ -31,3 +31,16 @@ def test_no_shared_column_when_budgets_agree(tmp_path):
     md, _ = write_table(build_rows([run("ars", 0, 100, float), run("abs", 0, 100, float)]),
                         tmp_path)
     assert "shared" not in md.read_text()
+
+
+def test_a_partial_run_counts_only_where_it_got_to(tmp_path):
+    whole = [run("ars", s, 200, lambda e, s=s: e + s) for s in (0, 2)]
+    partial = run("ars", 4, 200, lambda e: 1000.0)
+    partial.rows[:] = partial.rows[:8]  # stopped at 80 of 200 episodes
+    (row,) = build_rows([*whole, partial])
+    assert row.seeds == 3 and row.partial == 1
+    assert row.undiscounted[0].n == 3 and row.undiscounted[0].mean == (50 + 52 + 1000) / 3
+    assert row.undiscounted[-1].n == 2 and row.undiscounted[-1].mean == 201.0
+    assert row.center.n == 2
+    md, _ = write_table([row], tmp_path)
+    assert "201.0 ± 1.0 (n=2)" in md.read_text()

@@ -21,6 +21,15 @@ class RunData(NamedTuple):
     budget: int
     rows: list[dict[str, Any]]
 
+    @property
+    def logged_until(self) -> float:
+        """Episodes up to which the curve is known: all of the budget once the run finished
+        (within its last iteration), else its last logged episode count."""
+        if not self.rows:
+            return 0.0
+        last = self.rows[-1]["episodes"]
+        return float("inf") if last >= self.budget - self.budget // 20 else float(last)
+
 
 def find_runs(paths: list[Path]) -> list[RunData]:
     """Run folders among `paths` and their subfolders (any depth)."""
@@ -38,12 +47,14 @@ def find_runs(paths: list[Path]) -> list[RunData]:
     return runs
 
 
-def step_curve(rows: list[dict[str, Any]], key: str, grid: np.ndarray) -> np.ndarray:
-    """The last logged value of `key` at or before each episode count of `grid` (NaN before)."""
+def step_curve(rows: list[dict[str, Any]], key: str, grid: np.ndarray,
+               until: float = float("inf")) -> np.ndarray:
+    """The last logged value of `key` at or before each episode count of `grid`; NaN before
+    the first record and after `until` (where a partial run knows nothing)."""
     episodes = np.array([r["episodes"] for r in rows], dtype=float)
     values = np.array([r[key] for r in rows], dtype=float)
     index = np.searchsorted(episodes, grid, side="right") - 1
-    return np.where(index >= 0, values[np.clip(index, 0, None)], np.nan)
+    return np.where((index >= 0) & (grid <= until), values[np.clip(index, 0, None)], np.nan)
 
 
 def band(curves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -84,7 +95,8 @@ def plot_learning_curves(runs: list[RunData], out: Path,
         for i, (key, label) in enumerate(metrics):
             ax = axes[i][j]
             for method, group in sorted(by_task[task].items()):
-                curves = np.stack([step_curve(r.rows, key, grid) for r in group])
+                curves = np.stack([step_curve(r.rows, key, grid, r.logged_until)
+                                   for r in group])
                 mean, sem = band(curves)
                 line, = ax.plot(grid, mean, label=f"{method} ({len(group)} seeds)")
                 ax.fill_between(grid, mean - sem, mean + sem, color=line.get_color(), alpha=0.25)

@@ -28,10 +28,12 @@ class Cell(NamedTuple):
     sem: float
     n: int
 
-    def text(self, digits: int) -> str:
+    def text(self, digits: int, seeds: int) -> str:
+        """mean ± SE, with the number of seeds behind it when fewer than `seeds` got there."""
         if self.n == 0:
             return "–"
-        return f"{self.mean:.{digits}f} ± {self.sem:.{digits}f}"
+        return f"{self.mean:.{digits}f} ± {self.sem:.{digits}f}" + (
+            f" (n={self.n})" if self.n < seeds else "")
 
 
 def summarize(values: list[float]) -> Cell:
@@ -56,6 +58,11 @@ class Row(NamedTuple):
     """Best return (undiscounted) at `shared_budget`, the smallest budget of the task's methods."""
 
 
+def at(run: RunData, key: str, episodes: float) -> float:
+    """`key` at `episodes` (NaN where a partial run has not got to yet)."""
+    return float(step_curve(run.rows, key, np.array([episodes]), run.logged_until)[0])
+
+
 def build_rows(runs: list[RunData]) -> list[Row]:
     groups: dict[tuple[str, str], list[RunData]] = defaultdict(list)
     for r in runs:
@@ -71,11 +78,10 @@ def build_rows(runs: list[RunData]) -> list[Row]:
         partial = sum(1 for r in logged if r.rows[-1]["episodes"] < r.budget - r.budget // 20)
         cells = {}
         for key in ("best_return", "best_objective"):
-            cells[key] = [summarize([float(step_curve(r.rows, key, np.array([f * budget]))[0])
-                                     for r in logged]) for f in FRACTIONS]
-        center = summarize([r.rows[-1]["center_return"] for r in logged])
-        shared = summarize([float(step_curve(r.rows, "best_return", np.array([shared_budget]))[0])
-                            for r in logged])
+            cells[key] = [summarize([at(r, key, f * budget) for r in logged]) for f in FRACTIONS]
+        center = summarize([r.rows[-1]["center_return"] for r in logged
+                            if r.logged_until == float("inf")])
+        shared = summarize([at(r, "best_return", shared_budget) for r in logged])
         rows.append(Row(method, task, budget, len(logged), partial, cells["best_return"],
                         cells["best_objective"], center, PAPER.get((method, task)),
                         shared_budget, shared))
@@ -94,10 +100,11 @@ def write_table(rows: list[Row], out: Path) -> tuple[Path, Path]:
     for r in rows:
         note = f" ({r.partial} partial)" if r.partial else ""
         md.append(f"| {r.method} | {r.task} | {r.budget} | {r.seeds}{note} | "
-                  + " | ".join(c.text(1) for c in r.undiscounted) + " | "
-                  + " | ".join(c.text(3) for c in r.discounted) + f" | {r.center.text(1)} | "
+                  + " | ".join(c.text(1, r.seeds) for c in r.undiscounted) + " | "
+                  + " | ".join(c.text(3, r.seeds) for c in r.discounted)
+                  + f" | {r.center.text(1, r.seeds)} | "
                   + (f"{r.paper:.1f}" if r.paper is not None else "–") + " |"
-                  + (f" {r.shared.text(1)} @ {r.shared_budget} |" if cut else ""))
+                  + (f" {r.shared.text(1, r.seeds)} @ {r.shared_budget} |" if cut else ""))
     md_path, csv_path = out / "table.md", out / "table.csv"
     md_path.write_text("\n".join(md) + "\n")
     with csv_path.open("w", newline="") as f:
