@@ -12,6 +12,7 @@ import tyro
 
 from bps.config import Config
 from bps.errors import BPSError
+from bps.run.sweep import SweepInterrupted
 
 USAGE = """usage: bps COMMAND ...
 
@@ -249,12 +250,14 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if not argv or argv[0] in ("-h", "--help") else 2
     try:
         COMMANDS[argv[0]](argv[1:])
+    except SweepInterrupted as e:
+        print(str(e), file=sys.stderr)
+        return 130
     except BPSError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("interrupted: the runs in flight wrote checkpoints. Rerun the same command to go "
-              "on (finished runs are skipped, the others resume).", file=sys.stderr)
+        print("interrupted", file=sys.stderr)
         return 130
     return 0
 

@@ -10,6 +10,7 @@ import time
 import pytest
 
 from bps.report import make_report
+from bps.run.checkpoint import load_checkpoint
 from bps.run.records import read_metrics
 from bps.run.runner import run_lock
 from bps.run.sweep import plan, sweep
@@ -84,6 +85,7 @@ def test_report_says_what_is_missing(tmp_path):
     (runs[1].folder / "metrics.jsonl").write_text("")  # a run that logged nothing
     lines = (runs[2].folder / "metrics.jsonl").read_text().splitlines()
     (runs[2].folder / "metrics.jsonl").write_text("\n".join(lines[:2]) + "\n")  # stopped early
+    (runs[2].folder / "final_policy.npz").unlink()
     report = make_report([tmp_path / "sweep"], tmp_path / "out")
     assert any("ars-inverted-pendulum-s1: no iteration logged" in m for m in report.missing)
     assert any("ars-inverted-pendulum-s2: stopped at" in m for m in report.missing)
@@ -102,14 +104,15 @@ def test_landscape_figure(tmp_path):
 def test_sigterm_to_the_sweep_stops_its_workers_with_checkpoints(tmp_path):
     command = bps_sweep(tmp_path)
     command[command.index("30")] = "3000"  # runs that would take minutes
+    command[command.index("--checkpoint-every") + 1] = "1000"  # only the stop writes one
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and not any(
             len(read_metrics(p)) >= 2 for p in tmp_path.glob("*-s*")):
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)  # the sweep process only, not its process group
-    assert proc.wait(timeout=120) == 130
-    assert "Rerun the same command" in proc.stderr.read()
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "Rerun the same command" in stderr
     def sizes():
         return {p.name: sorted((f.name, f.stat().st_size) for f in p.iterdir())
                 for p in tmp_path.glob("*-s*")}
@@ -119,5 +122,5 @@ def test_sigterm_to_the_sweep_stops_its_workers_with_checkpoints(tmp_path):
     assert sizes() == before  # nobody writes any more
     for folder in tmp_path.glob("*-s*"):
         with run_lock(folder):  # no orphaned worker holds a run
-            if read_metrics(folder):
-                assert (folder / "checkpoint.pkl").exists()
+            if read_metrics(folder):  # the checkpoint holds every logged iteration
+                assert load_checkpoint(folder).records == len(read_metrics(folder))

@@ -27,7 +27,7 @@ def make_report(folders: list[Path], out: Path, landscape: bool = False) -> Repo
                        "written by `bps run` or `bps sweep` (with config.json).")
     missing = [f"{r.folder.name}: no iteration logged" for r in runs if not r.rows]
     missing += [f"{r.folder.name}: stopped at {r.rows[-1]['episodes']} of {r.budget} episodes"
-                for r in runs if r.rows and r.rows[-1]["episodes"] < r.budget - r.budget // 20]
+                for r in runs if r.rows and not r.finished]
     files = list(write_table(build_rows(runs), out))
     logged = [r for r in runs if r.rows]
     if logged:

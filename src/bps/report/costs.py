@@ -40,7 +40,9 @@ def write_costs(runs: list[RunData], out: Path) -> Path | None:
         return None
     heads = [*PARTS[:-1], "learning total", "learning / simulation: median", "pooled",
              "re-evaluation (not learning)"]
-    md = ["Seconds per iteration (mean over iterations ≥ 1 and seeds).", "",
+    md = ["Seconds per iteration (mean over iterations ≥ 1 and seeds). Learning is everything "
+          "but the re-evaluations, simulation included, so its ratio to simulation is at least "
+          "1×.", "",
           "| method | task | seeds | iterations | " + " | ".join(h.replace("_", " ") for h in heads)
           + " |", "|" + "---|" * (4 + len(heads))]
     for (method, task), group in sorted(groups.items()):

@@ -10,7 +10,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from bps.errors import BPSError
-from bps.run.records import CONFIG_FILE, read_config, read_metrics
+from bps.run.records import CONFIG_FILE, FINAL_POLICY, read_config, read_metrics
 
 
 class RunData(NamedTuple):
@@ -20,15 +20,16 @@ class RunData(NamedTuple):
     seed: int
     budget: int
     rows: list[dict[str, Any]]
+    finished: bool = False
+    """The run reached its budget (it wrote its final policy)."""
 
     @property
     def logged_until(self) -> float:
-        """Episodes up to which the curve is known: all of the budget once the run finished
-        (within its last iteration), else its last logged episode count."""
+        """Episodes up to which the curve is known: the budget once the run finished (its last
+        iteration may end a few episodes short), else its last logged episode count."""
         if not self.rows:
             return 0.0
-        last = self.rows[-1]["episodes"]
-        return float("inf") if last >= self.budget - self.budget // 20 else float(last)
+        return float(self.budget) if self.finished else float(self.rows[-1]["episodes"])
 
 
 def find_runs(paths: list[Path]) -> list[RunData]:
@@ -43,7 +44,8 @@ def find_runs(paths: list[Path]) -> list[RunData]:
     for folder in folders:
         config = read_config(folder)
         runs.append(RunData(folder, config.method, config.task, config.run.seed,
-                            config.run.episodes, read_metrics(folder)))
+                            config.run.episodes, read_metrics(folder),
+                            (folder / FINAL_POLICY).exists()))
     return runs
 
 

@@ -75,12 +75,11 @@ def build_rows(runs: list[RunData]) -> list[Row]:
     for (method, task), group in sorted(groups.items()):
         budget, shared_budget = max(r.budget for r in group), shared_budgets[task]
         logged = [r for r in group if r.rows]
-        partial = sum(1 for r in logged if r.rows[-1]["episodes"] < r.budget - r.budget // 20)
+        partial = sum(1 for r in logged if not r.finished)
         cells = {}
         for key in ("best_return", "best_objective"):
             cells[key] = [summarize([at(r, key, f * budget) for r in logged]) for f in FRACTIONS]
-        center = summarize([r.rows[-1]["center_return"] for r in logged
-                            if r.logged_until == float("inf")])
+        center = summarize([r.rows[-1]["center_return"] for r in logged if r.finished])
         shared = summarize([at(r, "best_return", shared_budget) for r in logged])
         rows.append(Row(method, task, budget, len(logged), partial, cells["best_return"],
                         cells["best_objective"], center, PAPER.get((method, task)),
@@ -118,6 +117,6 @@ def write_table(rows: list[Row], out: Path) -> tuple[Path, Path]:
                     w.writerow([r.method, r.task, r.budget, r.seeds, r.partial, metric, frac,
                                 c.mean, c.sem, c.n, "" if paper is None else paper])
             if r.shared_budget != r.budget:
-                w.writerow([r.method, r.task, r.budget, r.seeds, r.partial, "best_return",
+                w.writerow([r.method, r.task, r.budget, r.seeds, r.partial, "best_return_shared",
                             r.shared_budget / r.budget, r.shared.mean, r.shared.sem, r.shared.n, ""])
     return md_path, csv_path

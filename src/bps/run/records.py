@@ -15,6 +15,7 @@ from bps.config import ARSConfig, BOConfig, Config, EnvConfig, RunConfig, to_jso
 from bps.errors import CheckpointError
 
 CONFIG_FILE, METRICS_FILE = "config.json", "metrics.jsonl"
+FINAL_POLICY, BEST_POLICY = "final_policy.npz", "best_policy.npz"
 PACKAGES = ("bps", "torch", "gymnasium", "mujoco", "gpytorch", "botorch", "numpy", "scipy")
 
 
@@ -30,7 +31,9 @@ def package_versions() -> dict[str, str]:
 
 def write_config(folder: Path, config: Config) -> None:
     payload = {"config": to_jsonable(config), "versions": package_versions()}
-    (folder / CONFIG_FILE).write_text(json.dumps(payload, indent=2) + "\n")
+    tmp = folder / (CONFIG_FILE + ".tmp")
+    tmp.write_text(json.dumps(payload, indent=2) + "\n")
+    tmp.replace(folder / CONFIG_FILE)
 
 
 def _section(cls: type, values: dict[str, Any]) -> Any:

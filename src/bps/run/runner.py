@@ -33,7 +33,14 @@ from bps.methods.base import Method
 from bps.methods.registry import get_method
 from bps.policies.linear import LinearPolicy
 from bps.run.checkpoint import CHECKPOINT_FILE, load_checkpoint, save_checkpoint
-from bps.run.records import METRICS_FILE, MetricsWriter, read_config, write_config
+from bps.run.records import (
+    BEST_POLICY,
+    FINAL_POLICY,
+    METRICS_FILE,
+    MetricsWriter,
+    read_config,
+    write_config,
+)
 
 log = logging.getLogger(__name__)
 
@@ -161,8 +168,8 @@ class Runner:
             return self._run_locked()
 
     def _run_locked(self) -> RunState:
+        write_config(self.folder, self.config)  # on --resume too: it may change the budget
         if not self.state.records:
-            write_config(self.folder, self.config)
             save_checkpoint(self.folder, self.state)  # a folder with a config is resumable
         writer = MetricsWriter(self.folder, keep=self.state.records)
         previous = {}
@@ -275,8 +282,8 @@ class Runner:
     def _finish(self) -> None:
         s, meta = self.state, {"env_id": self.config.env.env_id, "task": self.config.task,
                                "method": self.config.method}
-        s.method.center.save(self.folder / "final_policy.npz", **meta)
-        (s.best_policy or s.method.center).save(self.folder / "best_policy.npz", **meta)
+        s.method.center.save(self.folder / FINAL_POLICY, **meta)
+        (s.best_policy or s.method.center).save(self.folder / BEST_POLICY, **meta)
         log.info("run finished: %d episodes, best return %.1f", s.episodes, s.best_return)
 
 

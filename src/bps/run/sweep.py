@@ -15,18 +15,18 @@ import signal
 import threading
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, NamedTuple
 
 from bps.errors import BPSError
 from bps.run.checkpoint import CHECKPOINT_FILE
-from bps.run.records import read_metrics
+from bps.run.records import FINAL_POLICY, read_metrics
 
 log = logging.getLogger(__name__)
-FINISHED = "final_policy.npz"
 
 
 class SweepRun(NamedTuple):
@@ -49,7 +49,7 @@ def plan(methods: list[str], tasks: list[str], seeds: int, out: Path) -> list[Sw
 
 
 def is_finished(folder: Path) -> bool:
-    return (folder / FINISHED).exists()
+    return (folder / FINAL_POLICY).exists()
 
 
 def execute(run: SweepRun, options: list[str]) -> str:
@@ -102,10 +102,9 @@ def sweep(runs: list[SweepRun], options: list[str], parallel: int = 2, retries: 
         attempts[run] = attempts.get(run, 0) + 1
         pending[backend.submit(run, options)] = run
 
-    previous = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-    interrupted = True
+    on_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt) if on_main_thread else None
+    interrupted, by_signal, killed = True, False, 0
     try:
         for run in runs:
             if run not in outcomes:
@@ -124,11 +123,40 @@ def sweep(runs: list[SweepRun], options: list[str], parallel: int = 2, retries: 
             if on_progress is not None:
                 on_progress(list(outcomes.values()))
         interrupted = False
+    except KeyboardInterrupt:
+        by_signal = True
     finally:
-        backend.close(interrupted)
-        if previous is not None:
+        if interrupted:  # a second Ctrl-C must not cut the stopping of the workers short
+            with _signals_ignored(on_main_thread):
+                killed = backend.close(True, list(pending))
+        else:
+            backend.close(False, [])
+        if on_main_thread:
             signal.signal(signal.SIGTERM, previous)
+    if by_signal:
+        raise SweepInterrupted(
+            "Sweep stopped: the runs in flight wrote checkpoints"
+            + (f", except {killed} that did not stop within a minute and were killed (they "
+               "resume from their last periodic checkpoint)" if killed else "")
+            + ". Rerun the same command to go on: finished runs are skipped, the others resume.")
     return [outcomes[r] for r in runs]
+
+
+class SweepInterrupted(BPSError):
+    """Ctrl-C or SIGTERM stopped the sweep; its runs can be resumed by rerunning it."""
+
+
+@contextmanager
+def _signals_ignored(active: bool) -> Iterator[None]:
+    if not active:
+        yield
+        return
+    previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def _raise_interrupt(signum: int, frame: object) -> None:
@@ -143,8 +171,10 @@ class _Backend:
         """Handles that completed within `timeout`, with their error (None: success)."""
         raise NotImplementedError
 
-    def close(self, interrupted: bool) -> None:
-        """Release the workers; when `interrupted`, stop the runs in flight first."""
+    def close(self, interrupted: bool, pending: list[Any]) -> int:
+        """Release the workers; when `interrupted`, stop the `pending` runs first (they write
+        checkpoints). Returns how many workers had to be killed instead."""
+        return 0
 
 
 class _PoolBackend(_Backend):
@@ -173,10 +203,10 @@ class _PoolBackend(_Backend):
             self.pool = ProcessPoolExecutor(max_workers=self.parallel,
                                             mp_context=get_context("forkserver"))
 
-    def close(self, interrupted: bool) -> None:
+    def close(self, interrupted: bool, pending: list[Any]) -> int:
         if not interrupted:
             self.pool.shutdown(wait=True, cancel_futures=True)
-            return
+            return 0
         # SIGTERM makes a worker's Runner checkpoint and stop; a worker may then take a run
         # already queued to it, so repeat until all have exited (SIGKILL after a minute).
         processes = list(getattr(self.pool, "_processes", {}).values())
@@ -187,9 +217,10 @@ class _PoolBackend(_Backend):
                 if p.is_alive():
                     p.terminate()
             time.sleep(0.5)
-        for p in processes:
-            if p.is_alive():
-                p.kill()
+        killed = [p for p in processes if p.is_alive()]
+        for p in killed:
+            p.kill()
+        return len(killed)
 
 
 class _RayBackend(_Backend):
@@ -206,6 +237,13 @@ class _RayBackend(_Backend):
 
     def submit(self, run: SweepRun, options: list[str]) -> Any:
         return self.remote.remote(run, options)
+
+    def close(self, interrupted: bool, pending: list[Any]) -> int:
+        """Ray's cancel interrupts a running task like Ctrl-C: its Runner checkpoints."""
+        if interrupted:
+            for ref in pending:
+                self.ray.cancel(ref)
+        return 0
 
     def collect(self, handles: list[Any], timeout: float) -> list[tuple[Any, str | None]]:
         done, _ = self.ray.wait(handles, num_returns=1, timeout=timeout)
