@@ -10,7 +10,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from bps.errors import BPSError
-from bps.run.records import CONFIG_FILE, FINAL_POLICY, read_config, read_metrics
+from bps.run.records import CONFIG_FILE, is_finished, read_config, read_metrics
 
 
 class RunData(NamedTuple):
@@ -45,7 +45,7 @@ def find_runs(paths: list[Path]) -> list[RunData]:
         config = read_config(folder)
         runs.append(RunData(folder, config.method, config.task, config.run.seed,
                             config.run.episodes, read_metrics(folder),
-                            (folder / FINAL_POLICY).exists()))
+                            is_finished(folder)))
     return runs
 
 

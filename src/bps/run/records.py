@@ -16,6 +16,11 @@ from bps.errors import CheckpointError
 
 CONFIG_FILE, METRICS_FILE = "config.json", "metrics.jsonl"
 FINAL_POLICY, BEST_POLICY = "final_policy.npz", "best_policy.npz"
+
+
+def is_finished(folder: Path) -> bool:
+    """The run in `folder` reached its budget (it wrote its final policy)."""
+    return (folder / FINAL_POLICY).exists()
 PACKAGES = ("bps", "torch", "gymnasium", "mujoco", "gpytorch", "botorch", "numpy", "scipy")
 
 

@@ -24,7 +24,7 @@ from typing import Any, NamedTuple
 
 from bps.errors import BPSError
 from bps.run.checkpoint import CHECKPOINT_FILE
-from bps.run.records import FINAL_POLICY, read_metrics
+from bps.run.records import is_finished, read_metrics
 
 log = logging.getLogger(__name__)
 
@@ -46,10 +46,6 @@ class RunOutcome(NamedTuple):
 def plan(methods: list[str], tasks: list[str], seeds: int, out: Path) -> list[SweepRun]:
     return [SweepRun(m, t, s, out / f"{m}-{t}-s{s}") for m in methods for t in tasks
             for s in range(seeds)]
-
-
-def is_finished(folder: Path) -> bool:
-    return (folder / FINAL_POLICY).exists()
 
 
 def execute(run: SweepRun, options: list[str]) -> str:
