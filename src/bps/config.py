@@ -118,6 +118,10 @@ class ABSConfig:
     """Polyak factor of the target networks."""
     target_every: int = 2
     """Polyak update every this many TD steps."""
+    twin_target: Literal["min", "mean"] = "min"
+    """How a TD target combines the twin target networks at (s', π_θ(s')): their minimum (the
+    paper, TD3's clipped double Q) or their mean (no underestimation bias; π_θ is fixed here, so
+    there is no maximization bias for the minimum to offset)."""
     td_steps_first: int = 200
     """TD steps of the first critic fit (the paper: 1,000)."""
     td_steps_center: int = 200

@@ -109,3 +109,25 @@ def test_reinitialize_changes_only_that_critic_and_survives_pickling():
     rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
     args = (buffer(), np.zeros((2, 3)), np.zeros(3), np.ones(3), 10.0, 0.9, 16, 0.05, 2)
     assert ens.train(3, *args, rng_a) == clone.train(3, *args, rng_b)
+
+
+def test_td_targets_by_hand():
+    """y = r/scale + γ(1 − done)·min (or mean) of the twin target networks at (s', π_θ(s'))."""
+    ens = CriticEnsemble(2, 3, 2, 8, 0.0, 1e-3, seed=0, dtype=torch.float64)
+    with torch.no_grad():
+        for p in ens.target.parameters():  # make the twin heads differ
+            p.add_(0.3 * torch.randn(p.shape, generator=torch.Generator().manual_seed(1),
+                                     dtype=p.dtype))
+    rng = np.random.default_rng(0)
+    next_obs = torch.as_tensor(rng.standard_normal((2, 5, 3)))
+    rewards = torch.as_tensor(rng.random((2, 5)))
+    done = torch.as_tensor((rng.random((2, 5)) < 0.4).astype(float))
+    W = torch.as_tensor(rng.standard_normal((2, 3)))
+    heads = torch.stack([ens.target(torch.cat([next_obs[k], torch.tanh(next_obs[k] @ W.T)], -1)
+                                    .expand(4, -1, -1))[2 * k : 2 * k + 2] for k in range(2)])
+    for twin, combine in (("min", lambda h: h.min(1).values), ("mean", lambda h: h.mean(1))):
+        expected = rewards / 7.0 + 0.9 * (1 - done) * combine(heads)
+        got = ens.td_targets(next_obs, rewards, done, W, 7.0, 0.9, twin)
+        torch.testing.assert_close(got, expected)
+    assert not torch.allclose(ens.td_targets(next_obs, rewards, done, W, 7.0, 0.9, "min"),
+                              ens.td_targets(next_obs, rewards, done, W, 7.0, 0.9, "mean"))

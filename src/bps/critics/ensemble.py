@@ -9,7 +9,7 @@ independently, in one batched computation.
 from __future__ import annotations
 
 import copy
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -17,6 +17,8 @@ from torch import Tensor
 
 from bps.critics.networks import EnsembleMLP
 from bps.critics.replay import ReplayBuffer
+
+TwinTarget = Literal["min", "mean"]
 
 
 class CriticEnsemble:
@@ -64,10 +66,12 @@ class CriticEnsemble:
     # --- training --------------------------------------------------------------------------------
     def train(self, steps: int, buffer: ReplayBuffer, center_W: np.ndarray, shift: np.ndarray,
               scale: np.ndarray, reward_scale: float, gamma: float, batch_size: int, tau: float,
-              target_every: int, rng: np.random.Generator) -> float:
+              target_every: int, rng: np.random.Generator, twin: TwinTarget = "min") -> float:
         """`steps` TD steps on minibatches from `buffer`; returns the mean TD loss per critic.
 
         `center_W` (`a x o`) is the center policy (u = tanh(W ŝ)); `shift`/`scale` normalize s.
+        `twin` combines the twin target networks at (s', π_θ(s')): their minimum (the paper)
+        or their mean.
         """
         if steps <= 0 or buffer.size == 0:
             return float("nan")
@@ -79,13 +83,9 @@ class CriticEnsemble:
             b = buffer.sample(rng, (K, batch_size))
             obs = (torch.as_tensor(b.obs, dtype=self.dtype) - mu) / sd
             next_obs = (torch.as_tensor(b.next_obs, dtype=self.dtype) - mu) / sd
-            with torch.no_grad():
-                next_actions = torch.tanh(next_obs @ W.T)
-                x_next = torch.cat([next_obs, next_actions], -1).repeat_interleave(2, 0)
-                q_next = self.target(x_next).reshape(K, 2, batch_size).min(1).values
-                not_done = 1.0 - torch.as_tensor(b.terminated, dtype=self.dtype)
-                y = torch.as_tensor(b.rewards, dtype=self.dtype) / reward_scale \
-                    + gamma * not_done * q_next
+            y = self.td_targets(next_obs, torch.as_tensor(b.rewards, dtype=self.dtype),
+                                torch.as_tensor(b.terminated, dtype=self.dtype), W, reward_scale,
+                                gamma, twin)
             x = torch.cat([obs, torch.as_tensor(b.actions, dtype=self.dtype)], -1)
             q = self.online(x.repeat_interleave(2, 0), self.generator).reshape(K, 2, batch_size)
             loss = ((q - y.unsqueeze(1)) ** 2).mean(-1).sum()  # a sum: members stay independent
@@ -98,6 +98,16 @@ class CriticEnsemble:
             total += float(loss.detach())
         self.online.eval()
         return total / steps / (2 * K)
+
+    def td_targets(self, next_obs: Tensor, rewards: Tensor, terminated: Tensor, center_W: Tensor,
+                   reward_scale: float, gamma: float, twin: TwinTarget = "min") -> Tensor:
+        """y = r/scale + γ (1 − terminated) · twin(Q_targ(s', π_θ(s'))) per critic: `K x b`,
+        from normalized `next_obs` (`K x b x o`)."""
+        with torch.no_grad():
+            x_next = torch.cat([next_obs, torch.tanh(next_obs @ center_W.T)], -1)
+            q = self.target(x_next.repeat_interleave(2, 0)).reshape(self.critics, 2, -1)
+            q_next = q.min(1).values if twin == "min" else q.mean(1)
+            return rewards / reward_scale + gamma * (1.0 - terminated) * q_next
 
     def _polyak(self, tau: float) -> None:
         with torch.no_grad():

@@ -129,7 +129,7 @@ class ABS(LocalBO):
         loss = self.ensemble.train(
             steps, self.buffer, self.theta.reshape(self.spec.act_dim, self.spec.obs_dim),
             self.normalizer.shift, self.normalizer.std, env.reward_scale, env.gamma,
-            a.batch_size, a.tau, a.target_every, self.rng)
+            a.batch_size, a.tau, a.target_every, self.rng, a.twin_target)
         self.metrics["critics/loss"] = loss
         self.metrics["critics/td_steps"] = self.metrics.get("critics/td_steps", 0) + steps
         self._add_time("time/critic_training", start)
