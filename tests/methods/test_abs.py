@@ -62,3 +62,14 @@ def test_a_run_logs_critic_metrics(tmp_path):
         assert key in rows[1], key
     assert rows[1]["critics/td_steps"] == 20 + 2 * 5  # a new center, then N = 2 queries
     assert sum(rows[1][f"critics/weight_{k}"] for k in range(5)) == pytest.approx(1.0)
+
+
+def test_mean_target_variant_changes_only_the_target_rule():
+    import dataclasses
+
+    from bps.presets import make_config
+
+    base, variant = make_config("abs", "hopper"), make_config("abs-mean-target", "hopper")
+    assert dataclasses.replace(variant.abs, twin_target="min", tau=base.abs.tau,
+                               target_every=base.abs.target_every) == base.abs
+    assert (variant.abs.twin_target, variant.abs.tau, variant.abs.target_every) == ("mean", 0.05, 1)
