@@ -89,6 +89,7 @@ def plot_learning_curves(runs: list[RunData], out: Path,
     for r in runs:
         by_task[r.task][r.method].append(r)
     tasks = sorted(by_task)
+    colors = method_colors(runs)
     fig, axes = plt.subplots(len(metrics), len(tasks), figsize=(4.5 * len(tasks), 3.4 * len(metrics)),
                              squeeze=False)
     for j, task in enumerate(tasks):
@@ -100,14 +101,19 @@ def plot_learning_curves(runs: list[RunData], out: Path,
                 curves = np.stack([step_curve(r.rows, key, grid, r.logged_until)
                                    for r in group])
                 mean, sem = band(curves)
-                line, = ax.plot(grid, mean, label=f"{method} ({len(group)} seeds)")
-                ax.fill_between(grid, mean - sem, mean + sem, color=line.get_color(), alpha=0.25)
+                ax.plot(grid, mean, color=colors[method], label=f"{method} ({len(group)} seeds)")
+                ax.fill_between(grid, mean - sem, mean + sem, color=colors[method], alpha=0.25)
             ax.set_xlabel("learning episodes")
             ax.set_ylabel(label)
             ax.set_title(task)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
     return save_figure(fig, out)
+
+
+def method_colors(runs: list[RunData]) -> dict[str, str]:
+    """One matplotlib color per method, the same in every panel of a figure."""
+    return {m: f"C{i % 10}" for i, m in enumerate(sorted({r.method for r in runs}))}
 
 
 def save_figure(fig: Any, out: Path) -> Path:

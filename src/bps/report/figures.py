@@ -31,16 +31,16 @@ def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
     keys = (("critics/r2_aggregate", "validation R²"), ("critics/test_r2", "test R²"))
-    by_task: dict[str, list[RunData]] = defaultdict(list)
+    by_panel: dict[tuple[str, str], list[RunData]] = defaultdict(list)  # (task, ABS variant)
     for r in runs:
         if r.method.startswith("abs") and any(keys[0][0] in x for x in r.rows):
-            by_task[r.task].append(r)
-    if not by_task:
+            by_panel[(r.task, r.method)].append(r)
+    if not by_panel:
         return None
-    tasks = sorted(by_task)
-    fig, axes = plt.subplots(2, len(tasks), figsize=(4.5 * len(tasks), 6.4), squeeze=False)
-    for j, task in enumerate(tasks):
-        group = by_task[task]
+    panels = sorted(by_panel)
+    fig, axes = plt.subplots(2, len(panels), figsize=(4.5 * len(panels), 6.4), squeeze=False)
+    for j, (task, method) in enumerate(panels):
+        group = by_panel[(task, method)]
         budget = max(r.budget for r in group)
         grid = np.linspace(0, budget, 100)
         for key, label in keys:
@@ -52,7 +52,7 @@ def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
             values = np.clip([x[key] for rs in rows for x in rs], -1.0, 1.0)
             axes[1][j].hist(values, bins=30, range=(-1, 1), alpha=0.5,
                             label=f"{label} (median {np.median(values):.2f})")
-        axes[0][j].set(title=f"{task} ({len(group)} runs)", xlabel="learning episodes",
+        axes[0][j].set(title=f"{task}, {method} ({len(group)} runs)", xlabel="learning episodes",
                        ylabel="R² (clipped to [−1, 1])", ylim=(-1.05, 1.05))
         axes[1][j].set(xlabel="R² (clipped to [−1, 1])", ylabel="iterations")
         for ax in axes[:, j]:

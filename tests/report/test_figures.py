@@ -1,0 +1,53 @@
+"""Figures: one color per method in every panel; R² panels per task and ABS variant."""
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from bps.report.curves import RunData, method_colors, plot_learning_curves  # noqa: E402
+from bps.report.figures import plot_r_squared  # noqa: E402
+
+
+def run(method, task, seed, with_r2=False):
+    rows = [{"episodes": e, "best_return": e + seed, "best_objective": e / 100, "center_return": e,
+             **({"critics/r2_aggregate": 0.1 * seed, "critics/test_r2": -0.1} if with_r2 else {})}
+            for e in range(10, 101, 10)]
+    return RunData(Path("."), method, task, seed, 100, rows, True)
+
+
+def saved_axes(monkeypatch):
+    """The axes of every figure saved from now on."""
+    axes, save = [], plt.Figure.savefig
+
+    def capture(fig, *args, **kwargs):
+        axes.extend(fig.axes)
+        return save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(plt.Figure, "savefig", capture)
+    return axes
+
+
+def test_a_method_keeps_its_color_across_tasks(tmp_path, monkeypatch):
+    # hopper has all three methods, swimmer lacks "abs": its "ars" and "mpd" must keep their colors
+    runs = [run(m, "hopper", 0) for m in ("abs", "ars", "mpd")] + \
+           [run(m, "swimmer", 0) for m in ("ars", "mpd")]
+    assert len(set(method_colors(runs).values())) == 3
+    axes = saved_axes(monkeypatch)
+    plot_learning_curves(runs, tmp_path / "curves.png")
+    colors: dict[str, set[str]] = {}
+    for ax in axes:
+        for line in ax.get_lines():
+            colors.setdefault(line.get_label().split(" (")[0], set()).add(line.get_color())
+    assert {m: len(c) for m, c in colors.items()} == {"abs": 1, "ars": 1, "mpd": 1}
+
+
+def test_r_squared_has_a_panel_per_task_and_variant(tmp_path, monkeypatch):
+    runs = [run(m, "hopper", s, with_r2=True) for m in ("abs", "abs-mean-target") for s in (0, 1)]
+    runs.append(run("mpd", "hopper", 0))
+    axes = saved_axes(monkeypatch)
+    plot_r_squared(runs, tmp_path / "r2.png")
+    titles = [ax.get_title() for ax in axes if ax.get_title()]
+    assert titles == ["hopper, abs (2 runs)", "hopper, abs-mean-target (2 runs)"]
