@@ -78,3 +78,14 @@ def test_a_run_folder_in_use_is_refused(tmp_path):
     with run_lock(tmp_path / "r"), pytest.raises(CheckpointError, match="in use by another"):
         again.run()
     assert again.run().finished  # once the other process is gone, it can go on
+
+
+def test_a_finished_run_cannot_be_given_another_budget(tmp_path):
+    from bps.errors import ConfigError
+
+    Runner(tiny_config("ars", tmp_path / "r", episodes=12)).run()
+    before = read_metrics(tmp_path / "r")
+    with pytest.raises(ConfigError, match="already finished at its budget of 12 episodes"):
+        Runner(tiny_config("ars", tmp_path / "r", episodes=24), resume=True)
+    assert Runner(tiny_config("ars", tmp_path / "r", episodes=12), resume=True).run().finished
+    assert read_metrics(tmp_path / "r") == before

@@ -151,8 +151,16 @@ class Runner:
         self.env_spec = inspect_env(config.env)
         if resume:
             prepare_folder(self.folder, resume=True)
-            config = _check_resume_config(read_config(self.folder), config)
+            stored = read_config(self.folder)
+            config = _check_resume_config(stored, config)
             self.state: RunState = load_checkpoint(self.folder)
+            if self.state.finished and config.run.episodes != stored.run.episodes:
+                raise ConfigError(
+                    f"The run in {self.folder} already finished at its budget of "
+                    f"{stored.run.episodes} episodes; a finished run cannot be given another "
+                    f"budget (its last, unplayed request was already drawn). Start a new run "
+                    f"with --episodes {config.run.episodes} in another --out folder: the same "
+                    "seed replays the same first episodes.")
             self.created = False
         else:
             self.created = prepare_folder(self.folder, resume=False)
