@@ -43,7 +43,7 @@ PAPER_TD_BUDGET: dict[str, Any] = {"hidden": 256, "batch_size": 256, "td_steps_f
 ABS_VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "abs": ("ABS (softmax + reset) with the CPU critic budget", {}),
     "abs-mean-target": ("ABS, CPU budget, TD targets from the twin mean of fast targets "
-                        "(τ 0.05 every step; BENCHMARKS.md, session 3)",
+                        "(τ 0.05 every step; see BENCHMARKS.md)",
                         {"twin_target": "mean", "tau": 0.05, "target_every": 1}),
     "abs-paper-budget": ("ABS with the paper's critic budget (256 wide; 10k/5k TD steps)",
                          PAPER_TD_BUDGET),
