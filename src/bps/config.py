@@ -14,6 +14,11 @@ import tyro
 
 from bps.errors import ConfigError
 
+Aggregation = Literal["softmax", "mean", "max", "single"]
+"""How ABS weights its critics (ALGORITHM §6)."""
+TwinTarget = Literal["min", "mean"]
+"""How a TD target combines a critic's twin target networks."""
+
 
 @dataclass(frozen=True)
 class EnvConfig:
@@ -100,7 +105,7 @@ class ABSConfig:
     """paper: as the paper describes. released: the released code's behaviour (B1: GP
     hyperparameters fitted as if the mean were its window average; B2: the worst critic is never
     re-initialized; B4: uniform aggregation), overriding aggregation and reset_worst."""
-    aggregation: Literal["softmax", "mean", "max", "single"] = "softmax"
+    aggregation: Aggregation = "softmax"
     """Critic weights: softmax of R² (the paper), uniform mean, the best critic, or critic 0."""
     reset_worst: bool = True
     """At each new center, re-initialize the critic with the worst R² if it is negative."""
@@ -118,7 +123,7 @@ class ABSConfig:
     """Polyak factor of the target networks."""
     target_every: int = 2
     """Polyak update every this many TD steps."""
-    twin_target: Literal["min", "mean"] = "min"
+    twin_target: TwinTarget = "min"
     """How a TD target combines the twin target networks at (s', π_θ(s')): their minimum (the
     paper, TD3's clipped double Q) or their mean (no underestimation bias; π_θ is fixed here, so
     there is no maximization bias for the minimum to offset)."""

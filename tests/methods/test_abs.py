@@ -1,5 +1,7 @@
 """ABS's own pieces: the capped step, the new-center reset, and the behaviour modes."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -7,6 +9,7 @@ import torch
 from bps.envs.make import inspect_env
 from bps.gp import GradientGP, Hyperparameters, ZeroMean
 from bps.methods.registry import get_method
+from bps.presets import make_config
 from tests.run.tiny import tiny_config
 
 
@@ -65,10 +68,6 @@ def test_a_run_logs_critic_metrics(tmp_path):
 
 
 def test_mean_target_variant_changes_only_the_target_rule():
-    import dataclasses
-
-    from bps.presets import make_config
-
     base, variant = make_config("abs", "hopper"), make_config("abs-mean-target", "hopper")
     assert dataclasses.replace(variant.abs, twin_target="min", tau=base.abs.tau,
                                target_every=base.abs.target_every) == base.abs

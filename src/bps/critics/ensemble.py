@@ -9,16 +9,15 @@ independently, in one batched computation.
 from __future__ import annotations
 
 import copy
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import torch
 from torch import Tensor
 
+from bps.config import TwinTarget
 from bps.critics.networks import EnsembleMLP
 from bps.critics.replay import ReplayBuffer
-
-TwinTarget = Literal["min", "mean"]
 
 
 class CriticEnsemble:

@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Literal
-
 import numpy as np
 import torch
 
+from bps.config import Aggregation
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.state_sample import StateSample
 from bps.policies.normalizer import Normalizer
-
-Aggregation = Literal["softmax", "mean", "max", "single"]
 
 
 def r_squared(y: np.ndarray, predictions: np.ndarray) -> np.ndarray:
