@@ -60,10 +60,11 @@ def q_vs_monte_carlo(ensemble, normalizer, theta, episodes, gamma, scale, act_di
             "G_range": [round(float(G.min()), 4), round(float(G.max()), 4)]}
 
 
-def window_report(method, center, center_return, normalizer, fresh):
+def window_report(method, ensemble, center, center_return, normalizer, fresh):
+    """`ensemble`'s predictions of the window's returns (each policy on its own states)."""
     window = method.config.bo.window
     X, y = np.stack(method.X[-window:]), np.array(method.y[-window:])
-    pred = predict_returns(method.ensemble, X, method.samples[-window:], center, center_return,
+    pred = predict_returns(ensemble, X, method.samples[-window:], center, center_return,
                            normalizer)
     out = {"r2_pred_vs_y": np.round(r_squared(y, pred), 3).tolist(),
            "r2_const_vs_y": round(float(r_squared(y, np.full((1, len(y)), center_return))[0]), 3),
@@ -78,18 +79,6 @@ def window_report(method, center, center_return, normalizer, fresh):
     return out
 
 
-class Recent:
-    """The newest `n` transitions of a ring buffer, sampled uniformly (a FIFO of capacity n)."""
-
-    def __init__(self, buffer, n):
-        self.buffer, self.size = buffer, min(n, buffer.size)
-
-    def sample(self, rng, shape):
-        b = self.buffer
-        index = (b.next - 1 - rng.integers(0, self.size, size=shape)) % b.capacity
-        return type(b._arrays)(*[a[index] for a in b._arrays])
-
-
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("run", type=Path)
@@ -100,12 +89,11 @@ def main() -> None:
                              "each coordinate (step --grad-step, common seeds)")
     parser.add_argument("--grad-step", type=float, default=0.01)
     parser.add_argument("--extra", nargs="*", default=["2000"],
-                        help="variants STEPS[:TAU[:EVERY[:scratch][:twinmean][:recentN]]]: "
+                        help="variants STEPS[:TAU[:EVERY[:scratch][:twinmean]]]: "
                              "train a copy of the critics STEPS more TD steps with Polyak TAU every "
                              "EVERY steps, from the "
                              "logged weights or re-initialized ('scratch'), bootstrapping "
-                             "from the twin minimum or, with 'twinmean', the twin mean, on the "
-                             "whole buffer or, with 'recentN', its newest N transitions")
+                             "from the twin minimum or, with 'twinmean', the twin mean")
     args = parser.parse_args()
     torch.set_num_threads(1)
     state = load_checkpoint(args.run)
@@ -149,7 +137,7 @@ def main() -> None:
     print("center fresh objective", round(float(np.mean([e.objective for e in center_eps])), 4),
           "logged", round(center_return, 4))
     results = {}
-    variants = [("as logged", m.ensemble, 0, a.tau, a.target_every, "min", m.buffer)]
+    variants = [("as logged", m.ensemble, 0, a.tau, a.target_every, "min")]
     for spec_text in args.extra:
         parts = spec_text.split(":")
         steps = int(parts[0])
@@ -157,26 +145,22 @@ def main() -> None:
         every = int(parts[2]) if len(parts) > 2 else a.target_every
         ens = copy.deepcopy(m.ensemble)
         twin = "mean" if "twinmean" in parts else "min"
-        recent = [int(p[6:]) for p in parts if p.startswith("recent")]
         if "scratch" in parts:
             for k in range(ens.critics):
                 ens.reinitialize(k)
-        variants.append((f"{spec_text} (steps:tau:every)", ens, steps, tau, every, twin,
-                         Recent(m.buffer, recent[0]) if recent else m.buffer))
-    for name, ens, extra, tau, every, twin, data in variants:
+        variants.append((f"{spec_text} (steps:tau:every)", ens, steps, tau, every, twin))
+    for name, ens, extra, tau, every, twin in variants:
         if extra:
             ens.reset_optimizer()
             start = time.perf_counter()
-            ens.train(extra, data, center.reshape(spec.act_dim, spec.obs_dim), normalizer.shift,
+            ens.train(extra, m.buffer, center.reshape(spec.act_dim, spec.obs_dim), normalizer.shift,
                       normalizer.std, env.reward_scale, env.gamma, a.batch_size, tau, every,
                       np.random.default_rng(0), twin)
             print(f"{name}: {time.perf_counter() - start:.1f} s of training")
-        m_view = copy.copy(m)
-        m_view.ensemble = ens
         results[name] = {
             "q_vs_mc": q_vs_monte_carlo(ens, normalizer, center, center_eps, env.gamma,
                                         env.reward_scale, spec.act_dim),
-            "window": window_report(m_view, center, center_return, normalizer, fresh)}
+            "window": window_report(m, ens, center, center_return, normalizer, fresh)}
         if fd_grad is not None:
             sample = StateSample.from_episodes(center_eps, a.max_states, np.random.default_rng(1))
             cr = float(np.mean([e.objective for e in center_eps]))
