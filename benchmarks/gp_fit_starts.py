@@ -21,7 +21,7 @@ import numpy as np
 import bps
 import bps.gp.model as gp_model
 from bps.gp.fit import FIT_FTOL, fit_hyperparameters
-from bps.gp.fit import negative_log_likelihood as nll_of
+from bps.gp.fit import negative_log_likelihood_batch as nll_of
 from bps.optim import minimize_multistart
 
 STRATEGIES = [("32 random (paper)", 32, False), ("16 + warm", 15, True), ("8 + warm", 7, True),

@@ -1,7 +1,16 @@
-"""Multi-start box-constrained L-BFGS-B (SciPy): one run per start, keep the best.
+"""Multi-start box-constrained L-BFGS-B (SciPy's), all starts in lockstep; keep the best.
 
-Used for both the GP's marginal likelihood and the acquisition. Objectives return their
-value and analytic gradient in numpy; a start whose objective fails numerically is dropped.
+Used for both the GP's marginal likelihood and the acquisition. Each start is its own L-BFGS-B
+run, exactly as `scipy.optimize.minimize(method="L-BFGS-B")` would make it, but the runs advance
+together through SciPy's reverse-communication routine `setulb`: whenever some runs need the
+objective, it is called once on all of their points. A batch objective (e.g. 32 Cholesky
+factorizations in one call) then costs far less than 32 calls, and the per-call overhead of
+`minimize` is gone (BENCHMARKS.md, "Lockstep multi-start"). With the same evaluations the
+iterates are those of `minimize`, bit for bit (tested).
+
+Objectives take a batch of points (`q x p`) and return values (`q`) and gradients (`q x p`)
+in numpy; a NaN value marks a point where the objective failed numerically, and its start is
+dropped. `one_at_a_time` turns a single-point objective into a batch objective.
 """
 
 from __future__ import annotations
@@ -10,12 +19,16 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import minimize
+from scipy.optimize import _lbfgsb  # the reverse-communication core of SciPy's L-BFGS-B
 from threadpoolctl import threadpool_limits
 
 from bps.errors import NumericalError
 
 Objective = Callable[[np.ndarray], tuple[float, np.ndarray]]
+BatchObjective = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+SCIPY_FTOL = 2.2204460492503131e-09
+"""SciPy's default relative tolerance on f for L-BFGS-B."""
 
 
 class MultistartResult(NamedTuple):
@@ -26,36 +39,94 @@ class MultistartResult(NamedTuple):
     values: np.ndarray
 
 
-def minimize_multistart(f: Objective, starts: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                        max_iter: int = 200, ftol: float | None = None) -> MultistartResult:
-    """Minimize `f` from each row of `starts` (`r x p`) within [lower, upper].
+def one_at_a_time(f: Objective) -> BatchObjective:
+    """A batch objective that calls `f` on each point; a NumericalError gives a NaN value."""
 
-    `ftol` is L-BFGS-B's relative tolerance on f (SciPy's default ≈ 2.2e-9 when None).
+    def batch(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        values, grads = np.full(len(points), np.nan), np.zeros_like(points)
+        for i, x in enumerate(points):
+            try:
+                values[i], grads[i] = f(x)
+            except NumericalError:
+                pass
+        return values, grads
+
+    return batch
+
+
+def minimize_multistart(f: BatchObjective, starts: np.ndarray, lower: np.ndarray,
+                        upper: np.ndarray, max_iter: int = 200,
+                        ftol: float | None = None) -> MultistartResult:
+    """Minimize from each row of `starts` (`r x p`) within [lower, upper]; keep the best.
+
+    `ftol` is L-BFGS-B's relative tolerance on f (SciPy's default when None).
 
     BLAS runs single-threaded here: at these sizes (n ≤ 75, d ≤ 216) threads cost up to 30×
     (measured in BENCHMARKS.md).
     """
     with threadpool_limits(limits=1, user_api="blas"):
-        return _minimize_each(f, starts, lower, upper, max_iter, ftol)
-
-
-def _minimize_each(f: Objective, starts: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                   max_iter: int, ftol: float | None) -> MultistartResult:
-    bounds = list(zip(lower, upper, strict=True))
-    options: dict[str, float] = {"maxiter": max_iter}
-    if ftol is not None:
-        options["ftol"] = ftol
-    best_x, values = None, np.full(len(starts), np.inf)
-    for i, x0 in enumerate(np.clip(starts, lower, upper)):
-        try:
-            result = minimize(f, x0, jac=True, method="L-BFGS-B", bounds=bounds,
-                              options=options)
-        except NumericalError:
-            continue
-        if np.isfinite(result.fun):
-            values[i] = result.fun
-            if best_x is None or result.fun <= values[np.isfinite(values)].min():
-                best_x = result.x
-    if best_x is None:
+        runs = [_Run(x0, lower, upper, max_iter, SCIPY_FTOL if ftol is None else ftol)
+                for x0 in np.clip(starts, lower, upper)]
+        active = runs
+        while active:
+            points = np.stack([run.x for run in active])
+            values, grads = f(points)
+            for run, value, grad in zip(active, values, grads, strict=True):
+                run.receive(float(value), grad)
+            active = [run for run in active if run.advance()]
+    values = np.array([run.f if run.ok and np.isfinite(run.f) else np.inf for run in runs])
+    if not np.isfinite(values).any():
         raise NumericalError(f"All {len(starts)} starts of L-BFGS-B failed numerically.")
-    return MultistartResult(np.asarray(best_x), float(values.min()), values)
+    best = len(values) - 1 - int(np.argmin(values[::-1]))  # the last of equal bests, as before
+    return MultistartResult(runs[best].x.copy(), float(values[best]), values)
+
+
+class _Run:
+    """One L-BFGS-B run driven through `setulb`, as SciPy's `_minimize_lbfgsb` drives it."""
+
+    CORRECTIONS, GTOL, MAX_LINE_SEARCH = 10, 1e-5, 20  # SciPy's defaults
+    NEEDS_EVALUATION, NEW_ITERATE, STOP = 3, 1, 5  # setulb task codes
+
+    def __init__(self, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, max_iter: int,
+                 ftol: float) -> None:
+        n, m = x0.shape[0], self.CORRECTIONS
+        self.x = np.array(x0, dtype=np.float64)
+        self.lower, self.upper = np.where(np.isinf(lower), 0.0, lower), np.where(
+            np.isinf(upper), 0.0, upper)
+        # 0: unbounded, 1: lower only, 2: both, 3: upper only
+        self.nbd = np.array([[0, 3], [1, 2]], np.int32)[np.isfinite(lower).astype(int),
+                                                        np.isfinite(upper).astype(int)]
+        self.factr, self.max_iter = ftol / np.finfo(float).eps, max_iter
+        self.f, self.g = 0.0, np.zeros(n)
+        self.wa = np.zeros(2 * m * n + 5 * n + 11 * m * m + 8 * m)
+        self.iwa = np.zeros(3 * n, np.int32)
+        self.task, self.ln_task = np.zeros(2, np.int32), np.zeros(2, np.int32)
+        self.lsave, self.isave = np.zeros(4, np.int32), np.zeros(44, np.int32)
+        self.dsave = np.zeros(29)
+        self.iterations, self.ok = 0, True
+        self._setulb()  # START: asks for f and g at x0
+
+    def _setulb(self) -> None:
+        _lbfgsb.setulb(self.CORRECTIONS, self.x, self.lower, self.upper, self.nbd, self.f,
+                       self.g, self.factr, self.GTOL, self.wa, self.iwa, self.task, self.lsave,
+                       self.isave, self.dsave, self.MAX_LINE_SEARCH, self.ln_task)
+
+    def receive(self, value: float, grad: np.ndarray) -> None:
+        """The objective at `self.x`; NaN: it failed, and the run stops."""
+        if np.isnan(value):
+            self.ok = False
+        self.f, self.g = value, np.array(grad, dtype=np.float64)
+
+    def advance(self) -> bool:
+        """Step `setulb` until it needs the objective again (True) or the run ends (False)."""
+        if not self.ok:
+            return False
+        while True:
+            self._setulb()
+            if self.task[0] == self.NEEDS_EVALUATION:
+                return True
+            if self.task[0] != self.NEW_ITERATE:
+                return False
+            self.iterations += 1
+            if self.iterations >= self.max_iter:
+                self.task[:] = self.STOP, 504

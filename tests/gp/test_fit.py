@@ -9,7 +9,12 @@ import pytest
 import torch
 
 from bps.gp import ConstantMean, GradientGP
-from bps.gp.fit import HyperparameterBounds, Hyperparameters, negative_log_likelihood
+from bps.gp.fit import (
+    HyperparameterBounds,
+    Hyperparameters,
+    negative_log_likelihood,
+    negative_log_likelihood_batch,
+)
 
 
 def data(d=6, n=15, seed=0):
@@ -78,3 +83,16 @@ def test_warm_start_is_one_more_start_and_keeps_a_found_optimum():
            for name, gp in [("best", best), ("cold", cold), ("warm", warm)]}
     assert nll["warm"] <= min(nll["cold"], nll["best"] + 1e-6)
     assert nll["cold"] > nll["best"] + 1e-3  # one random start alone does not find it here
+
+
+def test_batched_nll_equals_the_nll_row_by_row_and_marks_a_failed_row():
+    X, y, rng = data()
+    P = np.stack([Hyperparameters(0.01 + 0.04 * rng.random(X.shape[1]), 0.3, 0.02, 0.1).pack()
+                  for _ in range(4)])
+    P[2, -2] = np.nan  # a noise that makes K unusable
+    values, grads = negative_log_likelihood_batch(P, X, y)
+    assert np.isnan(values[2]) and np.isfinite(values[[0, 1, 3]]).all()
+    for i in (0, 1, 3):
+        value, grad = negative_log_likelihood(P[i], X, y)
+        assert values[i] == value  # the same arithmetic, bit for bit
+        np.testing.assert_array_equal(grads[i], grad)

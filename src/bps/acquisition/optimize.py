@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from bps.acquisition.gradient_information import GradientInformation
-from bps.optim import minimize_multistart
+from bps.optim import minimize_multistart, one_at_a_time
 
 
 def maximize_in_box(acquisition: GradientInformation, theta: np.ndarray, box: float, sigma: float,
@@ -22,5 +22,5 @@ def maximize_in_box(acquisition: GradientInformation, theta: np.ndarray, box: fl
 
     starts = sigma * rng.standard_normal((restarts, d))
     bound = np.full(d, box)
-    result = minimize_multistart(negative, starts, -bound, bound)
+    result = minimize_multistart(one_at_a_time(negative), starts, -bound, bound)
     return theta + result.x, -result.value

@@ -12,8 +12,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from bps.errors import NumericalError
 from bps.gp.cholesky import cholesky, solve
-from bps.gp.kernel import inverse_squared_lengthscales, rbf
+from bps.gp.kernel import inverse_squared_lengthscales
 from bps.optim import minimize_multistart
 
 FIT_FTOL = 1e-6
@@ -62,25 +63,56 @@ class HyperparameterBounds(NamedTuple):
 
 def negative_log_likelihood(p: np.ndarray, X: np.ndarray,
                             residual: np.ndarray) -> tuple[float, np.ndarray]:
-    """−log N(residual − c; 0, K) and its gradient in the packed parameters `p`.
+    """−log N(residual − c; 0, K) and its gradient in the packed parameters `p`."""
+    values, grads = negative_log_likelihood_batch(p[None, :], X, residual)
+    if np.isnan(values[0]):
+        raise NumericalError("The GP training covariance is not positive definite even with "
+                             "jitter; raise bo.noise_floor or check the returns.")
+    return float(values[0]), grads[0]
+
+
+def negative_log_likelihood_batch(P: np.ndarray, X: np.ndarray,
+                                  residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The NLL and its gradient for each row of `P` (`q x (d + 3)`); NaN where K fails.
 
     With W = K⁻¹ − ααᵀ, ∂NLL/∂p = ½ tr(W ∂K/∂p); for the lengthscales this is
     (rowsum(M)·X² − Σ_a X ⊙ MX) Λ with M = W ⊙ K_f, which never forms n x n x d arrays.
+    The q kernel matrices are built and factorized in one call each; the rest, per row.
     """
-    h = Hyperparameters.unpack(p)
-    n = X.shape[0]
+    n, d = X.shape
     X = X - X.mean(axis=0)  # callers pass the same X many times; centering is cheap
-    K_f = rbf(X, X, h.lengthscale, h.outputscale, centered=True)
-    L = cholesky(K_f + h.noise**2 * np.eye(n), "GP training covariance")
-    r = residual - h.constant
-    alpha = solve(L, r)
-    value = 0.5 * r @ alpha + np.log(np.diag(L)).sum() + 0.5 * n * math.log(2 * math.pi)
-    W = solve(L, np.eye(n)) - np.outer(alpha, alpha)
-    M = W * K_f
-    lam = inverse_squared_lengthscales(h.lengthscale)
-    grad_log_l = (M.sum(1) @ (X * X) - (X * (M @ X)).sum(0)) * lam
-    grad = np.concatenate([grad_log_l, [M.sum(), h.noise**2 * np.trace(W), -alpha.sum()]])
-    return float(value), grad
+    hypers = [Hyperparameters.unpack(p) for p in P]
+    lam = inverse_squared_lengthscales(np.exp(P[:, :d]))
+    w = np.sqrt(lam)[:, None, :]
+    A, B = X * w, X * w  # two arrays, as rbf() makes them: A @ A.T would take another BLAS path
+    sq = (A * A).sum(-1)[:, :, None] + (B * B).sum(-1)[:, None, :] - 2.0 * A @ B.transpose(0, 2, 1)
+    K_f = np.array([h.outputscale**2 for h in hypers])[:, None, None] * np.exp(
+        -0.5 * np.maximum(sq, 0.0))
+    K = K_f + np.array([h.noise**2 for h in hypers])[:, None, None] * np.eye(n)
+    try:
+        Ls: list[np.ndarray | None] = list(np.linalg.cholesky(K))
+    except np.linalg.LinAlgError:  # some row needs jitter (or fails): factorize one by one
+        Ls = [_cholesky_or_none(Ki) for Ki in K]
+    values, grads = np.full(len(P), np.nan), np.zeros_like(P)
+    eye = np.eye(n)
+    for i, (h, L) in enumerate(zip(hypers, Ls, strict=True)):
+        if L is None:
+            continue
+        r = residual - h.constant
+        alpha = solve(L, r)
+        values[i] = 0.5 * r @ alpha + np.log(np.diag(L)).sum() + 0.5 * n * math.log(2 * math.pi)
+        W = solve(L, eye) - np.outer(alpha, alpha)
+        M = W * K_f[i]
+        grad_log_l = (M.sum(1) @ (X * X) - (X * (M @ X)).sum(0)) * lam[i]
+        grads[i] = np.concatenate([grad_log_l, [M.sum(), h.noise**2 * np.trace(W), -alpha.sum()]])
+    return values, grads
+
+
+def _cholesky_or_none(K: np.ndarray) -> np.ndarray | None:
+    try:
+        return cholesky(K, "GP training covariance")
+    except NumericalError:
+        return None
 
 
 def fit_hyperparameters(X: np.ndarray, residual: np.ndarray, bounds: HyperparameterBounds,
@@ -96,6 +128,6 @@ def fit_hyperparameters(X: np.ndarray, residual: np.ndarray, bounds: Hyperparame
     starts = lo + rng.random((restarts, d + 3)) * (hi - lo)
     if warm_start is not None and warm_start.lengthscale.shape == (d,):
         starts = np.vstack([np.clip(warm_start.pack(), lo, hi), starts])
-    result = minimize_multistart(lambda p: negative_log_likelihood(p, X, residual), starts, lo, hi,
-                                 ftol=FIT_FTOL)
+    result = minimize_multistart(lambda P: negative_log_likelihood_batch(P, X, residual), starts,
+                                 lo, hi, ftol=FIT_FTOL)
     return Hyperparameters.unpack(result.x)
