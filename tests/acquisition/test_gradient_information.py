@@ -77,3 +77,16 @@ def test_maximize_in_box_beats_a_grid_and_stays_in_the_box():
     grid = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
     assert value >= acq(grid).max() - 1e-6
     assert value == pytest.approx(acq(z[None, :])[0], rel=1e-10)
+
+
+@pytest.mark.parametrize("cls", [MPDAcquisition, GIBOAcquisition])
+def test_a_batch_of_candidates_gets_the_bits_each_would_get_alone(cls):
+    gp, rng = make_gp(d=7, n=15, seed=5)
+    theta = 0.01 * rng.standard_normal(7)
+    acq = cls(gp, theta)
+    Z = theta + 0.02 * rng.standard_normal((9, 7))
+    values, grads = acq.values_and_grads(Z)
+    for z, value, grad in zip(Z, values, grads, strict=True):
+        alone_value, alone_grad = acq.values_and_grads(z[None, :])
+        assert value == alone_value[0]
+        np.testing.assert_array_equal(grad, alone_grad[0])

@@ -29,41 +29,66 @@ class GradientInformation(ABC):
 
     def covariance(self, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """c (`q x d`) and s² (`q`) for candidates `Z` (`q x d`)."""
-        k_XZ = self.gp.kernel(self.gp.X, Z)  # n x q
-        kappa = self.gp.kernel(self.theta[None, :], Z)[0]  # q
-        dk = -kappa[:, None] * (self.theta[None, :] - Z) * self.lam  # ∂k(θ, z)/∂θ, q x d
-        c = dk - k_XZ.T @ self.B
-        s2 = self.prior_var - (k_XZ * solve(self.gp.L, k_XZ)).sum(0)
+        c, s2, *_ = self._covariance(Z)
         return c, s2
+
+    def _covariance(self, Z: np.ndarray) -> tuple[np.ndarray, ...]:
+        """c, s², and on the way k(X, z) (`q x n`), K⁻¹k(X, z) and k(θ, z) (`q`).
+
+        Each candidate gets exactly the arithmetic it would get alone (`np.matmul` on stacks
+        of vectors runs BLAS dot and gemv per candidate), so a batch changes no bits.
+        """
+        h, w = self.gp.hypers, np.sqrt(self.lam)
+        D = (self.gp.X[None, :, :] - Z[:, None, :]) * w  # scaled differences, q x n x d
+        k = h.outputscale**2 * np.exp(-0.5 * np.maximum((D * D).sum(-1), 0.0))
+        K_inv_k = solve(self.gp.L, k.T).T
+        delta = self.theta - Z
+        E = delta * w
+        kappa = h.outputscale**2 * np.exp(-0.5 * np.maximum((E * E).sum(-1), 0.0))
+        c = -kappa[:, None] * self.lam * delta - _matvec(self.B.T, k)  # ∂k(θ,z)/∂θ − ∂K B…
+        s2 = self.prior_var - _dot(k, K_inv_k)
+        return c, s2, k, K_inv_k, kappa
 
     def __call__(self, Z: np.ndarray) -> np.ndarray:
         """Acquisition values of candidates `Z` (`q x d`), shape `q`."""
-        c, s2 = self.covariance(Z)
-        return np.array([self.value_and_partials(ci, si)[0] for ci, si in zip(c, s2, strict=True)])
+        return self.values_and_partials(*self.covariance(Z))[0]
 
     def value_and_grad(self, z: np.ndarray) -> tuple[float, np.ndarray]:
         """a(z) and ∂a/∂z for one candidate `z` (`d`)."""
-        X = self.gp.X
-        k = self.gp.kernel(X, z[None, :])[:, 0]  # n
-        K_inv_k = solve(self.gp.L, k)
-        delta = self.theta - z
-        kappa = self.gp.kernel(self.theta[None, :], z[None, :])[0, 0]
-        c = -kappa * self.lam * delta - self.B.T @ k
-        s2 = self.prior_var - k @ K_inv_k
-        value, g_c, g_s = self.value_and_partials(c, s2)
+        values, grads = self.values_and_grads(z[None, :])
+        return float(values[0]), grads[0]
 
-        def J_k_T(y: np.ndarray) -> np.ndarray:  # (∂k(X, z)/∂z)ᵀ y
-            yk = y * k
-            return -self.lam * (yk.sum() * z - X.T @ yk)
-
-        lam_g = self.lam * g_c
-        d_dk = kappa * (lam_g - self.lam * delta * (delta @ lam_g))  # (∂dk/∂z)ᵀ g_c
-        grad = d_dk + J_k_T(-(self.B @ g_c) - 2.0 * g_s * K_inv_k)
-        return value, grad
+    def values_and_grads(self, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """a(z) (`q`) and ∂a/∂z (`q x d`) for candidates `Z` (`q x d`)."""
+        c, s2, k, K_inv_k, kappa = self._covariance(Z)
+        values, g_c, g_s = self.values_and_partials(c, s2)
+        delta, lam = self.theta - Z, self.lam
+        lam_g = lam * g_c
+        d_dk = kappa[:, None] * (lam_g - lam * delta * _dot(delta, lam_g)[:, None])  # (∂dk/∂z)ᵀg_c
+        y = -_matvec(self.B, g_c) - (2.0 * g_s)[:, None] * K_inv_k
+        yk = y * k  # (∂k(X, z)/∂z)ᵀ y, below
+        return values, d_dk + -lam * (yk.sum(1)[:, None] * Z - _matvec(self.gp.X.T, yk))
 
     @abstractmethod
-    def value_and_partials(self, c: np.ndarray, s2: float) -> tuple[float, np.ndarray, float]:
-        """a(c, s²), ∂a/∂c (`d`) and ∂a/∂s² for one candidate."""
+    def values_and_partials(self, c: np.ndarray,
+                            s2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """a(c, s²) (`q`), ∂a/∂c (`q x d`) and ∂a/∂s² (`q`) for `q` candidates."""
+
+
+def _dot(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Row-wise aᵢ·bᵢ of `q x m` arrays, each by BLAS dot as `a @ b` would do it."""
+    return np.matmul(A[:, None, :], B[:, :, None])[:, 0, 0]
+
+
+def _libm_square(x: np.ndarray) -> np.ndarray:
+    """x² by C's pow(), as scalar `x**2` computes it (an array's `x**2` is x·x, which differs in
+    about 1 of 1000 last bits): runs made before candidates were batched stay reproducible."""
+    return np.array([v**2 for v in x.tolist()])
+
+
+def _matvec(M: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """M vᵢ for each row of `V`, each by BLAS gemv as `M @ v` would do it."""
+    return np.matmul(M, V[:, :, None])[:, :, 0]
 
 
 class MPDAcquisition(GradientInformation):
@@ -79,18 +104,21 @@ class MPDAcquisition(GradientInformation):
         self.beta = solve(self.L_S, self.posterior.mean)
         self.base = float(self.posterior.mean @ self.beta)
 
-    def value_and_partials(self, c: np.ndarray, s2: float) -> tuple[float, np.ndarray, float]:
-        G_c = solve(self.L_S, c)
-        a, q = float(self.beta @ c), float(c @ G_c)
+    def values_and_partials(self, c: np.ndarray,
+                            s2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        G_c = solve(self.L_S, c.T).T
+        a, q = _dot(c, np.broadcast_to(self.beta, c.shape)), _dot(c, G_c)
         den = s2 - q
         top = a * a + q
-        g_c = (2 * a * self.beta + 2 * G_c) / den + top / den**2 * 2 * G_c
-        return self.base + top / den, g_c, -top / den**2
+        den2 = _libm_square(den)
+        g_c = (2 * a[:, None] * self.beta + 2 * G_c) / den[:, None] + (top / den2)[:, None] * 2 * G_c
+        return self.base + top / den, g_c, -top / den2
 
 
 class GIBOAcquisition(GradientInformation):
     """Gradient information: the reduction of tr Σ′(θ) from observing y_z, cᵀc/s²."""
 
-    def value_and_partials(self, c: np.ndarray, s2: float) -> tuple[float, np.ndarray, float]:
-        cc = float(c @ c)
-        return cc / s2, 2 * c / s2, -cc / s2**2
+    def values_and_partials(self, c: np.ndarray,
+                            s2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        cc = _dot(c, c)
+        return cc / s2, 2 * c / s2[:, None], -cc / _libm_square(s2)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from bps.acquisition.gradient_information import GradientInformation
-from bps.optim import minimize_multistart, one_at_a_time
+from bps.optim import minimize_multistart
 
 
 def maximize_in_box(acquisition: GradientInformation, theta: np.ndarray, box: float, sigma: float,
@@ -16,11 +16,11 @@ def maximize_in_box(acquisition: GradientInformation, theta: np.ndarray, box: fl
     """
     d = theta.shape[0]
 
-    def negative(u: np.ndarray) -> tuple[float, np.ndarray]:
-        value, grad = acquisition.value_and_grad(theta + u)
-        return -value, -grad
+    def negative(U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        values, grads = acquisition.values_and_grads(theta + U)
+        return -values, -grads
 
     starts = sigma * rng.standard_normal((restarts, d))
     bound = np.full(d, box)
-    result = minimize_multistart(one_at_a_time(negative), starts, -bound, bound)
+    result = minimize_multistart(negative, starts, -bound, bound)
     return theta + result.x, -result.value

@@ -1,0 +1,44 @@
+"""Two runs of the same command on two versions of the code: did a change alter any number,
+and where did the time go?
+
+    # the same run on the old and the new code (e.g. two git worktrees), then:
+    python benchmarks/same_numbers.py OLD_RUN_DIR NEW_RUN_DIR
+
+Compares every metric but the timings, iteration by iteration, and prints the seconds per part
+(summed over the run) of each and their ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def load(run: Path) -> list[dict]:
+    return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("old", type=Path)
+    parser.add_argument("new", type=Path)
+    args = parser.parse_args()
+    old, new = load(args.old), load(args.new)
+    untimed = [[{k: v for k, v in m.items() if not k.startswith("time/")} for m in rows]
+               for rows in (old, new)]
+    first = next((i for i, (a, b) in enumerate(zip(*untimed, strict=False)) if a != b), None)
+    if len(old) != len(new) or first is not None:
+        print(f"DIFFERENT: {len(old)} vs {len(new)} iterations; first difference at "
+              f"iteration {first if first is not None else min(len(old), len(new))}")
+    else:
+        print(f"identical metrics over {len(old)} iterations")
+    keys = sorted({k for m in old + new for k in m if k.startswith("time/") and k != "time/elapsed"})
+    print("\n| part | old s | new s | old / new |\n|---|---|---|---|")
+    for k in keys:
+        a, b = (sum(m.get(k, 0.0) for m in rows) for rows in (old, new))
+        print(f"| {k[5:]} | {a:.1f} | {b:.1f} | {a / b if b else float('nan'):.2f}× |")
+
+
+if __name__ == "__main__":
+    main()
