@@ -45,7 +45,7 @@ class GradientInformation(ABC):
         delta = self.theta - Z
         E = delta * w
         kappa = h.outputscale**2 * np.exp(-0.5 * np.maximum((E * E).sum(-1), 0.0))
-        c = -kappa[:, None] * self.lam * delta - _matvec(self.B.T, k)  # ∂k(θ,z)/∂θ − ∂K B…
+        c = -kappa[:, None] * self.lam * delta - _matvec(self.B.T, k)  # ∂k(θ,z)/∂θ − Bᵀk
         s2 = self.prior_var - _dot(k, K_inv_k)
         return c, s2, k, K_inv_k, kappa
 
@@ -65,9 +65,9 @@ class GradientInformation(ABC):
         delta, lam = self.theta - Z, self.lam
         lam_g = lam * g_c
         d_dk = kappa[:, None] * (lam_g - lam * delta * _dot(delta, lam_g)[:, None])  # (∂dk/∂z)ᵀg_c
-        y = -_matvec(self.B, g_c) - (2.0 * g_s)[:, None] * K_inv_k
-        yk = y * k  # (∂k(X, z)/∂z)ᵀ y, below
-        return values, d_dk + -lam * (yk.sum(1)[:, None] * Z - _matvec(self.gp.X.T, yk))
+        y = -_matvec(self.B, g_c) - (2.0 * g_s)[:, None] * K_inv_k  # ∂a/∂k(X, z)
+        yk = y * k  # (∂k(X, z)/∂z)ᵀ y = −Λ (Σᵢ yᵢkᵢ z − Xᵀ(y ⊙ k))
+        return values, d_dk - lam * (yk.sum(1)[:, None] * Z - _matvec(self.gp.X.T, yk))
 
     @abstractmethod
     def values_and_partials(self, c: np.ndarray,
