@@ -84,7 +84,7 @@ def negative_log_likelihood_batch(P: np.ndarray, X: np.ndarray,
     hypers = [Hyperparameters.unpack(p) for p in P]
     lam = inverse_squared_lengthscales(np.exp(P[:, :d]))
     w = np.sqrt(lam)[:, None, :]
-    A, B = X * w, X * w  # two arrays, as rbf() makes them: A @ A.T would take another BLAS path
+    A, B = X * w, X * w  # two arrays, as before batching: A @ A.T would take another BLAS path
     sq = (A * A).sum(-1)[:, :, None] + (B * B).sum(-1)[:, None, :] - 2.0 * A @ B.transpose(0, 2, 1)
     K_f = np.array([h.outputscale**2 for h in hypers])[:, None, None] * np.exp(
         -0.5 * np.maximum(sq, 0.0))
@@ -94,7 +94,7 @@ def negative_log_likelihood_batch(P: np.ndarray, X: np.ndarray,
     except np.linalg.LinAlgError:  # some row needs jitter (or fails): factorize one by one
         Ls = [_cholesky_or_none(Ki) for Ki in K]
     values, grads = np.full(len(P), np.nan), np.zeros_like(P)
-    eye = np.eye(n)
+    eye, XX = np.eye(n), X * X
     for i, (h, L) in enumerate(zip(hypers, Ls, strict=True)):
         if L is None:
             continue
@@ -103,7 +103,7 @@ def negative_log_likelihood_batch(P: np.ndarray, X: np.ndarray,
         values[i] = 0.5 * r @ alpha + np.log(np.diag(L)).sum() + 0.5 * n * math.log(2 * math.pi)
         W = solve(L, eye) - np.outer(alpha, alpha)
         M = W * K_f[i]
-        grad_log_l = (M.sum(1) @ (X * X) - (X * (M @ X)).sum(0)) * lam[i]
+        grad_log_l = (M.sum(1) @ XX - (X * (M @ X)).sum(0)) * lam[i]
         grads[i] = np.concatenate([grad_log_l, [M.sum(), h.noise**2 * np.trace(W), -alpha.sum()]])
     return values, grads
 

@@ -13,19 +13,16 @@ def inverse_squared_lengthscales(lengthscale: np.ndarray) -> np.ndarray:
     return 1.0 / (lengthscale**2 * lengthscale.shape[-1])
 
 
-def rbf(X1: np.ndarray, X2: np.ndarray, lengthscale: np.ndarray, outputscale: float,
-        centered: bool = False) -> np.ndarray:
+def rbf(X1: np.ndarray, X2: np.ndarray, lengthscale: np.ndarray,
+        outputscale: float) -> np.ndarray:
     """K(X1, X2), shape `n x m`, for `X1` (`n x d`) and `X2` (`m x d`); `outputscale` is σ_f.
 
-    Points are shifted by X2's mean (unless the caller says they are `centered`) before the
-    expansion ‖a‖² + ‖b‖² − 2aᵀb, which keeps it accurate far from the origin.
+    Points are shifted by X2's mean before the expansion ‖a‖² + ‖b‖² − 2aᵀb, which keeps it
+    accurate far from the origin.
     """
     w = np.sqrt(inverse_squared_lengthscales(lengthscale))
-    if centered:
-        A, B = X1 * w, X2 * w
-    else:
-        shift = X2.mean(axis=0)
-        A, B = (X1 - shift) * w, (X2 - shift) * w
+    shift = X2.mean(axis=0)
+    A, B = (X1 - shift) * w, (X2 - shift) * w
     sq = (A * A).sum(-1)[:, None] + (B * B).sum(-1)[None, :] - 2.0 * A @ B.T
     return outputscale**2 * np.exp(-0.5 * np.maximum(sq, 0.0))
 
