@@ -25,7 +25,7 @@ def test_ratio_is_learning_over_simulation_without_the_re_evaluations():
 def test_table_pools_seeds(tmp_path: Path):
     runs = [RunData(tmp_path, "abs", "hopper", 0, 100, rows([1.0, 2.0], [9.0, 2.0], [0.0, 0.0])),
             RunData(tmp_path, "abs", "hopper", 1, 100, rows([1.0], [1.0], [3.0]))]
-    text = write_costs(runs, tmp_path).read_text()
+    text = write_costs(runs, tmp_path / "costs.md").read_text()
     # means over 3 iterations: simulation 4/3, GP 12/3, learning 16/3; ratios 10, 2, 2
     line = next(line for line in text.splitlines() if line.startswith("| abs | hopper"))
     cells = [c.strip() for c in line.split("|")[1:-1]]
@@ -36,4 +36,4 @@ def test_table_pools_seeds(tmp_path: Path):
 
 def test_no_table_without_timed_iterations(tmp_path: Path):
     assert write_costs([RunData(tmp_path, "ars", "swimmer", 0, 10, rows([], [], []))],
-                       tmp_path) is None
+                       tmp_path / "costs.md") is None

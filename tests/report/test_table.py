@@ -24,14 +24,14 @@ def test_rows_compare_at_the_tasks_shared_budget(tmp_path):
     assert rows["ars"].shared.mean == 101.0 and rows["ars"].shared.sem == 1.0
     assert rows["abs"].shared.mean == 201.0 and rows["ars"].undiscounted[-1].mean == 301.0
     assert rows["ars"].undiscounted[1].mean == 151.0  # 50% of 300 episodes
-    md, csv = write_table(list(rows.values()), tmp_path)
+    md, csv = write_table(list(rows.values()), tmp_path / "t.md", tmp_path / "t.csv")
     assert "101.0 ± 1.0 @ 100" in md.read_text()
     assert "ars,hopper,300,2,0,best_return_shared,0.333" in csv.read_text()
 
 
 def test_no_shared_column_when_budgets_agree(tmp_path):
     md, _ = write_table(build_rows([run("ars", 0, 100, float), run("abs", 0, 100, float)]),
-                        tmp_path)
+                        tmp_path / "t.md", tmp_path / "t.csv")
     assert "shared" not in md.read_text()
 
 
@@ -43,5 +43,5 @@ def test_a_partial_run_counts_only_where_it_got_to(tmp_path):
     assert row.undiscounted[0].n == 3 and row.undiscounted[0].mean == (50 + 52 + 1000) / 3
     assert row.undiscounted[-1].n == 2 and row.undiscounted[-1].mean == 201.0
     assert row.center.n == 2
-    md, _ = write_table([row], tmp_path)
+    md, _ = write_table([row], tmp_path / "t.md", tmp_path / "t.csv")
     assert "201.0 ± 1.0 (n=2)" in md.read_text()

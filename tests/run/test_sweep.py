@@ -95,8 +95,10 @@ def test_report_says_what_is_missing(tmp_path):
     for run in runs[1:]:  # both finish after all
         (run.folder / "metrics.jsonl").write_text("\n".join(lines) + "\n")
         (run.folder / "final_policy.npz").write_bytes(b"")
+    (tmp_path / "out/landscape.png").write_bytes(b"")  # does not depend on the runs: kept
     assert make_report([tmp_path / "sweep"], tmp_path / "out").missing == []
     assert not (tmp_path / "out/missing.txt").exists()  # the old list would describe other runs
+    assert (tmp_path / "out/landscape.png").exists()
 
 
 def test_landscape_figure(tmp_path):

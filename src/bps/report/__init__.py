@@ -11,11 +11,14 @@ from bps.report.curves import find_runs, plot_learning_curves
 from bps.report.figures import plot_ablation, plot_r_squared
 from bps.report.table import build_rows, write_table
 
-RUN_OUTPUTS = ("table.md", "table.csv", "curves.png", "costs.md", "ablation.png", "r_squared.png",
-               "missing.txt")
-"""What a report writes from the runs; in a reused folder, those it does not write this time are
-removed, so that no file describes runs that are no longer there (`landscape.png` is kept: it
-does not depend on the runs)."""
+OUTPUTS = {"table": "table.md", "csv": "table.csv", "curves": "curves.png", "costs": "costs.md",
+           "ablation": "ablation.png", "r_squared": "r_squared.png", "missing": "missing.txt",
+           "landscape": "landscape.png"}
+"""The file names of a report, the only place they are chosen."""
+
+KEPT = {"landscape"}
+"""Outputs that do not depend on the runs. In a reused folder every other output that a report
+does not write this time is removed, so that no file describes runs that are no longer there."""
 
 
 class Report(NamedTuple):
@@ -34,21 +37,23 @@ def make_report(folders: list[Path], out: Path, landscape: bool = False) -> Repo
     missing = [f"{r.folder.name}: no iteration logged" for r in runs if not r.rows]
     missing += [f"{r.folder.name}: stopped at {r.rows[-1]['episodes']} of {r.budget} episodes"
                 for r in runs if r.rows and not r.finished]
-    files = list(write_table(build_rows(runs), out))
+    path = {key: out / name for key, name in OUTPUTS.items()}
+    files = list(write_table(build_rows(runs), path["table"], path["csv"]))
     logged = [r for r in runs if r.rows]
     if logged:
-        files.append(plot_learning_curves(logged, out / "curves.png"))
-    for path in (write_costs(logged, out), plot_ablation(logged, out / "ablation.png"),
-                 plot_r_squared(logged, out / "r_squared.png")):
-        if path is not None:
-            files.append(path)
+        files.append(plot_learning_curves(logged, path["curves"]))
+    for written in (write_costs(logged, path["costs"]), plot_ablation(logged, path["ablation"]),
+                    plot_r_squared(logged, path["r_squared"])):
+        if written is not None:
+            files.append(written)
     if landscape:
         from bps.report.landscape import plot_landscape
 
-        files.append(plot_landscape(out / "landscape.png"))
+        files.append(plot_landscape(path["landscape"]))
     if missing:
-        (out / "missing.txt").write_text("\n".join(missing) + "\n")
-        files.append(out / "missing.txt")
-    for name in set(RUN_OUTPUTS) - {path.name for path in files}:
-        (out / name).unlink(missing_ok=True)
+        path["missing"].write_text("\n".join(missing) + "\n")
+        files.append(path["missing"])
+    for key in OUTPUTS.keys() - KEPT:
+        if path[key] not in files:
+            path[key].unlink(missing_ok=True)
     return Report(files, missing)

@@ -28,9 +28,10 @@ def iteration_costs(rows: list[dict]) -> dict[str, np.ndarray]:
     return parts
 
 
-def write_costs(runs: list[RunData], out: Path) -> Path | None:
-    """`costs.md`: mean seconds per iteration over all iterations of all seeds, the median and
-    the pooled (Σ learning / Σ simulation) ratio; None when no run has a timed iteration."""
+def write_costs(runs: list[RunData], path: Path) -> Path | None:
+    """The cost table (Markdown, at `path`): mean seconds per iteration over all iterations of
+    all seeds, the median and the pooled (Σ learning / Σ simulation) ratio; None when no run has
+    a timed iteration."""
     groups: dict[tuple[str, str], list[dict[str, np.ndarray]]] = defaultdict(list)
     for r in runs:
         costs = iteration_costs(r.rows)
@@ -53,6 +54,5 @@ def write_costs(runs: list[RunData], out: Path) -> Path | None:
                   f"{pooled:.1f}×", f"{cat['evaluation'].mean():.2f}"]
         md.append(f"| {method} | {task} | {len(group)} | {len(cat['ratio'])} | "
                   + " | ".join(cells) + " |")
-    path = out / "costs.md"
     path.write_text("\n".join(md) + "\n")
     return path

@@ -87,9 +87,9 @@ def build_rows(runs: list[RunData]) -> list[Row]:
     return rows
 
 
-def write_table(rows: list[Row], out: Path) -> tuple[Path, Path]:
-    """Markdown and CSV tables; returns their paths."""
-    out.mkdir(parents=True, exist_ok=True)
+def write_table(rows: list[Row], md_path: Path, csv_path: Path) -> tuple[Path, Path]:
+    """The Markdown and CSV tables, written to `md_path` and `csv_path`; returns both."""
+    md_path.parent.mkdir(parents=True, exist_ok=True)
     heads = [f"{f:.0%}" for f in FRACTIONS]
     cut = any(r.shared_budget != r.budget for r in rows)
     md = ["| method | task | budget | seeds | best return " + " | ".join(heads)
@@ -104,7 +104,6 @@ def write_table(rows: list[Row], out: Path) -> tuple[Path, Path]:
                   + f" | {r.center.text(1, r.seeds)} | "
                   + (f"{r.paper:.1f}" if r.paper is not None else "–") + " |"
                   + (f" {r.shared.text(1, r.seeds)} @ {r.shared_budget} |" if cut else ""))
-    md_path, csv_path = out / "table.md", out / "table.csv"
     md_path.write_text("\n".join(md) + "\n")
     with csv_path.open("w", newline="") as f:
         w = csv.writer(f)
