@@ -8,6 +8,7 @@ import pytest
 
 from bps.cli import main
 from bps.methods.registry import METHODS
+from bps.policies import LinearPolicy
 
 TINY = ["--episodes", "30", "--bo.window", "6", "--bo.queries", "2", "--bo.gp-restarts", "4",
         "--bo.acquisition-restarts", "4", "--env.max-episode-steps", "50", "--eval-episodes", "1",
@@ -29,6 +30,9 @@ def test_every_method_runs_through_the_cli(tmp_path, method):
     assert rows and rows[-1]["episodes"] <= 30
     saved = json.loads((out / "config.json").read_text())
     assert saved["config"]["method"] == method and "torch" in saved["versions"]
+    squash = "clip" if method == "ars-original" else "tanh"  # the original ARS paper's policy
+    assert saved["config"]["policy"]["squash"] == squash
+    assert LinearPolicy.load(out / "final_policy.npz")[0].squash == squash
     ev = bps("evaluate", out, "--episodes", "2", "--workers", "1")
     assert ev.returncode == 0, ev.stderr
     assert "final" in ev.stdout and "best" in ev.stdout
@@ -76,6 +80,11 @@ def test_nan_observations_leave_no_half_written_folder(capsys, tmp_path):
 def test_inconsistent_options_name_the_fields(capsys, tmp_path):
     err = run_error(capsys, "mpd", "hopper", "--bo.window", "5", "--out", tmp_path / "x")
     assert "bo.window" in err and "bo.queries" in err and not (tmp_path / "x").exists()
+
+
+def test_abs_refuses_a_clipped_policy(capsys, tmp_path):
+    err = run_error(capsys, "abs", "swimmer", "--policy.squash", "clip", "--out", tmp_path / "x")
+    assert "policy.squash=tanh" in err and not (tmp_path / "x").exists()
 
 
 def test_unwritable_output_folder(capsys, tmp_path):

@@ -18,6 +18,8 @@ Aggregation = Literal["softmax", "mean", "max", "single"]
 """How ABS weights its critics (ALGORITHM §6)."""
 TwinTarget = Literal["min", "mean"]
 """How a TD target combines a critic's twin target networks."""
+Squash = Literal["tanh", "clip"]
+"""What maps a linear policy's W ŝ into (−1, 1) before the rescaling to the action box."""
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,16 @@ class BOConfig:
     """GIBO step: θ ← θ + lr·(μ′/‖μ′‖)⊙ℓ."""
     noise_floor: float = 1e-4
     """Lower floor of σ̂ and s in the hyperparameter boxes (deterministic returns give 0)."""
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """The deterministic linear policy a = squash(W ŝ), rescaled to the action box."""
+
+    squash: Squash = "tanh"
+    """tanh (ALGORITHM §2, every method of the ABS paper) or clip to [−1, 1] (the original ARS
+    paper's raw linear action, which the simulator clips; `ars-original` uses it). ABS needs
+    tanh: its critics differentiate through the policy."""
 
 
 @dataclass(frozen=True)
@@ -173,6 +185,7 @@ class Config:
     task: tyro.conf.Suppress[str] = "inverted-pendulum"
     """Task preset name or Gymnasium id."""
     env: EnvConfig = EnvConfig()
+    policy: PolicyConfig = PolicyConfig()
     bo: BOConfig = BOConfig()
     ars: ARSConfig = ARSConfig()
     abs: ABSConfig = ABSConfig()
@@ -180,6 +193,13 @@ class Config:
 
     def replace(self, **sections: Any) -> Config:
         return dataclasses.replace(self, **sections)
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickle, giving sections added since the checkpoint was written their defaults."""
+        for f in dataclasses.fields(self):
+            if f.name not in state and f.default is not dataclasses.MISSING:
+                state[f.name] = f.default
+        self.__dict__.update(state)
 
     def validate(self) -> Config:
         """Raise ConfigError naming the fields if the options are inconsistent; else self."""
@@ -221,6 +241,10 @@ class Config:
              "abs.td_steps_* must be ≥ 0")
         need(0 <= c.dropout < 1, f"abs.dropout must lie in [0, 1), got {c.dropout}")
         need(c.step_lr > 0, f"abs.step_lr must be positive, got {c.step_lr}")
+        need(not self.method.startswith("abs") or self.policy.squash == "tanh",
+             f"{self.method} needs policy.squash=tanh (got {self.policy.squash!r}): its critics "
+             "differentiate through the policy, and a clipped action has no gradient where it "
+             "clips; drop --policy.squash")
         if self.method.startswith(("mpd", "gibo", "abs")):
             first = b.center_rollouts + b.window - 1
             need(r.episodes >= first,

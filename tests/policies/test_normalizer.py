@@ -39,12 +39,30 @@ def test_policy_action_box_rescaling_and_save_load(tmp_path):
     assert meta == {"env_id": "X-v0"}
 
 
+def test_clipped_policy_is_the_raw_linear_action_clipped_to_the_box(tmp_path):
+    rng = np.random.default_rng(3)
+    norm = Normalizer.identity(3).update(rng.normal(size=(20, 3)))
+    low, high = np.array([-3.0, 0.0]), np.array([3.0, 1.0])
+    policy = LinearPolicy(rng.normal(size=6), norm, low, high, squash="clip")
+    s = rng.normal(size=(50, 3))
+    z = norm(s) @ policy.theta.reshape(2, 3).T
+    assert (np.abs(z) > 1).any() and (np.abs(z) < 1).any()  # both regimes are exercised
+    expected = np.stack([np.clip(3 * z[:, 0], -3, 3), np.clip((z[:, 1] + 1) / 2, 0, 1)], 1)
+    np.testing.assert_allclose(policy(s), expected)
+    policy.save(tmp_path / "p.npz")
+    loaded, _ = LinearPolicy.load(tmp_path / "p.npz")
+    assert loaded.squash == "clip"
+    np.testing.assert_array_equal(loaded(s), policy(s))
+
+
 def test_fast_actor_equals_the_policy():
     rng = np.random.default_rng(2)
     norm = Normalizer.identity(3).update(rng.normal(2.0, 3.0, size=(20, 3)))
-    for low, high in ((np.array([-1.0, -1.0]), np.array([1.0, 1.0])),
-                      (np.array([-3.0, 0.0]), np.array([3.0, 1.0]))):
-        policy = LinearPolicy(rng.normal(size=6), norm, low, high)
+    for low, high, squash in ((np.array([-1.0, -1.0]), np.array([1.0, 1.0]), "tanh"),
+                              (np.array([-3.0, 0.0]), np.array([3.0, 1.0]), "tanh"),
+                              (np.array([-1.0, -1.0]), np.array([1.0, 1.0]), "clip"),
+                              (np.array([-3.0, 0.0]), np.array([3.0, 1.0]), "clip")):
+        policy = LinearPolicy(3 * rng.normal(size=6), norm, low, high, squash)
         act = policy.actor()
         for s in rng.normal(size=(5, 3)):
             np.testing.assert_allclose(act(s), policy(s[None])[0], rtol=1e-12, atol=1e-14)

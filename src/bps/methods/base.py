@@ -45,7 +45,7 @@ class Method(ABC):
     def policy(self, theta: np.ndarray) -> LinearPolicy:
         """The policy with parameters θ and the current (frozen) normalizer."""
         return LinearPolicy(np.asarray(theta, dtype=np.float64), self.normalizer,
-                            self.spec.action_low, self.spec.action_high)
+                            self.spec.action_low, self.spec.action_high, self.config.policy.squash)
 
     @property
     def center(self) -> LinearPolicy:

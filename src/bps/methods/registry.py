@@ -6,7 +6,7 @@ import dataclasses
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, NamedTuple
 
-from bps.config import Config
+from bps.config import Config, PolicyConfig
 from bps.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -29,10 +29,12 @@ def _same(config: Config, preset: TaskPreset) -> Config:
 
 
 def _ars_original(config: Config, preset: TaskPreset) -> Config:
-    """The original ARS paper: undiscounted return minus the survival bonus, its step sizes."""
+    """The original ARS paper: undiscounted return minus the survival bonus, its step sizes, and
+    its raw linear action clipped to the box (not tanh)."""
     env = dataclasses.replace(config.env, gamma=1.0, reward_scale=1.0,
                               survival_bonus=preset.survival_bonus)
-    return config.replace(env=env, ars=preset.ars_original or preset.ars)
+    return config.replace(env=env, ars=preset.ars_original or preset.ars,
+                          policy=PolicyConfig(squash="clip"))
 
 
 PAPER_TD_BUDGET: dict[str, Any] = {"hidden": 256, "batch_size": 256, "td_steps_first": 1000,
@@ -96,7 +98,8 @@ METHODS: dict[str, MethodSpec] = {
     "ars": MethodSpec("ars", "ARS with the ABS paper's settings (discounted scaled objective)",
                       _ars, _same),
     "ars-original": MethodSpec("ars-original", "ARS with the original ARS paper's settings "
-                               "(undiscounted return minus survival bonus)", _ars, _ars_original),
+                               "(undiscounted return minus survival bonus, clipped linear "
+                               "action)", _ars, _ars_original),
 }
 
 
