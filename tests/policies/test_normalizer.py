@@ -1,5 +1,7 @@
 """The running normalizer against numpy on the concatenated data."""
 
+import itertools
+
 import numpy as np
 
 from bps.policies import LinearPolicy, Normalizer
@@ -58,10 +60,9 @@ def test_clipped_policy_is_the_raw_linear_action_clipped_to_the_box(tmp_path):
 def test_fast_actor_equals_the_policy():
     rng = np.random.default_rng(2)
     norm = Normalizer.identity(3).update(rng.normal(2.0, 3.0, size=(20, 3)))
-    for low, high, squash in ((np.array([-1.0, -1.0]), np.array([1.0, 1.0]), "tanh"),
-                              (np.array([-3.0, 0.0]), np.array([3.0, 1.0]), "tanh"),
-                              (np.array([-1.0, -1.0]), np.array([1.0, 1.0]), "clip"),
-                              (np.array([-3.0, 0.0]), np.array([3.0, 1.0]), "clip")):
+    boxes = ((np.array([-1.0, -1.0]), np.array([1.0, 1.0])),
+             (np.array([-3.0, 0.0]), np.array([3.0, 1.0])))
+    for (low, high), squash in itertools.product(boxes, ("tanh", "clip")):
         policy = LinearPolicy(3 * rng.normal(size=6), norm, low, high, squash)
         act = policy.actor()
         for s in rng.normal(size=(5, 3)):
