@@ -25,7 +25,8 @@ from bps.gp.fit import negative_log_likelihood_batch as nll_of
 from bps.optim import minimize_multistart
 
 STRATEGIES = [("32 random (paper)", 32, False), ("16 + warm", 15, True), ("8 + warm", 7, True),
-              ("4 + warm", 3, True), ("8 random", 8, False)]
+              ("4 + warm", 3, True), ("warm only", 0, True),
+              ("8 random", 8, False)]
 
 
 def record_windows(method: str, task: str, episodes: int) -> list[tuple]:
@@ -59,6 +60,8 @@ def main() -> None:
             s = starts[:k]
             if warm and name in previous:
                 s = np.vstack([np.clip(previous[name], lo, hi), s])
+            if not len(s):  # "warm only" on the first window: one random start
+                s = starts[:1]
             t = time.perf_counter()
             result = minimize_multistart(partial(nll_of, X=X, residual=residual), s, lo, hi,
                                          ftol=FIT_FTOL)

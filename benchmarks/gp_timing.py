@@ -14,6 +14,7 @@ import numpy as np
 
 from bps.acquisition import MPDAcquisition, maximize_in_box
 from bps.gp import ConstantMean, GradientGP
+from bps.gp.model import FitOptions
 
 SIZES = [(4, 21), (16, 39), (33, 51), (102, 63), (216, 75)]
 
@@ -28,7 +29,7 @@ def main() -> None:
             X = 0.025 * rng.standard_normal((n, d))
             y = np.sin(20 * X).sum(-1) / np.sqrt(d) * 0.1 + 0.01 * rng.standard_normal(n)
             start = time.perf_counter()
-            gp = GradientGP.fit(X, y, ConstantMean(), (0.00125, 0.025), 0.01, 32, rng)
+            gp = GradientGP.fit(X, y, ConstantMean(), FitOptions((0.00125, 0.025), 0.01, 32), rng)
             fits.append(time.perf_counter() - start)
             start = time.perf_counter()
             maximize_in_box(MPDAcquisition(gp, np.zeros(d)), np.zeros(d), 0.1, 0.025, 32, rng)

@@ -25,8 +25,13 @@ def main() -> None:
     parser.add_argument("new", type=Path)
     args = parser.parse_args()
     old, new = load(args.old), load(args.new)
-    untimed = [[{k: v for k, v in m.items() if not k.startswith("time/")} for m in rows]
-               for rows in (old, new)]
+    shared = {k for m in old for k in m} & {k for m in new for k in m}
+    for name, rows in (("old", old), ("new", new)):
+        extra = sorted({k for m in rows for k in m} - shared)
+        if extra:
+            print(f"keys only in the {name} run (not compared): {', '.join(extra)}")
+    untimed = [[{k: v for k, v in m.items() if k in shared and not k.startswith("time/")}
+                for m in rows] for rows in (old, new)]
     first = next((i for i, (a, b) in enumerate(zip(*untimed, strict=False)) if a != b), None)
     if len(old) != len(new) or first is not None:
         print(f"DIFFERENT: {len(old)} vs {len(new)} iterations; first difference at "

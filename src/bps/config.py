@@ -22,6 +22,18 @@ Squash = Literal["tanh", "clip"]
 """What maps a linear policy's W ŝ into (−1, 1) before the rescaling to the action box."""
 
 
+class FillsNewFields:
+    """Unpickles a section written before some of its fields existed: they get their defaults
+    (old checkpoints stay loadable when a release adds an option)."""
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            if f.name not in state:
+                state[f.name] = (f.default_factory() if f.default_factory is not dataclasses.MISSING
+                                 else f.default)
+        self.__dict__.update(state)
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """The task: a Gymnasium environment and the training objective on it."""
@@ -46,7 +58,7 @@ class EnvConfig:
 
 
 @dataclass(frozen=True)
-class BOConfig:
+class BOConfig(FillsNewFields):
     """Local Bayesian optimization (MPD, GIBO, ABS): GP, acquisition, iteration sizes."""
 
     sigma: float = 0.02
@@ -64,6 +76,10 @@ class BOConfig:
     gp_warm_start: bool = False
     """Also start each fit from the previous fit's optimum. With `gp_restarts 8` the fits cost
     ~1/4 and mostly reach the 32-start optimum (BENCHMARKS.md); off in the paper's protocol."""
+    gp_query_fit: Literal["multistart", "warm"] = "multistart"
+    """How the GP is refitted after each query: from gp_restarts random starts, as at every
+    datum (the paper), or by one L-BFGS-B run from the previous fit's optimum (~1/30 of the
+    time). The fits after each new center and the initial design are always multi-start."""
     acquisition_restarts: int = 32
     """Random starts of the acquisition optimization."""
     acquisition_box: float = 0.1
@@ -157,7 +173,7 @@ class ABSConfig:
 
 
 @dataclass(frozen=True)
-class RunConfig:
+class RunConfig(FillsNewFields):
     """The run: budget, seed, output, parallelism, evaluation, checkpoints."""
 
     seed: int = 0
@@ -170,8 +186,13 @@ class RunConfig:
     """Rollout worker processes; 0: one per core, 1: serial in this process."""
     eval_episodes: int = 5
     """Fresh episodes to re-evaluate each candidate (not counted in the budget)."""
-    eval_candidates: Literal["all", "centers"] = "all"
-    """Re-evaluate every center and query (the paper's best-so-far) or only centers (cheaper)."""
+    eval_candidates: Literal["all", "promising", "centers"] = "all"
+    """Which candidates get fresh episodes for the best-so-far curve: every center and query
+    (the paper), the center and the queries whose learning return is within eval_margin of the
+    best so far, or only centers (cheapest; not the paper's metric)."""
+    eval_margin: float = 0.25
+    """"promising": re-evaluate a query whose learning return (or objective) is at least
+    (1 − margin)·best so far."""
     checkpoint_every: int = 5
     """Write a checkpoint every this many iterations (and on SIGTERM / Ctrl-C)."""
 
@@ -222,7 +243,8 @@ class Config:
              f"bo.window (n_max={b.window}) must hold at least one iteration "
              f"(bo.queries + 1 = {b.queries + 1}); the paper uses 3·(N+1)")
         need(b.gp_restarts >= 1 and b.acquisition_restarts >= 1,
-             "bo.gp_restarts and bo.acquisition_restarts must be ≥ 1")
+             f"bo.gp_restarts and bo.acquisition_restarts must be ≥ 1, got {b.gp_restarts} "
+             f"and {b.acquisition_restarts}")
         need(b.acquisition_box > 0, f"bo.acquisition_box must be positive, got {b.acquisition_box}")
         need(0.5 <= b.mpd_probability < 1.0,
              f"bo.mpd_probability must lie in [0.5, 1), got {b.mpd_probability}")
@@ -232,6 +254,7 @@ class Config:
         need(a.step_size > 0 and a.noise > 0, "ars.step_size and ars.noise must be positive")
         need(r.episodes >= 1, f"run.episodes must be ≥ 1, got {r.episodes}")
         need(r.workers >= 0, f"run.workers must be ≥ 0 (0 = one per core), got {r.workers}")
+        need(r.eval_margin >= 0, f"run.eval_margin must be ≥ 0, got {r.eval_margin}")
         need(r.eval_episodes >= 1, f"run.eval_episodes must be ≥ 1, got {r.eval_episodes}")
         need(r.checkpoint_every >= 1, f"run.checkpoint_every must be ≥ 1, got {r.checkpoint_every}")
         c = self.abs

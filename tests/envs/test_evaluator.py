@@ -61,3 +61,39 @@ def test_walker2d_v4_compatible_model_has_the_old_foot_friction():
 def test_discrete_action_space_is_rejected_with_a_fix():
     with pytest.raises(EnvironmentSpecError, match="Box action space"):
         inspect_env(EnvConfig("CartPole-v1"))
+
+
+def dying(tmp_path, always=False):
+    return EnvConfig("tests.fixtures.dying_env:DyingEnv", max_episode_steps=20,
+                     env_kwargs={"marker": str(tmp_path / "died"), "always": always})
+
+
+def test_a_dead_worker_is_replaced_and_its_episodes_replayed_with_the_same_numbers(tmp_path):
+    config = dying(tmp_path)
+    js = jobs(config, n_policies=4, episodes=3)
+    with Evaluator(config, workers=2) as parallel:  # one worker dies on its first reset
+        a = parallel(js)
+        background = parallel.submit(js).result()
+    assert (tmp_path / "died").exists()
+    with Evaluator(config, workers=1) as serial:  # the marker exists: nobody dies
+        b = serial(js)
+    for got in (a, background):
+        assert [[e.ret for e in g] for g in got] == [[e.ret for e in g] for g in b]
+
+
+def test_a_worker_that_keeps_dying_ends_with_a_clear_error(tmp_path):
+    from bps.envs.evaluator import WorkerLostError
+
+    config = dying(tmp_path, always=True)
+    with Evaluator(config, workers=2) as parallel, \
+            pytest.raises(WorkerLostError, match="worker died 3 times"):
+        parallel(jobs(config, n_policies=2, episodes=1))
+
+
+def test_background_episodes_equal_those_played_at_once():
+    js = jobs(HOPPER)
+    with Evaluator(HOPPER, workers=2) as evaluator:
+        pending = evaluator.submit(js)
+        now = evaluator(js)
+        later = pending.result()
+    assert [[e.ret for e in g] for g in later] == [[e.ret for e in g] for g in now]

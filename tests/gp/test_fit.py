@@ -15,6 +15,7 @@ from bps.gp.fit import (
     negative_log_likelihood,
     negative_log_likelihood_batch,
 )
+from bps.gp.model import FitOptions
 
 
 def data(d=6, n=15, seed=0):
@@ -52,7 +53,7 @@ def test_nll_gradient_matches_finite_differences():
 
 def test_fit_stays_in_box_and_beats_random_points_of_it():
     X, y, rng = data()
-    gp = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 32, rng)
+    gp = GradientGP.fit(X, y, ConstantMean(), FitOptions((0.005, 0.05), 0.01, 32), rng)
     h = gp.hypers
     bounds = HyperparameterBounds.from_data((0.005, 0.05), float(y.std()), 0.01, True, 1e-4)
     assert np.all(h.lengthscale >= 0.005 - 1e-12) and np.all(h.lengthscale <= 0.05 + 1e-12)
@@ -68,17 +69,18 @@ def test_fit_stays_in_box_and_beats_random_points_of_it():
 
 def test_fit_is_deterministic_given_the_generator():
     X, y, _ = data()
-    a = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 8, np.random.default_rng(3))
-    b = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 8, np.random.default_rng(3))
+    a = GradientGP.fit(X, y, ConstantMean(), FitOptions((0.005, 0.05), 0.01, 8), np.random.default_rng(3))
+    b = GradientGP.fit(X, y, ConstantMean(), FitOptions((0.005, 0.05), 0.01, 8), np.random.default_rng(3))
     np.testing.assert_array_equal(a.hypers.pack(), b.hypers.pack())
 
 
 def test_warm_start_is_one_more_start_and_keeps_a_found_optimum():
     X, y, _ = data(d=8, n=20, seed=1)  # a window where single random starts miss the optimum
-    best = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 32, np.random.default_rng(0))
-    cold = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 1, np.random.default_rng(1))
-    warm = GradientGP.fit(X, y, ConstantMean(), (0.005, 0.05), 0.01, 1, np.random.default_rng(1),
-                          warm_start=best.hypers)
+    best = GradientGP.fit(X, y, ConstantMean(), FitOptions((0.005, 0.05), 0.01, 32), np.random.default_rng(0))
+    cold = GradientGP.fit(X, y, ConstantMean(), FitOptions((0.005, 0.05), 0.01, 1), np.random.default_rng(1))
+    warm = GradientGP.fit(X, y, ConstantMean(), FitOptions((0.005, 0.05), 0.01, 1,
+                                                           warm_start=best.hypers),
+                          np.random.default_rng(1))
     nll = {name: negative_log_likelihood(gp.hypers.pack(), X, y)[0]
            for name, gp in [("best", best), ("cold", cold), ("warm", warm)]}
     assert nll["warm"] <= min(nll["cold"], nll["best"] + 1e-6)

@@ -54,15 +54,16 @@ def _interrupt_after(monkeypatch, runner, tells):
     monkeypatch.setattr(cls, "tell", tell)
 
 
-@pytest.mark.parametrize("method,tells", [("mpd", 5), ("mpd", 9), ("ars", 4), ("abs", 6)])
-def test_resume_equals_uninterrupted(tmp_path, monkeypatch, method, tells):
+@pytest.mark.parametrize("method,tells,workers", [("mpd", 5, 1), ("mpd", 9, 2), ("ars", 4, 1),
+                                                 ("abs", 6, 1)])
+def test_resume_equals_uninterrupted(tmp_path, monkeypatch, method, tells, workers):
     full = Runner(tiny_config(method, tmp_path / "full")).run()
-    runner = Runner(tiny_config(method, tmp_path / "cut"))
+    runner = Runner(tiny_config(method, tmp_path / "cut", workers=workers))
     _interrupt_after(monkeypatch, runner, tells)
     with pytest.raises(RunInterrupted, match="--resume"):
         runner.run()
     monkeypatch.undo()
-    resumed = Runner(tiny_config(method, tmp_path / "cut"), resume=True).run()
+    resumed = Runner(tiny_config(method, tmp_path / "cut", workers=workers), resume=True).run()
     assert strip_times(read_metrics(tmp_path / "cut")) == strip_times(read_metrics(tmp_path / "full"))
     np.testing.assert_array_equal(resumed.method.theta, full.method.theta)
     assert resumed.episodes == full.episodes
@@ -89,3 +90,10 @@ def test_a_finished_run_cannot_be_given_another_budget(tmp_path):
         Runner(tiny_config("ars", tmp_path / "r", episodes=24), resume=True)
     assert Runner(tiny_config("ars", tmp_path / "r", episodes=12), resume=True).run().finished
     assert read_metrics(tmp_path / "r") == before
+
+
+def test_a_second_signal_stops_at_once(tmp_path):
+    runner = Runner(tiny_config("mpd", tmp_path / "r"))
+    runner._request_stop(signal.SIGTERM, None)  # the first asks for a checkpoint at the next step
+    with pytest.raises(KeyboardInterrupt):
+        runner._request_stop(signal.SIGINT, None)

@@ -1,20 +1,40 @@
 """Plays batches of (policy, episode seeds), serially or over worker processes.
 
-Every episode carries its own seed, so serial and parallel evaluation give identical numbers.
+Every episode carries its own seed, so serial and parallel evaluation give identical numbers,
+and an episode lost with a dead worker can be replayed on a fresh one with the same result.
+
+Two kinds of work share the workers' cores: learning episodes, which the method waits for
+(`__call__`), and measurements, which it does not (`submit`: the runner's re-evaluation of
+candidates for the best-so-far curve). Measurements run on one background worker of their own,
+so they never queue in front of learning episodes, and they fill the core that the learning
+workers leave idle while the main process fits the GP or trains critics.
 """
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
 import os
 import signal
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, NamedTuple
 
 from bps.config import EnvConfig
 from bps.envs.make import make_env
 from bps.envs.rollout import Episode, play_episode
+from bps.errors import BPSError
 from bps.policies.linear import LinearPolicy
+
+log = logging.getLogger(__name__)
+
+LOST_WORKER_RETRIES = 2
+"""Times a batch is replayed on a fresh pool after a worker died before giving up."""
+
+
+class WorkerLostError(BPSError):
+    """A rollout worker died (killed, out of memory, a crash inside the environment) repeatedly."""
 
 
 class EvalJob(NamedTuple):
@@ -25,6 +45,8 @@ class EvalJob(NamedTuple):
     record: bool = True
 
 
+Task = tuple[LinearPolicy, int, bool]
+
 _worker_env: Any = None
 _worker_config: EnvConfig | None = None
 
@@ -33,15 +55,20 @@ def _init_worker(config: EnvConfig, worker_process: bool = True) -> None:
     global _worker_env, _worker_config
     if worker_process:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and checkpoints
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _worker_config = config
     _worker_env = make_env(config)
 
 
-def _play(task: tuple[LinearPolicy, int, bool]) -> Episode:
+def _play(task: Task) -> Episode:
     policy, seed, record = task
     assert _worker_config is not None
     c = _worker_config
     return play_episode(_worker_env, policy, seed, c.gamma, c.reward_scale, c.survival_bonus, record)
+
+
+def _play_chunk(tasks: list[Task]) -> list[Episode]:
+    return [_play(t) for t in tasks]
 
 
 def default_workers() -> int:
@@ -50,40 +77,135 @@ def default_workers() -> int:
     return os.cpu_count() or 1
 
 
+def _flatten(jobs: Sequence[EvalJob]) -> list[Task]:
+    return [(job.policy, seed, job.record) for job in jobs for seed in job.seeds]
+
+
+def _regroup(jobs: Sequence[EvalJob], flat: list[Episode]) -> list[list[Episode]]:
+    out, i = [], 0
+    for job in jobs:
+        out.append(flat[i : i + len(job.seeds)])
+        i += len(job.seeds)
+    return out
+
+
+class _Pool:
+    """A process pool that replays the chunks of a dead worker on a fresh pool."""
+
+    def __init__(self, config: EnvConfig, workers: int) -> None:
+        self.config, self.workers = config, workers
+        self.executor = self._start()
+
+    def _start(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(self.workers, mp_context=mp.get_context("forkserver"),
+                                   initializer=_init_worker, initargs=(self.config,))
+
+    def submit(self, tasks: list[Task], chunks: int) -> list[tuple[list[Task], Future]]:
+        size = max(1, -(-len(tasks) // chunks))
+        parts = [tasks[i : i + size] for i in range(0, len(tasks), size)]
+        return [(part, self._submit_part(part)) for part in parts]
+
+    def _submit_part(self, part: list[Task]) -> Future:
+        try:
+            return self.executor.submit(_play_chunk, part)
+        except BrokenProcessPool:
+            self._restart()
+            return self.executor.submit(_play_chunk, part)
+
+    def gather(self, submitted: list[tuple[list[Task], Future]]) -> list[Episode]:
+        """Results in order; chunks lost with a dead worker are replayed (same seeds)."""
+        for attempt in range(LOST_WORKER_RETRIES + 1):
+            results: list[list[Episode] | None] = []
+            lost = False
+            for _, future in submitted:
+                try:
+                    results.append(future.result())
+                except BrokenProcessPool:
+                    results.append(None)
+                    lost = True
+            if not lost:
+                return [e for chunk in results if chunk is not None for e in chunk]
+            if attempt == LOST_WORKER_RETRIES:
+                break
+            log.warning("a rollout worker died; replaying its episodes on a fresh worker "
+                        "(their seeds give the same numbers)")
+            self._restart()
+            submitted = [(part, future) if done is not None else (part, self._submit_part(part))
+                         for (part, future), done in zip(submitted, results, strict=True)]
+        raise WorkerLostError(
+            f"A rollout worker died {LOST_WORKER_RETRIES + 1} times while playing episodes of "
+            f"{self.config.env_id} (killed by the system, out of memory, or a crash inside the "
+            "environment). The run stopped; its last checkpoint is intact. Check the memory "
+            "available and the environment, then resume the run.")
+
+    def _restart(self) -> None:
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        self.executor = self._start()
+
+    def close(self) -> None:
+        # Cancels what is queued and waits for the episodes in flight (each is short).
+        self.executor.shutdown(wait=True, cancel_futures=True)
+
+
+class Pending:
+    """Episodes being played in the background; `result()` waits for them."""
+
+    def __init__(self, collect: Callable[[], list[list[Episode]]]) -> None:
+        self._collect = collect
+        self._result: list[list[Episode]] | None = None
+
+    def result(self) -> list[list[Episode]]:
+        if self._result is None:
+            self._result = self._collect()
+        return self._result
+
+
 class Evaluator:
-    """Evaluates jobs on `workers` processes (1: in this process). Use as a context manager."""
+    """Evaluates jobs on `workers` processes (1: in this process). Use as a context manager.
+
+    With more than one worker, `submit` plays measurement episodes on one extra background
+    worker; serially, it plays them at once.
+    """
 
     def __init__(self, config: EnvConfig, workers: int = 0) -> None:
         self.config = config
         self.workers = workers if workers > 0 else default_workers()
-        self._pool: Any = None
+        self._pool: _Pool | None = None
+        self._background: _Pool | None = None
         if self.workers == 1:
             _init_worker(config, worker_process=False)
         else:
-            self._pool = mp.get_context("forkserver").Pool(
-                self.workers, initializer=_init_worker, initargs=(config,))
+            self._pool = _Pool(config, self.workers)
 
     def __call__(self, jobs: Sequence[EvalJob]) -> list[list[Episode]]:
         """Episodes of each job, in the order of its seeds."""
-        tasks = [(job.policy, seed, job.record) for job in jobs for seed in job.seeds]
+        tasks = _flatten(jobs)
         if self._pool is None:
-            if _worker_config != self.config:
-                _init_worker(self.config, worker_process=False)
-            flat = [_play(t) for t in tasks]
-        else:
-            chunk = max(1, len(tasks) // (4 * self.workers))
-            flat = self._pool.map(_play, tasks, chunksize=chunk)
-        out, i = [], 0
-        for job in jobs:
-            out.append(flat[i : i + len(job.seeds)])
-            i += len(job.seeds)
-        return out
+            return _regroup(jobs, self._play_here(tasks))
+        return _regroup(jobs, self._pool.gather(self._pool.submit(tasks, 4 * self.workers)))
+
+    def submit(self, jobs: Sequence[EvalJob]) -> Pending:
+        """Start playing `jobs` without waiting; `Pending.result()` gives what `__call__` would."""
+        tasks = _flatten(jobs)
+        if self._pool is None:
+            done = _regroup(jobs, self._play_here(tasks))
+            return Pending(lambda: done)
+        if self._background is None:
+            self._background = _Pool(self.config, 1)
+        background = self._background
+        submitted = background.submit(tasks, 1)
+        return Pending(lambda: _regroup(jobs, background.gather(submitted)))
+
+    def _play_here(self, tasks: list[Task]) -> list[Episode]:
+        if _worker_config != self.config:
+            _init_worker(self.config, worker_process=False)
+        return [_play(t) for t in tasks]
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
-            self._pool = None
+        for pool in (self._pool, self._background):
+            if pool is not None:
+                pool.close()
+        self._pool = self._background = None
 
     def __enter__(self) -> Evaluator:
         return self

@@ -35,6 +35,23 @@ class Ascent(NamedTuple):
     probability: float
 
 
+class FitOptions(NamedTuple):
+    """How `GradientGP.fit` chooses the hyperparameters (ALGORITHM §3).
+
+    `noise_std` is σ̂ (the center rollouts' noise) and `floor` the lower floor of σ̂ and s in
+    the boxes; `restarts` random starts of L-BFGS-B plus `warm_start` (e.g. the previous fit's
+    optimum) when given; `on_mean_average` reproduces the released ABS code (B1): the fit sees
+    y − mean(m(X)) instead of y − m(X).
+    """
+
+    lengthscale_bounds: tuple[float, float]
+    noise_std: float
+    restarts: int = 32
+    floor: float = 1e-4
+    on_mean_average: bool = False
+    warm_start: Hyperparameters | None = None
+
+
 class GradientGP:
     """A GP conditioned on `X` (`n x d`) and `y` (`n`) with prior mean `mean` + c."""
 
@@ -48,22 +65,17 @@ class GradientGP:
         self.alpha = solve(self.L, self.residual)
 
     @classmethod
-    def fit(cls, X: np.ndarray, y: np.ndarray, mean: MeanFunction,
-            lengthscale_bounds: tuple[float, float], noise_std: float, restarts: int,
-            rng: np.random.Generator, floor: float = 1e-4,
-            fit_on_mean_average: bool = False,
-            warm_start: Hyperparameters | None = None) -> GradientGP:
-        """Fit the hyperparameters on y − m(X) in their data-dependent boxes, then condition.
-
-        `fit_on_mean_average` reproduces the released ABS code (B1): the fit sees y − mean(m(X)).
-        `warm_start` is an extra start of the fit besides the `restarts` random ones.
-        """
+    def fit(cls, X: np.ndarray, y: np.ndarray, mean: MeanFunction, options: FitOptions,
+            rng: np.random.Generator) -> GradientGP:
+        """Fit the hyperparameters on y − m(X) in their data-dependent boxes, then condition."""
         m = mean(X)
-        residual = y - (m.mean() if fit_on_mean_average else m)
-        bounds = HyperparameterBounds.from_data(lengthscale_bounds, float(residual.std()),
-                                                noise_std, mean.learns_constant, floor)
-        return cls(X, y, mean, fit_hyperparameters(X, residual, bounds, restarts, rng, warm_start),
-                   m)
+        residual = y - (m.mean() if options.on_mean_average else m)
+        bounds = HyperparameterBounds.from_data(options.lengthscale_bounds, float(residual.std()),
+                                                options.noise_std, mean.learns_constant,
+                                                options.floor)
+        hypers = fit_hyperparameters(X, residual, bounds, options.restarts, rng,
+                                     options.warm_start)
+        return cls(X, y, mean, hypers, m)
 
     def kernel(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         return rbf(A, B, self.hypers.lengthscale, self.hypers.outputscale)

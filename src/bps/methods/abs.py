@@ -9,7 +9,7 @@ their Adam states are reset and the worst one is re-initialized if its R² < 0.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 import numpy as np
@@ -154,11 +154,15 @@ class ABS(LocalBO):
         self.metrics["critics/r2_aggregate"] = float(r_squared(y, (self.weights @ predictions)[None])[0])
         self._add_time("time/critic_validation", start)
 
-    def evaluation_metrics(self, candidates: list[LinearPolicy], objectives: list[float]) -> Metrics:
+    def evaluation_scorer(self, candidates: list[LinearPolicy]) -> Callable[[list[float]], Metrics]:
         """Test R² (the paper's Fig. 2): the iteration's m_θ on its queries against their fresh
         re-evaluations (done by the runner; not counted in the budget)."""
         queries = [c.theta for c in candidates[1:]]
         if self.iteration_mean is None or len(queries) < 2:
-            return {}
-        predicted = self.iteration_mean(np.stack(queries))
-        return {"critics/test_r2": float(r_squared(np.array(objectives[1:]), predicted[None])[0])}
+            return lambda objectives: {}
+        predicted = self.iteration_mean(np.stack(queries))  # now: the method moves on
+
+        def score(objectives: list[float]) -> Metrics:
+            return {"critics/test_r2": float(r_squared(np.array(objectives[1:]), predicted[None])[0])}
+
+        return score

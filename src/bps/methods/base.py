@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -58,10 +59,11 @@ class Method(ABC):
     @abstractmethod
     def tell(self, episodes: list[list[Episode]]) -> Metrics: ...
 
-    def evaluation_metrics(self, candidates: list[LinearPolicy], objectives: list[float]) -> Metrics:
-        """Metrics from the runner's fresh re-evaluation of the iteration's candidates (the
-        center first); not counted in the budget."""
-        return {}
+    def evaluation_scorer(self, candidates: list[LinearPolicy]) -> Callable[[list[float]], Metrics]:
+        """Called at the end of an iteration with the candidates the runner re-evaluates (the
+        center first); the returned function turns their fresh objectives into metrics. It is
+        called later, when the re-evaluation is done, so it must not read the method's state."""
+        return lambda objectives: {}
 
 
 def mean_objective(episodes: list[Episode]) -> float:

@@ -23,7 +23,7 @@ from bps.config import Config
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.gp.means import MeanFunction
-from bps.gp.model import GradientGP
+from bps.gp.model import FitOptions, GradientGP
 from bps.methods.base import Method, Metrics, Request, mean_objective, visited_states
 
 
@@ -96,7 +96,8 @@ class LocalBO(Method):
         if request_role == "center" and self.iteration == 0:
             self.phase = "design"  # no GP on θ₀ alone: the design comes first
             return {}
-        self.gp = self._fit_gp()
+        self.gp = self._fit_gp(multistart=request_role != "query"
+                               or self.config.bo.gp_query_fit == "multistart")
         if request_role == "center":
             self.phase = "query"
             return {}
@@ -107,16 +108,23 @@ class LocalBO(Method):
         return self._end_iteration()
 
     # --- internals ---------------------------------------------------------------------
-    def _fit_gp(self) -> GradientGP:
+    def _fit_gp(self, multistart: bool) -> GradientGP:
+        """Fit the GP on the window: from `gp_restarts` random starts (plus the previous optimum
+        with `gp_warm_start`), or with `multistart=False` by one run from the previous optimum."""
         bo = self.config.bo
         start = time.perf_counter()
         X = np.stack(self.X[-bo.window:])
         y = np.array(self.y[-bo.window:])
         noises = [s for s in self.center_noise[-bo.window:] if s is not None]
         noise_std = float(np.mean(noises)) if noises else bo.noise_floor
-        gp = GradientGP.fit(X, y, self.mean_function(), bo.lengthscale_bounds, noise_std,
-                            bo.gp_restarts, self.rng, bo.noise_floor, self.fits_on_mean_average,
-                            self.gp.hypers if bo.gp_warm_start and self.gp is not None else None)
+        multistart = multistart or self.gp is None
+        warm = (self.gp.hypers if self.gp is not None and (bo.gp_warm_start or not multistart)
+                else None)
+        gp = GradientGP.fit(X, y, self.mean_function(),
+                            FitOptions(bo.lengthscale_bounds, noise_std,
+                                       bo.gp_restarts if multistart else 0, bo.noise_floor,
+                                       self.fits_on_mean_average, warm),
+                            self.rng)
         self._add_time("time/gp_fit", start)
         return gp
 

@@ -4,6 +4,10 @@ The method only asks for episodes and is told their results. The runner counts e
 learning episode against the budget, re-evaluates each iteration's candidates (the center
 and its queries) on fresh episodes for the paper's best-so-far metric, and logs one JSON
 object per iteration.
+
+The re-evaluation is a measurement: nothing in learning depends on it. So it runs in the
+background (`Evaluator.submit`) while the next iteration learns, and its record is written
+when it is done; checkpoints wait for it, so a checkpoint never holds half an iteration.
 """
 
 from __future__ import annotations
@@ -24,12 +28,12 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from bps.config import Config
-from bps.envs.evaluator import EvalJob, Evaluator
+from bps.config import Config, FillsNewFields
+from bps.envs.evaluator import EvalJob, Evaluator, Pending
 from bps.envs.make import inspect_env
 from bps.envs.seeds import EVALUATE, LEARN, episode_seed
 from bps.errors import BPSError, CheckpointError, ConfigError
-from bps.methods.base import Method
+from bps.methods.base import Method, Metrics
 from bps.methods.registry import get_method
 from bps.policies.linear import LinearPolicy
 from bps.run.checkpoint import CHECKPOINT_FILE, load_checkpoint, save_checkpoint
@@ -41,6 +45,7 @@ from bps.run.records import (
     read_config,
     write_config,
 )
+from bps.run.reevaluation import Estimate, select_candidates
 
 log = logging.getLogger(__name__)
 
@@ -55,7 +60,7 @@ class RunInterrupted(BPSError):
 
 
 @dataclass
-class RunState:
+class RunState(FillsNewFields):
     """Everything besides the method that a resumed run needs to continue exactly."""
 
     method: Method
@@ -64,6 +69,8 @@ class RunState:
     records: int = 0
     center: LinearPolicy | None = None
     candidates: list[LinearPolicy] = field(default_factory=list)
+    estimates: list[Estimate] = field(default_factory=list)
+    """The learning episodes' mean (return, objective) of each candidate."""
     policies_asked: int = 0
     best_return: float = -np.inf
     best_objective: float = -np.inf
@@ -71,6 +78,16 @@ class RunState:
     times: dict[str, float] = field(default_factory=dict)
     elapsed: float = 0.0
     finished: bool = False
+
+
+@dataclass
+class _Closing:
+    """An iteration whose re-evaluation is still being played: its record waits for it."""
+
+    record: Record
+    candidates: list[LinearPolicy]
+    pending: Pending
+    score: Callable[[list[float]], Metrics]
 
 
 def default_out(config: Config) -> Path:
@@ -169,6 +186,7 @@ class Runner:
         self.config = config
         self.on_record = on_record
         self._stop: str | None = None
+        self._closing: _Closing | None = None
 
     # --- the loop ------------------------------------------------------------------------
     def run(self) -> RunState:
@@ -190,7 +208,7 @@ class Runner:
                 while not self.state.finished:
                     self._step(evaluator, writer)
                     if self._stop:
-                        save_checkpoint(self.folder, self.state)
+                        self._checkpoint(writer)
                         raise RunInterrupted(
                             f"Stopped by {self._stop}; checkpoint written to {self.folder}. "
                             f"Resume with: bps run {self.config.method} {self.config.task} "
@@ -206,6 +224,8 @@ class Runner:
         return self.state
 
     def _request_stop(self, signum: int, frame: object) -> None:
+        if self._stop is not None:  # a second Ctrl-C / SIGTERM: stop now, the last checkpoint stands
+            raise KeyboardInterrupt
         self._stop = signal.Signals(signum).name
 
     def _step(self, evaluator: Evaluator, writer: MetricsWriter) -> None:
@@ -220,7 +240,7 @@ class Runner:
             if s.candidates or s.times:
                 self._close_iteration(evaluator, writer, iteration, {"partial": 1.0}, start)
             s.finished = True
-            save_checkpoint(self.folder, s)
+            self._checkpoint(writer)
             return
         jobs = [EvalJob(p, tuple(episode_seed(run.seed, LEARN, iteration, s.policies_asked + i, e)
                                  for e in range(request.episodes)))
@@ -232,44 +252,74 @@ class Runner:
         s.policies_asked += len(request.policies)
         if request.role != "center":
             s.candidates.extend(request.policies)
+            s.estimates.extend(Estimate(float(np.mean([e.ret for e in g])),
+                                        float(np.mean([e.objective for e in g]))) for g in results)
         metrics = method.tell(results)
         self._add_time("time/loop", time.perf_counter() - start)
         if request.ends_iteration:
             self._close_iteration(evaluator, writer, iteration, metrics, None)
             if method.iteration % run.checkpoint_every == 0:
-                save_checkpoint(self.folder, s)
+                self._checkpoint(writer)
+
+    def _checkpoint(self, writer: MetricsWriter) -> None:
+        """Write the checkpoint once the re-evaluation in flight has given its record."""
+        wait = time.perf_counter()
+        self._finish_closing(writer)
+        self._add_time("time/evaluation", time.perf_counter() - wait)  # the next iteration's
+        save_checkpoint(self.folder, self.state)
 
     def _close_iteration(self, evaluator: Evaluator, writer: MetricsWriter, iteration: int,
                          metrics: Record, start: float | None) -> None:
+        """Log the iteration's times, and start the re-evaluation of its candidates (the center
+        first); the record is written when the previous one is and this one's episodes are in."""
         s, run = self.state, self.config.run
         eval_start = time.perf_counter()
+        self._finish_closing(writer)  # its best-so-far decides which candidates are worth playing
         assert s.center is not None
-        candidates = [s.center] + (s.candidates if run.eval_candidates == "all" else [])
+        chosen = select_candidates(run.eval_candidates, s.estimates, s.best_return,
+                                   s.best_objective, run.eval_margin)
+        candidates = [s.center] + [s.candidates[i] for i in chosen]
         jobs = [EvalJob(p, tuple(episode_seed(run.seed, EVALUATE, iteration, i, e)
                                  for e in range(run.eval_episodes)), record=False)
-                for i, p in enumerate(candidates)]
-        results = evaluator(jobs)
-        returns = [float(np.mean([e.ret for e in g])) for g in results]
-        objectives = [float(np.mean([e.objective for e in g])) for g in results]
-        s.eval_episodes += sum(len(g) for g in results)
-        best = int(np.argmax(returns))
-        if returns[best] > s.best_return:
-            s.best_return, s.best_policy = returns[best], candidates[best]
-        s.best_objective = max(s.best_objective, max(objectives))
-        metrics = {**metrics, **s.method.evaluation_metrics(candidates, objectives)}
+                for i, p in zip([0, *[i + 1 for i in chosen]], candidates, strict=True)]
+        pending = evaluator.submit(jobs)
+        score = s.method.evaluation_scorer(candidates)
+        s.eval_episodes += len(jobs) * run.eval_episodes
         self._add_time("time/evaluation", time.perf_counter() - eval_start)
         if start is not None:
             self._add_time("time/loop", time.perf_counter() - start)
         times = self._split_times(metrics)
         s.elapsed += times["time/total"]
         record = {"iteration": iteration, "episodes": s.episodes, "eval_episodes": s.eval_episodes,
+                  **{k: v for k, v in metrics.items() if not k.startswith("time/")},
+                  "eval/candidates": float(len(candidates)),
+                  **times, "time/elapsed": s.elapsed}
+        self._closing = _Closing(record, candidates, pending, score)
+        s.center, s.candidates, s.estimates, s.policies_asked, s.times = None, [], [], 0, {}
+
+    def _finish_closing(self, writer: MetricsWriter) -> None:
+        """Wait for the re-evaluation in flight, update the best so far and write its record."""
+        closing, s = self._closing, self.state
+        if closing is None:
+            return
+        results = closing.pending.result()
+        self._closing = None
+        returns = [float(np.mean([e.ret for e in g])) for g in results]
+        objectives = [float(np.mean([e.objective for e in g])) for g in results]
+        best = int(np.argmax(returns))
+        if returns[best] > s.best_return:
+            s.best_return, s.best_policy = returns[best], closing.candidates[best]
+        s.best_objective = max(s.best_objective, max(objectives))
+        times = {k: v for k, v in closing.record.items() if k.startswith("time/")}
+        rest = {k: v for k, v in closing.record.items() if not k.startswith("time/")}
+        record = {**{k: rest[k] for k in ("iteration", "episodes", "eval_episodes")},
                   "best_return": s.best_return, "best_objective": s.best_objective,
                   "center_return": returns[0], "center_objective": objectives[0],
-                  **{k: v for k, v in metrics.items() if not k.startswith("time/")},
-                  **times, "time/elapsed": s.elapsed}
+                  **{k: v for k, v in rest.items() if k not in ("iteration", "episodes",
+                                                                 "eval_episodes")},
+                  **closing.score(objectives), **times}
         writer.write(record)
         s.records += 1
-        s.center, s.candidates, s.policies_asked, s.times = None, [], 0, {}
         if self.on_record is not None:
             self.on_record(record)
 

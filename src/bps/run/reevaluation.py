@@ -1,0 +1,43 @@
+"""Which of an iteration's candidates the runner re-evaluates for the best-so-far metric.
+
+The paper's metric is the best return found so far over every center and query, each measured
+on fresh episodes (ALGORITHM §9). The center is always re-evaluated (its return is what a user
+deploys). Re-evaluating a query can only change the curve if its fresh return beats the best so
+far, and its learning episodes already estimate that return: "promising" skips the queries whose
+learning estimate lies more than a margin below the best so far, in return and in objective.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, NamedTuple
+
+import numpy as np
+
+Schedule = Literal["all", "promising", "centers"]
+
+
+class Estimate(NamedTuple):
+    """A candidate's mean undiscounted return and objective over its learning episodes."""
+
+    ret: float
+    objective: float
+
+
+def select_candidates(schedule: Schedule, estimates: list[Estimate], best_return: float,
+                      best_objective: float, margin: float) -> list[int]:
+    """Indices of the queries to re-evaluate (besides the center).
+
+    "promising" keeps a query whose learning return is within `margin`·|best return| of the best
+    return so far, or whose learning objective is within `margin`·|best objective| of the best
+    objective; before anything was measured, it keeps every query.
+    """
+    if schedule == "all":
+        return list(range(len(estimates)))
+    if schedule == "centers" or not estimates:
+        return []
+    if not (np.isfinite(best_return) and np.isfinite(best_objective)):
+        return list(range(len(estimates)))
+    ret_floor = best_return - margin * abs(best_return)
+    objective_floor = best_objective - margin * abs(best_objective)
+    return [i for i, e in enumerate(estimates)
+            if e.ret >= ret_floor or e.objective >= objective_floor]
