@@ -22,11 +22,14 @@ import bps
 import bps.gp.model as gp_model
 from bps.gp.fit import FIT_FTOL, fit_hyperparameters
 from bps.gp.fit import negative_log_likelihood_batch as nll_of
-from bps.optim import minimize_multistart
+from bps.optim import Pruning, minimize_multistart
 
-STRATEGIES = [("32 random (paper)", 32, False), ("16 + warm", 15, True), ("8 + warm", 7, True),
-              ("4 + warm", 3, True), ("warm only", 0, True),
-              ("8 random", 8, False)]
+STRATEGIES = [("32 random (paper)", 32, False, None), ("16 + warm", 15, True, None),
+              ("8 + warm", 7, True, None), ("4 + warm", 3, True, None),
+              ("warm only", 0, True, None), ("8 random", 8, False, None),
+              ("32 + warm, 4 go on after 10 rounds", 31, True, Pruning(10, 4)),
+              ("32 + warm, 2 go on after 5 rounds", 31, True, Pruning(5, 2)),
+              ("16 + warm, 2 go on after 10 rounds", 15, True, Pruning(10, 2))]
 
 
 def record_windows(method: str, task: str, episodes: int) -> list[tuple]:
@@ -56,7 +59,7 @@ def main() -> None:
     for i, (X, residual, bounds) in enumerate(windows):
         lo, hi = bounds.packed(X.shape[1])
         starts = lo + np.random.default_rng(i).random((32, len(lo))) * (hi - lo)
-        for j, (name, k, warm) in enumerate(STRATEGIES):
+        for j, (name, k, warm, pruning) in enumerate(STRATEGIES):
             s = starts[:k]
             if warm and name in previous:
                 s = np.vstack([np.clip(previous[name], lo, hi), s])
@@ -64,14 +67,14 @@ def main() -> None:
                 s = starts[:1]
             t = time.perf_counter()
             result = minimize_multistart(partial(nll_of, X=X, residual=residual), s, lo, hi,
-                                         ftol=FIT_FTOL)
+                                         ftol=FIT_FTOL, pruning=pruning)
             times[i, j], nll[i, j] = time.perf_counter() - t, result.value
             previous[name] = result.x
     print(f"{len(windows)} fits of `{args.method} {args.task}` ({args.episodes} episodes), "
           f"d = {windows[0][0].shape[1]}, n ≤ {max(w[0].shape[0] for w in windows)}\n")
     print("| starts | median s / fit | NLL gap to 32 starts: median | 90% | max | share > 0.1 |")
     print("|---|---|---|---|---|---|")
-    for j, (name, _, _) in enumerate(STRATEGIES):
+    for j, (name, *_) in enumerate(STRATEGIES):
         gap = nll[:, j] - nll[:, 0]
         print(f"| {name} | {np.median(times[:, j]):.3f} | {np.median(gap):.3f} | "
               f"{np.quantile(gap, 0.9):.3f} | {gap.max():.3f} | {(gap > 0.1).mean():.2f} |")

@@ -58,3 +58,28 @@ def test_a_batch_objective_sees_only_the_starts_still_running():
     result = minimize_multistart(batch, starts, np.full(2, -2.0), np.full(2, 2.0))
     assert sizes[0] == 3 and min(sizes) < 3 and sizes == sorted(sizes, reverse=True)
     assert result.value == pytest.approx(0.0, abs=1e-12)
+
+
+def test_pruning_lets_the_best_starts_go_on_exactly_as_alone():
+    """The kept starts follow SciPy's `minimize` bit for bit; the cut ones count as failed."""
+    from bps.optim import Pruning
+
+    rng = np.random.default_rng(1)
+    lower, upper = np.full(5, -2.0), np.full(5, 2.0)
+    starts = rng.uniform(-2.0, 2.0, (8, 5))
+    seen: dict[int, float] = {}  # the lowest value each start has seen after 3 evaluations
+    full = [minimize(rosenbrock, x0, jac=True, method="L-BFGS-B",
+                     bounds=list(zip(lower, upper, strict=True))) for x0 in starts]
+    for i, x0 in enumerate(starts):
+        values = []
+        minimize(lambda x, v=values: (v.append(rosenbrock(x)[0]), rosenbrock(x))[1], x0, jac=True,
+                 method="L-BFGS-B", bounds=list(zip(lower, upper, strict=True)),
+                 options={"maxfun": 3})
+        seen[i] = min(values)
+    kept = sorted(seen, key=seen.get)[:2]
+    ours = minimize_multistart(one_at_a_time(rosenbrock), starts, lower, upper, pruning=Pruning(rounds=3, keep=2))
+    for i in range(len(starts)):
+        if i in kept:
+            assert ours.values[i] == full[i].fun
+        else:
+            assert np.isinf(ours.values[i])

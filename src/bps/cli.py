@@ -103,7 +103,8 @@ class _Progress:
     def update(self, record: dict) -> None:
         if self.bar is not None:
             self.bar.update(self.task, completed=record["episodes"],
-                            best=f"{record['best_return']:.1f}")
+                            best=f"{record['best_return']:.1f} · {record['eval_episodes']} "
+                                 "re-evaluation episodes")
 
     def __exit__(self, *exc: object) -> None:
         if self.bar is not None:

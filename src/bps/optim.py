@@ -31,6 +31,15 @@ SCIPY_FTOL = 2.2204460492503131e-09
 """SciPy's default relative tolerance on f for L-BFGS-B."""
 
 
+class Pruning(NamedTuple):
+    """After `rounds` objective calls, let only the `keep` running starts with the lowest values
+    so far go on (successive halving in one cut): the others have spent little and rarely win.
+    Starts that already ended keep their results."""
+
+    rounds: int
+    keep: int
+
+
 class MultistartResult(NamedTuple):
     """`x` (`p`) and `value` of the best start; `values` (`r`) of every start (inf: failed)."""
 
@@ -56,10 +65,12 @@ def one_at_a_time(f: Objective) -> BatchObjective:
 
 def minimize_multistart(f: BatchObjective, starts: np.ndarray, lower: np.ndarray,
                         upper: np.ndarray, max_iter: int = 200,
-                        ftol: float | None = None) -> MultistartResult:
+                        ftol: float | None = None,
+                        pruning: Pruning | None = None) -> MultistartResult:
     """Minimize from each row of `starts` (`r x p`) within [lower, upper]; keep the best.
 
-    `ftol` is L-BFGS-B's relative tolerance on f (SciPy's default when None).
+    `ftol` is L-BFGS-B's relative tolerance on f (SciPy's default when None). With `pruning`,
+    the starts it drops count as failed (value inf).
 
     BLAS runs single-threaded here: at these sizes (n ≤ 75, d ≤ 216) threads cost up to 30×
     (measured in BENCHMARKS.md).
@@ -67,13 +78,18 @@ def minimize_multistart(f: BatchObjective, starts: np.ndarray, lower: np.ndarray
     with threadpool_limits(limits=1, user_api="blas"):
         runs = [_Run(x0, lower, upper, max_iter, SCIPY_FTOL if ftol is None else ftol)
                 for x0 in np.clip(starts, lower, upper)]
-        active = runs
+        active, rounds = runs, 0
         while active:
             points = np.stack([run.x for run in active])
             values, grads = f(points)
             for run, value, grad in zip(active, values, grads, strict=True):
                 run.receive(float(value), grad)
             active = [run for run in active if run.advance()]
+            rounds += 1
+            if pruning is not None and rounds == pruning.rounds:
+                for run in sorted(active, key=lambda run: run.lowest)[pruning.keep:]:
+                    run.ok = False  # its x has moved past its last value: not a result
+                active = [run for run in active if run.ok]
     values = np.array([run.f if run.ok and np.isfinite(run.f) else np.inf for run in runs])
     if not np.isfinite(values).any():
         raise NumericalError(f"All {len(starts)} starts of L-BFGS-B failed numerically.")
@@ -104,6 +120,7 @@ class _Run:
         self.lsave, self.isave = np.zeros(4, np.int32), np.zeros(44, np.int32)
         self.dsave = np.zeros(29)
         self.iterations, self.ok = 0, True
+        self.lowest = np.inf  # the lowest value this run has seen
         self._setulb()  # START: asks for f and g at x0
 
     def _setulb(self) -> None:
@@ -115,6 +132,8 @@ class _Run:
         """The objective at `self.x`; NaN: it failed, and the run stops."""
         if np.isnan(value):
             self.ok = False
+        elif value < self.lowest:
+            self.lowest = value
         self.f, self.g = value, np.array(grad, dtype=np.float64)
 
     def advance(self) -> bool:

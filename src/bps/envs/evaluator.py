@@ -5,9 +5,10 @@ and an episode lost with a dead worker can be replayed on a fresh one with the s
 
 Two kinds of work share the workers' cores: learning episodes, which the method waits for
 (`__call__`), and measurements, which it does not (`submit`: the runner's re-evaluation of
-candidates for the best-so-far curve). Measurements run on one background worker of their own,
-so they never queue in front of learning episodes, and they fill the core that the learning
-workers leave idle while the main process fits the GP or trains critics.
+candidates for the best-so-far curve). Measurements run on background workers of their own
+(one fewer than the learning workers, at least one), so they never queue in front of learning
+episodes, and they fill the cores that the learning workers leave idle while the main process
+fits the GP or trains critics, or plays a single query.
 """
 
 from __future__ import annotations
@@ -163,8 +164,8 @@ class Pending:
 class Evaluator:
     """Evaluates jobs on `workers` processes (1: in this process). Use as a context manager.
 
-    With more than one worker, `submit` plays measurement episodes on one extra background
-    worker; serially, it plays them at once.
+    With more than one worker, `submit` plays measurement episodes on `workers − 1` background
+    workers; serially, it plays them at once.
     """
 
     def __init__(self, config: EnvConfig, workers: int = 0) -> None:
@@ -191,9 +192,9 @@ class Evaluator:
             done = _regroup(jobs, self._play_here(tasks))
             return Pending(lambda: done)
         if self._background is None:
-            self._background = _Pool(self.config, 1)
+            self._background = _Pool(self.config, max(1, self.workers - 1))
         background = self._background
-        submitted = background.submit(tasks, 1)
+        submitted = background.submit(tasks, 2 * background.workers)
         return Pending(lambda: _regroup(jobs, background.gather(submitted)))
 
     def _play_here(self, tasks: list[Task]) -> list[Episode]:
