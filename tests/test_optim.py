@@ -75,9 +75,10 @@ def test_pruning_lets_the_best_starts_go_on_exactly_as_alone():
         minimize(lambda x, v=values: (v.append(rosenbrock(x)[0]), rosenbrock(x))[1], x0, jac=True,
                  method="L-BFGS-B", bounds=list(zip(lower, upper, strict=True)),
                  options={"maxfun": 3})
-        seen[i] = min(values)
+        seen[i] = min(values[:3])  # minimize may evaluate a little past maxfun
     kept = sorted(seen, key=seen.get)[:2]
-    ours = minimize_multistart(one_at_a_time(rosenbrock), starts, lower, upper, pruning=Pruning(rounds=3, keep=2))
+    ours = minimize_multistart(one_at_a_time(rosenbrock), starts, lower, upper,
+                               pruning=Pruning(rounds=3, keep=2))
     for i in range(len(starts)):
         if i in kept:
             assert ours.values[i] == full[i].fun
