@@ -71,17 +71,24 @@ class BOConfig(FillsNewFields):
     """E: rollouts of each new center."""
     lengthscale_bounds: tuple[float, float] = (0.0025, 0.05)
     """[a, b]: box of the ARD lengthscales ℓ_j (the kernel uses ℓ_j·√d)."""
-    gp_restarts: int = 32
-    """Random starts of the marginal-likelihood fit."""
-    gp_warm_start: bool = False
-    """Also start each fit from the previous fit's optimum. With `gp_restarts 8` the fits cost
-    ~1/4 and mostly reach the 32-start optimum (BENCHMARKS.md); off in the paper's protocol."""
-    gp_query_fit: Literal["multistart", "warm"] = "multistart"
-    """How the GP is refitted after each query: from gp_restarts random starts, as at every
-    datum (the paper), or by one L-BFGS-B run from the previous fit's optimum (~1/30 of the
-    time). The fits after each new center and the initial design are always multi-start."""
+    gp_restarts: int = 8
+    """Random starts of the multi-start marginal-likelihood fit (the paper: 32)."""
+    gp_warm_start: bool = True
+    """Also start each multi-start fit from the previous fit's optimum (the paper: off). With
+    8 random starts it costs ~1/4 of the paper's 32 and mostly reaches their optimum
+    (BENCHMARKS.md)."""
+    gp_query_fit: Literal["multistart", "warm"] = "warm"
+    """How the GP is refitted after each query: by one L-BFGS-B run from the previous fit's
+    optimum (~1/30 of a multi-start fit), or multi-start as at every datum (the paper). The fits
+    after each new center and the initial design are always multi-start."""
     acquisition_restarts: int = 32
     """Random starts of the acquisition optimization."""
+    acquisition_prune_rounds: int = 5
+    """After this many objective calls only the acquisition_prune_keep best starts go on (0: all
+    run to the end, the paper); 3.4x less time per query at the same value on Hopper's GPs
+    (BENCHMARKS.md)."""
+    acquisition_prune_keep: int = 4
+    """How many acquisition starts go on after acquisition_prune_rounds."""
     acquisition_box: float = 0.1
     """Queries z = θ + u with u in [−box, box]^d."""
     mpd_step: float = 0.01
@@ -245,6 +252,9 @@ class Config:
         need(b.gp_restarts >= 1 and b.acquisition_restarts >= 1,
              f"bo.gp_restarts and bo.acquisition_restarts must be ≥ 1, got {b.gp_restarts} "
              f"and {b.acquisition_restarts}")
+        need(b.acquisition_prune_rounds >= 0 and b.acquisition_prune_keep >= 1,
+             f"bo.acquisition_prune_rounds must be ≥ 0 and bo.acquisition_prune_keep ≥ 1, got "
+             f"{b.acquisition_prune_rounds} and {b.acquisition_prune_keep}")
         need(b.acquisition_box > 0, f"bo.acquisition_box must be positive, got {b.acquisition_box}")
         need(0.5 <= b.mpd_probability < 1.0,
              f"bo.mpd_probability must lie in [0.5, 1), got {b.mpd_probability}")

@@ -27,7 +27,8 @@ def _record_fits(monkeypatch):
 
 def test_warm_query_fits_start_only_from_the_previous_optimum(tmp_path, monkeypatch):
     config = tiny_config("mpd", tmp_path / "r", episodes=30)
-    config = config.replace(bo=dataclasses.replace(config.bo, gp_query_fit="warm"))
+    config = config.replace(bo=dataclasses.replace(config.bo, gp_query_fit="warm",
+                                                   gp_warm_start=False))
     calls = _record_fits(monkeypatch)
     Runner(config).run()
     queries, restarts = config.bo.queries, config.bo.gp_restarts
@@ -43,6 +44,8 @@ def test_warm_query_fits_start_only_from_the_previous_optimum(tmp_path, monkeypa
 def test_the_paper_refits_every_datum_from_random_starts(tmp_path, monkeypatch):
     calls = _record_fits(monkeypatch)
     config = tiny_config("mpd", tmp_path / "r", episodes=30)
+    config = config.replace(bo=dataclasses.replace(config.bo, gp_query_fit="multistart",
+                                                   gp_warm_start=False))
     Runner(config).run()
     assert calls and all(r == config.bo.gp_restarts and w is None for _, r, w in calls)
 

@@ -25,6 +25,7 @@ from bps.envs.rollout import Episode
 from bps.gp.means import MeanFunction
 from bps.gp.model import FitOptions, GradientGP
 from bps.methods.base import Method, Metrics, Request, mean_objective, visited_states
+from bps.optim import Pruning
 
 
 class LocalBO(Method):
@@ -73,8 +74,10 @@ class LocalBO(Method):
         assert self.gp is not None
         start = time.perf_counter()
         theta = self.theta
+        pruning = (Pruning(bo.acquisition_prune_rounds, bo.acquisition_prune_keep)
+                   if bo.acquisition_prune_rounds > 0 else None)
         z, value = maximize_in_box(self.acquisition(self.gp, theta), theta, bo.acquisition_box,
-                                   bo.sigma, bo.acquisition_restarts, self.rng)
+                                   bo.sigma, bo.acquisition_restarts, self.rng, pruning=pruning)
         self._add_time("time/acquisition", start)
         self.metrics["acquisition/last_value"] = value
         return Request([self.policy(z)], 1, "query", self.queries_done + 1 == bo.queries)
