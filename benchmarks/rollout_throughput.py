@@ -14,10 +14,10 @@ import time
 
 import numpy as np
 
+from bps.configure import make_config
 from bps.envs import EvalJob, Evaluator, inspect_env, make_env
 from bps.envs.evaluator import default_workers
 from bps.policies import LinearPolicy, Normalizer
-from bps.presets import make_config
 
 
 def bare_loop(config, theta, seeds) -> tuple[int, float]:

@@ -3,7 +3,7 @@
 import pickle
 
 from bps.config import Config, PolicyConfig
-from bps.presets import make_config
+from bps.configure import make_config
 
 
 def test_a_checkpoint_from_before_a_section_existed_gets_its_defaults():

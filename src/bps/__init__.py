@@ -6,8 +6,8 @@
 """
 
 from bps.config import Config
+from bps.configure import make_config
 from bps.errors import BPSError, ConfigError
-from bps.presets import make_config
 from bps.run.runner import run
 
 __all__ = ["BPSError", "Config", "ConfigError", "make_config", "run"]

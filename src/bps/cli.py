@@ -37,7 +37,7 @@ class RunArgs:
 
 
 def _run(argv: list[str]) -> None:
-    from bps.presets import make_config
+    from bps.configure import make_config
 
     if argv[:1] in (["-h"], ["--help"]):
         print("usage: bps run METHOD TASK [options]\n\nRuns METHOD on TASK (`bps list` shows "
@@ -112,9 +112,10 @@ class _Progress:
 
 
 def _list(argv: list[str]) -> None:
+    from bps.configure import make_config
     from bps.envs.make import inspect_env
     from bps.methods.registry import METHODS
-    from bps.presets import TASKS, make_config
+    from bps.presets import TASKS
 
     print("methods:")
     for spec in METHODS.values():
@@ -189,16 +190,17 @@ class SweepArgs:
 
 
 def _sweep(argv: list[str]) -> None:
+    from bps.configure import config_from_options
     from bps.envs.evaluator import default_workers
-    from bps.presets import config_from_options
+    from bps.methods.registry import get_method
     from bps.run.sweep import episodes_done, plan, sweep
 
     split = argv.index("--") if "--" in argv else len(argv)
     args = tyro.cli(SweepArgs, args=argv[:split], prog="bps sweep")
     options = argv[split + 1 :]
     runs = plan(args.methods, args.tasks, args.seeds, args.out)
-    budgets = {r: config_from_options(r.method, r.task, options).validate().run.episodes
-               for r in runs}  # checks every method, task and option before anything starts
+    budgets = {r: get_method(r.method).validate(config_from_options(r.method, r.task, options))
+               .run.episodes for r in runs}  # checks every method, task and option before anything starts
     ray_init = None
     if args.ray or args.ray_address:
         ray_init = {"address": args.ray_address or "auto"}

@@ -1,6 +1,7 @@
 """Configuration: frozen dataclasses nested by concern, validated in one place.
 
-Field docstrings become the CLI help (tyro). Per-task defaults live in `bps.presets`.
+Field docstrings become the CLI help (tyro). Per-task defaults live in `bps.presets`,
+what each method asks of them in its registry entry (`bps.methods.registry`).
 """
 
 from __future__ import annotations
@@ -8,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, NamedTuple
 
 import tyro
 
@@ -197,9 +198,21 @@ class RunConfig(FillsNewFields):
     """Write a checkpoint every this many iterations (and on SIGTERM / Ctrl-C)."""
 
 
+class MethodRequirements(NamedTuple):
+    """What a method asks of the rest of the configuration; each registered method declares
+    its own (`bps.methods.registry`), and `Config.validate` checks them, so a newly registered
+    method is validated without being named here."""
+
+    differentiable_squash: bool = False
+    """Its critics differentiate through the policy: policy.squash must be tanh."""
+    initial_design: bool = False
+    """Iteration 0 plays E center rollouts and n_max − 1 random design points (local BO): the
+    budget must hold them."""
+
+
 @dataclass(frozen=True)
 class Config:
-    """Everything a run needs. Build one with `bps.presets.make_config(method, task)`."""
+    """Everything a run needs. Build one with `bps.configure.make_config(method, task)`."""
 
     method: tyro.conf.Suppress[str] = "mpd"
     """Registered method name (see `bps list`)."""
@@ -222,8 +235,9 @@ class Config:
                 state[f.name] = f.default
         self.__dict__.update(state)
 
-    def validate(self) -> Config:
-        """Raise ConfigError naming the fields if the options are inconsistent; else self."""
+    def validate(self, requires: MethodRequirements) -> Config:
+        """Raise ConfigError naming the fields if the options are inconsistent, or do not meet
+        what the method `requires` (its registry entry's `requires`); else self."""
         problems: list[str] = []
         e, b, a, r = self.env, self.bo, self.ars, self.run
 
@@ -264,11 +278,11 @@ class Config:
              "abs.td_steps_* must be ≥ 0")
         need(0 <= c.dropout < 1, f"abs.dropout must lie in [0, 1), got {c.dropout}")
         need(c.step_lr > 0, f"abs.step_lr must be positive, got {c.step_lr}")
-        need(not self.method.startswith("abs") or self.policy.squash == "tanh",
+        need(not requires.differentiable_squash or self.policy.squash == "tanh",
              f"{self.method} needs policy.squash=tanh (got {self.policy.squash!r}): its critics "
              "differentiate through the policy, and a clipped action has no gradient where it "
              "clips; drop --policy.squash")
-        if self.method.startswith(("mpd", "gibo", "abs")):
+        if requires.initial_design:
             first = b.center_rollouts + b.window - 1
             need(r.episodes >= first,
                  f"run.episodes={r.episodes} is below the initial design of {self.method} "

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import torch
 
+from bps.configure import make_config
 from bps.envs.make import inspect_env
 from bps.gp import GradientGP, Hyperparameters, ZeroMean
 from bps.methods.registry import get_method
-from bps.presets import make_config
 from tests.run.tiny import tiny_config
 
 

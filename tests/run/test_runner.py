@@ -30,7 +30,7 @@ def test_budget_counts_every_learning_episode(tmp_path, method):
     rows = read_metrics(tmp_path / "r")
     assert state.episodes <= 30 and rows[-1]["episodes"] == state.episodes
     assert all(b["episodes"] > a["episodes"] for a, b in zip(rows, rows[1:], strict=False))
-    if method.startswith(("mpd", "gibo", "abs")):  # iteration 0: E center rollouts + n_max − 1 design points
+    if METHODS[method].has_initial_design:  # iteration 0: E center rollouts + n_max − 1 design points
         assert rows[0]["episodes"] == 2 + 6 - 1
     assert rows[-1]["eval_episodes"] > 0
     for key in ("best_return", "best_objective", "center_return", "time/simulation", "time/total"):

@@ -2,7 +2,7 @@
 
 import dataclasses
 
-from bps.presets import make_config
+from bps.configure import make_config
 
 
 def tiny_config(method: str, out, seed: int = 0, episodes: int = 40, workers: int = 1):

@@ -17,14 +17,23 @@ from bps.policies.normalizer import Normalizer
 Metrics = dict[str, float]
 
 
+CENTER = "center"
+"""The role of a request that plays the current center: the runner re-evaluates the center as
+such, and every other request's policies as candidates for the best so far."""
+
+
 class Request(NamedTuple):
-    """Play each policy `episodes` times. `role` names what they are ("center", "query",
+    """Play each policy `episodes` times. `role` names what they are (CENTER, "query",
     "design", "directions"); after `ends_iteration` requests, `tell` closes the iteration."""
 
     policies: list[LinearPolicy]
     episodes: int
     role: str
     ends_iteration: bool
+
+    @property
+    def plays_center(self) -> bool:
+        return self.role == CENTER
 
 
 class Method(ABC):

@@ -1,31 +1,64 @@
-"""Registered methods: the name on the command line, the class, and its preset adaptation."""
+"""Registered methods: the name on the command line, the class, its preset adaptation and its
+traits. Validation, the CLI, the report and the registry-parametrized tests read the traits, so
+a method registered here needs no other place to know its name."""
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, NamedTuple
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
-from bps.config import Config, PolicyConfig
+from bps.config import Config, MethodRequirements, PolicyConfig
 from bps.errors import ConfigError
 
 if TYPE_CHECKING:
+    from bps.envs.make import EnvSpec
     from bps.methods.base import Method
     from bps.presets import TaskPreset
 
 
-class MethodSpec(NamedTuple):
-    name: str
-    summary: str
-    factory: Callable[[], type[Method]]
-    adapt: Callable[[Config, TaskPreset], Config]
-
-    def build(self, config: Config, spec, seed: int) -> Method:  # type: ignore[no-untyped-def]
-        return self.factory()(config, spec, seed)
-
-
 def _same(config: Config, preset: TaskPreset) -> Config:
     return config
+
+
+@dataclass(frozen=True, kw_only=True)
+class MethodSpec:
+    name: str
+    summary: str
+    """One line for `bps list`."""
+    factory: Callable[[], type[Method]]
+    """Imports the class only when a run needs it (torch is slow to import)."""
+    adapt: Callable[[Config, TaskPreset], Config] = _same
+    """The method's changes to the task's configuration (it reads what it needs of the preset)."""
+    requires: MethodRequirements = MethodRequirements()
+    """What the method asks of the configuration; `validate` checks it."""
+    uses_critics: bool = False
+    """Trains a critic ensemble and logs its R² (the report's Fig. 2 panels)."""
+    ablation_of: str | None = None
+    """The method of which this is an ablation arm (the report's Fig. 4 plots the arms beside
+    it); None for a method in its own right."""
+
+    def build(self, config: Config, spec: EnvSpec, seed: int) -> Method:
+        return self.factory()(config, spec, seed)
+
+    def validate(self, config: Config) -> Config:
+        """`config.validate` with this method's requirements."""
+        return config.validate(self.requires)
+
+    @property
+    def has_initial_design(self) -> bool:
+        return self.requires.initial_design
+
+    @property
+    def needs_differentiable_squash(self) -> bool:
+        return self.requires.differentiable_squash
+
+
+LOCAL_BO = MethodRequirements(initial_design=True)
+"""MPD and GIBO: a local BO iteration 0 with its random design."""
+LOCAL_BO_WITH_CRITICS = MethodRequirements(initial_design=True, differentiable_squash=True)
+"""ABS: local BO whose critics differentiate through the policy."""
 
 
 def _ars_original(config: Config, preset: TaskPreset) -> Config:
@@ -41,22 +74,6 @@ PAPER_TD_BUDGET: dict[str, Any] = {"hidden": 256, "batch_size": 256, "td_steps_f
                                    "td_steps_center": 10_000, "td_steps_query": 5000,
                                    "max_states": 0}
 """The paper's critic budget and width, with every visited state in the mean."""
-
-ABS_VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
-    "abs": ("ABS (softmax + reset) with the CPU critic budget", {}),
-    "abs-mean-target": ("ABS, CPU budget, TD targets from the twin mean of fast targets "
-                        "(τ 0.05 every step; see BENCHMARKS.md)",
-                        {"twin_target": "mean", "tau": 0.05, "target_every": 1}),
-    "abs-paper-budget": ("ABS with the paper's critic budget (256 wide; 10k/5k TD steps)",
-                         PAPER_TD_BUDGET),
-    "abs-released": ("ABS as the released code behaves (B1, B2, B4)", {"mode": "released"}),
-    "abs-single": ("Fig. 4 ablation: a single critic", {"critics": 1, "aggregation": "single",
-                                                        "reset_worst": False}),
-    "abs-average": ("Fig. 4 ablation: uniform average of 5 critics, no reset",
-                    {"aggregation": "mean", "reset_worst": False}),
-    "abs-softmax": ("Fig. 4 ablation: softmax of R², no reset", {"reset_worst": False}),
-    "abs-average-reset": ("Fig. 4 ablation: uniform average with reset", {"aggregation": "mean"}),
-}
 
 
 def _abs_adapt(overrides: dict[str, Any]) -> Callable[[Config, TaskPreset], Config]:
@@ -90,21 +107,42 @@ def _ars() -> type[Method]:
     return ARS
 
 
-METHODS: dict[str, MethodSpec] = {
-    "mpd": MethodSpec("mpd", "MPD: most-probable-descent local BO (constant mean, 0.01 walk)",
-                      _mpd, _same),
-    "gibo": MethodSpec("gibo", "GIBO: gradient-information local BO (normalized step)",
-                       _gibo, _same),
-    "ars": MethodSpec("ars", "ARS with the ABS paper's settings (discounted scaled objective)",
-                      _ars, _same),
-    "ars-original": MethodSpec("ars-original", "ARS with the original ARS paper's settings "
-                               "(undiscounted return minus survival bonus, clipped linear "
-                               "action)", _ars, _ars_original),
-}
+def _abs_variant(name: str, summary: str, overrides: dict[str, Any] | None = None,
+                 ablation_of: str | None = None) -> MethodSpec:
+    return MethodSpec(name=name, summary=summary, factory=_abs, adapt=_abs_adapt(overrides or {}),
+                      requires=LOCAL_BO_WITH_CRITICS, uses_critics=True, ablation_of=ablation_of)
 
 
-METHODS.update({name: MethodSpec(name, summary, _abs, _abs_adapt(overrides))
-                for name, (summary, overrides) in ABS_VARIANTS.items()})
+_SPECS = [
+    MethodSpec(name="mpd", summary="MPD: most-probable-descent local BO (constant mean, 0.01 walk)",
+               factory=_mpd, requires=LOCAL_BO),
+    MethodSpec(name="gibo", summary="GIBO: gradient-information local BO (normalized step)",
+               factory=_gibo, requires=LOCAL_BO),
+    MethodSpec(name="ars", summary="ARS with the ABS paper's settings (discounted scaled objective)",
+               factory=_ars),
+    MethodSpec(name="ars-original",
+               summary="ARS with the original ARS paper's settings (undiscounted return minus "
+                       "survival bonus, clipped linear action)",
+               factory=_ars, adapt=_ars_original),
+    _abs_variant("abs", "ABS (softmax + reset) with the CPU critic budget"),
+    _abs_variant("abs-mean-target", "ABS, CPU budget, TD targets from the twin mean of fast targets "
+                 "(τ 0.05 every step; see BENCHMARKS.md)",
+                 {"twin_target": "mean", "tau": 0.05, "target_every": 1}),
+    _abs_variant("abs-paper-budget", "ABS with the paper's critic budget (256 wide; 10k/5k TD steps)",
+                 PAPER_TD_BUDGET),
+    _abs_variant("abs-released", "ABS as the released code behaves (B1, B2, B4)",
+                 {"mode": "released"}),
+    _abs_variant("abs-single", "Fig. 4 ablation: a single critic",
+                 {"critics": 1, "aggregation": "single", "reset_worst": False}, ablation_of="abs"),
+    _abs_variant("abs-average", "Fig. 4 ablation: uniform average of 5 critics, no reset",
+                 {"aggregation": "mean", "reset_worst": False}, ablation_of="abs"),
+    _abs_variant("abs-softmax", "Fig. 4 ablation: softmax of R², no reset",
+                 {"reset_worst": False}, ablation_of="abs"),
+    _abs_variant("abs-average-reset", "Fig. 4 ablation: uniform average with reset",
+                 {"aggregation": "mean"}, ablation_of="abs"),
+]
+
+METHODS: dict[str, MethodSpec] = {spec.name: spec for spec in _SPECS}
 
 
 def get_method(name: str) -> MethodSpec:

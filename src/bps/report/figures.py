@@ -7,15 +7,32 @@ from pathlib import Path
 
 import numpy as np
 
+from bps.methods.registry import METHODS, MethodSpec
 from bps.report.curves import RunData, band, plot_learning_curves, save_figure, step_curve
 
-ABLATION = ("abs", "abs-single", "abs-average", "abs-softmax", "abs-average-reset")
+
+def _spec(method: str) -> MethodSpec | None:
+    """The registry entry of a run's method; None for a name this version does not register
+    (a folder written by another version): such a run has no traits."""
+    return METHODS.get(method)
+
+
+def ablation_arm_of(method: str) -> str | None:
+    spec = _spec(method)
+    return None if spec is None else spec.ablation_of
+
+
+def uses_critics(method: str) -> bool:
+    spec = _spec(method)
+    return spec is not None and spec.uses_critics
 
 
 def plot_ablation(runs: list[RunData], out: Path) -> Path | None:
-    """Fig. 4: the ablation arms on the tasks where they ran (discounted best-so-far)."""
-    arms = [r for r in runs if r.method in ABLATION]
-    tasks_with_arms = {r.task for r in arms if r.method != "abs"}
+    """Fig. 4: the ablation arms, beside the method they ablate, on the tasks where arms ran
+    (discounted best-so-far)."""
+    ablated = {ablation_arm_of(r.method) for r in runs} - {None}
+    arms = [r for r in runs if ablation_arm_of(r.method) is not None or r.method in ablated]
+    tasks_with_arms = {r.task for r in arms if ablation_arm_of(r.method) is not None}
     arms = [r for r in arms if r.task in tasks_with_arms]
     if not arms:
         return None
@@ -31,9 +48,9 @@ def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
     keys = (("critics/r2_aggregate", "validation R²"), ("critics/test_r2", "test R²"))
-    by_panel: dict[tuple[str, str], list[RunData]] = defaultdict(list)  # (task, ABS variant)
+    by_panel: dict[tuple[str, str], list[RunData]] = defaultdict(list)  # (task, method)
     for r in runs:
-        if r.method.startswith("abs") and any(keys[0][0] in x for x in r.rows):
+        if uses_critics(r.method) and any(keys[0][0] in x for x in r.rows):
             by_panel[(r.task, r.method)].append(r)
     if not by_panel:
         return None

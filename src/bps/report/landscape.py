@@ -16,8 +16,8 @@ import numpy as np
 
 import bps.envs.pendulum2d as pendulum2d
 from bps.acquisition import MPDAcquisition, maximize_in_box
+from bps.configure import make_config
 from bps.methods.abs import ABS
-from bps.presets import make_config
 from bps.report.curves import save_figure
 from bps.run.runner import Runner
 

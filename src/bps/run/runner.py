@@ -161,10 +161,10 @@ class Runner:
 
     def __init__(self, config: Config, resume: bool = False,
                  on_record: Callable[[Record], None] | None = None) -> None:
-        config = config.validate()
+        self.spec_method = get_method(config.method)
+        config = self.spec_method.validate(config)
         self.folder = config.run.out or default_out(config)
         config = config.replace(run=dataclasses.replace(config.run, out=self.folder))
-        self.spec_method = get_method(config.method)
         self.env_spec = inspect_env(config.env)
         if resume:
             prepare_folder(self.folder, resume=True)
@@ -250,7 +250,7 @@ class Runner:
         self._add_time("time/simulation", time.perf_counter() - sim_start)
         s.episodes += cost
         s.policies_asked += len(request.policies)
-        if request.role != "center":
+        if not request.plays_center:
             s.candidates.extend(request.policies)
             s.estimates.extend(Estimate(float(np.mean([e.ret for e in g])),
                                         float(np.mean([e.objective for e in g]))) for g in results)

@@ -50,7 +50,7 @@ def plan(methods: list[str], tasks: list[str], seeds: int, out: Path) -> list[Sw
 
 def execute(run: SweepRun, options: list[str]) -> str:
     """Run (or resume) one grid point to its budget, in this process; returns its folder."""
-    from bps.presets import config_from_options
+    from bps.configure import config_from_options
     from bps.run.runner import Runner
 
     if is_finished(run.folder):
