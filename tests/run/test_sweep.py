@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -13,7 +14,7 @@ from bps.report import make_report
 from bps.run.checkpoint import load_checkpoint
 from bps.run.records import read_metrics
 from bps.run.runner import run_lock
-from bps.run.sweep import plan, sweep
+from bps.run.sweep import _PoolBackend, plan, sweep
 from tests.run.tiny import strip_times
 
 OPTIONS = ["--episodes", "30", "--bo.window", "6", "--bo.queries", "2", "--bo.gp-restarts", "4",
@@ -21,6 +22,32 @@ OPTIONS = ["--episodes", "30", "--bo.window", "6", "--bo.queries", "2", "--bo.gp
            "--checkpoint-every", "1", "--abs.hidden", "16", "--abs.td-steps-first", "20",
            "--abs.td-steps-center", "20", "--abs.td-steps-query", "5", "--abs.max-states", "32"]
 GRID = (["mpd", "ars"], ["inverted-pendulum"], 2)
+
+
+def wait_for(condition, timeout, what):
+    """Poll `condition` until it holds (returning its value); fail after `timeout` seconds."""
+    deadline = time.monotonic() + timeout
+    while not (value := condition()):
+        assert time.monotonic() < deadline, f"timed out after {timeout} s waiting for {what}"
+        time.sleep(0.1)
+    return value
+
+
+def processes_in_session(session):
+    """Pids of the live processes whose session id is `session` (from /proc)."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # exited while we looked
+            continue
+        if int(fields[3]) == session and fields[0] != "Z":
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+def some_run_logged(folder, iterations):
+    return any(len(read_metrics(p)) >= iterations for p in folder.glob("*-s*"))
 
 
 def metrics_of(runs):
@@ -60,12 +87,8 @@ def test_a_sweep_killed_part_way_and_rerun_gives_the_same_table(tmp_path):
     subprocess.run(bps_sweep(tmp_path / "whole"), check=True, capture_output=True, timeout=600)
     proc = subprocess.Popen(bps_sweep(tmp_path / "cut"), start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while time.time() < deadline:  # kill it once some run has logged a few iterations
-        rows = [read_metrics(p) for p in (tmp_path / "cut").glob("*-s*")]
-        if any(len(r) >= 2 for r in rows):
-            break
-        time.sleep(0.2)
+    # kill it, workers included, once some run has logged a few iterations
+    wait_for(lambda: some_run_logged(tmp_path / "cut", 2), 300, "a run to log 2 iterations")
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert not all((p / "final_policy.npz").exists() for p in (tmp_path / "cut").glob("*-s*"))
@@ -112,22 +135,38 @@ def test_sigterm_to_the_sweep_stops_its_workers_with_checkpoints(tmp_path):
     command = bps_sweep(tmp_path)
     command[command.index("30")] = "3000"  # runs that would take minutes
     command[command.index("--checkpoint-every") + 1] = "1000"  # only the stop writes one
-    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and not any(
-            len(read_metrics(p)) >= 2 for p in tmp_path.glob("*-s*")):
-        time.sleep(0.2)
+    # a session of its own: every worker the sweep starts can be found by its session id
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    wait_for(lambda: some_run_logged(tmp_path, 2), 300, "a run to log 2 iterations")
+    assert len(processes_in_session(proc.pid)) >= 4  # the sweep, its forkserver, 2 workers
     proc.send_signal(signal.SIGTERM)  # the sweep process only, not its process group
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Rerun the same command" in stderr
-    def sizes():
-        return {p.name: sorted((f.name, f.stat().st_size) for f in p.iterdir())
-                for p in tmp_path.glob("*-s*")}
-
-    before = sizes()
-    time.sleep(2)
-    assert sizes() == before  # nobody writes any more
+    # the sweep has exited; its workers (and their forkserver) must follow, none orphaned
+    wait_for(lambda: not processes_in_session(proc.pid), 60, "the sweep's workers to exit")
     for folder in tmp_path.glob("*-s*"):
-        with run_lock(folder):  # no orphaned worker holds a run
+        with run_lock(folder):  # no worker holds a run
             if read_metrics(folder):  # the checkpoint holds every logged iteration
                 assert load_checkpoint(folder).records == len(read_metrics(folder))
+
+
+def test_a_killed_worker_fails_its_run_and_a_fresh_pool_runs_the_next(tmp_path):
+    long_run, short_run = plan(["ars"], ["inverted-pendulum"], 2, tmp_path)
+    long_options = list(OPTIONS)
+    long_options[long_options.index("30")] = "3000"
+    backend = _PoolBackend(1)
+    try:
+        doomed = backend.submit(long_run, long_options)
+        [pid] = wait_for(backend.worker_pids, 120, "the worker to announce its pid")
+        wait_for(lambda: read_metrics(long_run.folder), 300, "the long run to log an iteration")
+        os.kill(pid, signal.SIGKILL)
+        [(handle, error)] = wait_for(lambda: backend.collect([doomed], 1.0), 60, "the failure")
+        assert handle is doomed and "BrokenProcessPool" in error
+        assert backend.worker_pids() == []  # a fresh pool, not yet started
+        fine = backend.submit(short_run, OPTIONS)
+        assert wait_for(lambda: backend.collect([fine], 1.0), 300, "the short run") == [(fine, None)]
+        assert backend.worker_pids() not in ([], [pid])
+    finally:
+        backend.close(False, [])
+    assert len(read_metrics(short_run.folder)) >= 2

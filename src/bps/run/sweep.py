@@ -10,13 +10,14 @@ stops its runs as Ctrl-C does: each checkpoints, and no worker is left running.
 from __future__ import annotations
 
 import logging
+import os
 import shutil
 import signal
 import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from multiprocessing import get_context
 from pathlib import Path
@@ -173,31 +174,60 @@ class _Backend:
         return 0
 
 
+def _announce_worker(pids: Any) -> None:
+    """Pool initializer: tell the sweep this worker's pid, so that it can stop its own workers
+    without reaching into the executor."""
+    pids.put(os.getpid())
+
+
+def _signal(pid: int, signum: int) -> bool:
+    """Send `signum` to `pid`; False if no such process is left."""
+    try:
+        os.kill(pid, signum)
+    except (ProcessLookupError, PermissionError):  # gone (PermissionError: its pid was reused)
+        return False
+    return True
+
+
 class _PoolBackend(_Backend):
     def __init__(self, parallel: int) -> None:
         self.parallel = parallel
-        self.pool = ProcessPoolExecutor(max_workers=parallel, mp_context=get_context("forkserver"))
+        self.context = get_context("forkserver")
+        self.pool_of: dict[Future[str | None], ProcessPoolExecutor] = {}
+        self._start_pool()
+
+    def _start_pool(self) -> None:
+        # each pool has its own queue, so that only the current pool's pids are ever signalled
+        self.announced = self.context.SimpleQueue()
+        self.pids: set[int] = set()
+        self.pool = ProcessPoolExecutor(max_workers=self.parallel, mp_context=self.context,
+                                        initializer=_announce_worker, initargs=(self.announced,))
 
     def submit(self, run: SweepRun, options: list[str]) -> Any:
-        return self.pool.submit(_execute_catching, run, options)
+        future = self.pool.submit(_execute_catching, run, options)
+        self.pool_of[future] = self.pool
+        return future
 
     def collect(self, handles: list[Any], timeout: float) -> list[tuple[Any, str | None]]:
         done, _ = wait(handles, timeout=timeout, return_when=FIRST_COMPLETED)
         out = []
         for f in done:
+            pool = self.pool_of.pop(f)
             try:
                 out.append((f, f.result()))
             except Exception as e:  # a worker process that died (killed, out of memory)
                 out.append((f, f"{type(e).__name__}: {e}"))
-                self._renew_if_broken()
+                if isinstance(e, BrokenExecutor) and pool is self.pool:
+                    # a killed worker breaks the whole pool: a fresh one runs the retries
+                    self.pool.shutdown(wait=False, cancel_futures=True)
+                    self._start_pool()
         return out
 
-    def _renew_if_broken(self) -> None:
-        """A killed worker breaks the whole pool: start a fresh one for the retries."""
-        if getattr(self.pool, "_broken", False):
-            self.pool.shutdown(wait=False, cancel_futures=True)
-            self.pool = ProcessPoolExecutor(max_workers=self.parallel,
-                                            mp_context=get_context("forkserver"))
+    def worker_pids(self) -> list[int]:
+        """The pids of the current pool's workers that have started."""
+        while not self.announced.empty():
+            self.pids.add(self.announced.get())
+        return sorted(self.pids)
 
     def close(self, interrupted: bool, pending: list[Any]) -> int:
         if not interrupted:
@@ -205,18 +235,14 @@ class _PoolBackend(_Backend):
             return 0
         # SIGTERM makes a worker's Runner checkpoint and stop; a worker may then take a run
         # already queued to it, so repeat until all have exited (SIGKILL after a minute).
-        processes = list(getattr(self.pool, "_processes", {}).values())
         self.pool.shutdown(wait=False, cancel_futures=True)
         deadline = time.monotonic() + 60.0
-        while any(p.is_alive() for p in processes) and time.monotonic() < deadline:
-            for p in processes:
-                if p.is_alive():
-                    p.terminate()
+        while time.monotonic() < deadline:
+            alive = [pid for pid in self.worker_pids() if _signal(pid, signal.SIGTERM)]
+            if not alive:
+                return 0
             time.sleep(0.5)
-        killed = [p for p in processes if p.is_alive()]
-        for p in killed:
-            p.kill()
-        return len(killed)
+        return sum(_signal(pid, signal.SIGKILL) for pid in self.worker_pids())
 
 
 class _RayBackend(_Backend):
