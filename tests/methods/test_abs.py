@@ -1,12 +1,9 @@
 """ABS's own pieces: the capped step, the new-center reset, and the behaviour modes."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 import torch
 
-from bps.configure import make_config
 from bps.envs.make import inspect_env
 from bps.gp import GradientGP, Hyperparameters, ZeroMean
 from bps.methods.registry import get_method
@@ -33,13 +30,6 @@ def test_worst_critic_is_reinitialized_only_in_paper_mode(mode, changes):
     assert torch.equal(before, m.ensemble.online.W1.detach())
 
 
-def test_released_mode_is_b1_b2_b4():
-    paper, released = build("abs"), build("abs-released")
-    assert (paper.aggregation, paper.reset_worst, paper.fits_on_mean_average) == ("softmax", True, False)
-    assert (released.aggregation, released.reset_worst, released.fits_on_mean_average) == (
-        "mean", False, True)
-
-
 def test_step_is_capped_at_the_upper_lengthscale_bound():
     m = build("abs")
     rng = np.random.default_rng(0)
@@ -54,21 +44,23 @@ def test_step_is_capped_at_the_upper_lengthscale_bound():
     np.testing.assert_allclose(theta / np.linalg.norm(theta), expected / np.linalg.norm(expected))
 
 
-def test_a_run_logs_critic_metrics(tmp_path):
+@pytest.mark.parametrize("method", ["abs", "abs-released"])
+def test_a_run_logs_critic_metrics_and_weighs_critics_by_its_rule(tmp_path, method):
     from bps.run import Runner
     from bps.run.records import read_metrics
 
-    Runner(tiny_config("abs", tmp_path / "r", episodes=40)).run()
+    Runner(tiny_config(method, tmp_path / "r", episodes=40)).run()
     rows = read_metrics(tmp_path / "r")
     for key in ("critics/r2_0", "critics/weight_4", "critics/loss", "critics/td_steps",
                 "time/critic_training", "critics/test_r2"):
         assert key in rows[1], key
     assert rows[1]["critics/td_steps"] == 20 + 2 * 5  # a new center, then N = 2 queries
-    assert sum(rows[1][f"critics/weight_{k}"] for k in range(5)) == pytest.approx(1.0)
-
-
-def test_mean_target_variant_changes_only_the_target_rule():
-    base, variant = make_config("abs", "hopper"), make_config("abs-mean-target", "hopper")
-    assert dataclasses.replace(variant.abs, twin_target="min", tau=base.abs.tau,
-                               target_every=base.abs.target_every) == base.abs
-    assert (variant.abs.twin_target, variant.abs.tau, variant.abs.target_every) == ("mean", 0.05, 1)
+    for row in rows:
+        r2 = np.array([row[f"critics/r2_{k}"] for k in range(5)])
+        weights = np.array([row[f"critics/weight_{k}"] for k in range(5)])
+        if method == "abs":  # the paper: w = softmax(R²), temperature 1
+            expected = np.exp(r2 - r2.max()) / np.exp(r2 - r2.max()).sum()
+        else:  # B4: the released default averages uniformly; B2: nothing is re-initialized
+            expected = np.full(5, 0.2)
+            assert "critics/reinitialized" not in row
+        np.testing.assert_allclose(weights, expected, rtol=1e-6)
