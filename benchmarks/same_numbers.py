@@ -5,7 +5,7 @@ and where did the time go?
     python benchmarks/same_numbers.py OLD_RUN_DIR NEW_RUN_DIR
 
 Compares every metric but the timings, iteration by iteration, and prints the seconds per part
-(summed over the run) of each and their ratio.
+(summed over the run) of each and their ratio. Exits with status 1 when a metric differs.
 """
 
 from __future__ import annotations
@@ -33,7 +33,8 @@ def main() -> None:
     untimed = [[{k: v for k, v in m.items() if k in shared and not k.startswith("time/")}
                 for m in rows] for rows in (old, new)]
     first = next((i for i, (a, b) in enumerate(zip(*untimed, strict=False)) if a != b), None)
-    if len(old) != len(new) or first is not None:
+    different = len(old) != len(new) or first is not None
+    if different:
         print(f"DIFFERENT: {len(old)} vs {len(new)} iterations; first difference at "
               f"iteration {first if first is not None else min(len(old), len(new))}")
     else:
@@ -43,6 +44,8 @@ def main() -> None:
     for k in keys:
         a, b = (sum(m.get(k, 0.0) for m in rows) for rows in (old, new))
         print(f"| {k[5:]} | {a:.1f} | {b:.1f} | {a / b if b else float('nan'):.2f}× |")
+    if different:
+        raise SystemExit(1)
 
 
 if __name__ == "__main__":

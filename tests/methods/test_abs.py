@@ -1,5 +1,7 @@
 """ABS's own pieces: the capped step, the new-center reset, and the behaviour modes."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -64,3 +66,22 @@ def test_a_run_logs_critic_metrics_and_weighs_critics_by_its_rule(tmp_path, meth
             expected = np.full(5, 0.2)
             assert "critics/reinitialized" not in row
         np.testing.assert_allclose(weights, expected, rtol=1e-6)
+
+
+def test_step_is_lr_times_the_independent_ascent_direction_capped_at_b():
+    from bps.methods.abs import ABS
+    from tests.methods import oracle
+    from tests.methods.helpers import spec
+
+    config = tiny_config("abs", None)
+    theta = np.array([0.01, -0.005])
+    v, p = oracle.ascent(theta)
+    for lr in (1e-6, 1e-2):  # Δ = lr·v* within the cap, then beyond it
+        method = ABS(config.replace(abs=dataclasses.replace(config.abs, step_lr=lr)), spec(), 0)
+        stepped, metrics = method.step(oracle.small_gp(), theta)
+        delta, b = lr * v, config.bo.lengthscale_bounds[1]
+        capped = np.mean(np.abs(delta)) > b
+        expected = theta + (delta * b / np.mean(np.abs(delta)) if capped else delta)
+        np.testing.assert_allclose(stepped, expected, rtol=1e-8)
+        assert metrics["step/capped"] == float(capped) and metrics["ascent/probability"] == pytest.approx(p)
+        assert capped == (lr == 1e-2), np.mean(np.abs(delta))
