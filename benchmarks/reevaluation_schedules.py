@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import tyro
 
-from bps.presets import make_config
+from bps.configure import make_config
 from bps.run.reevaluation import Estimate, Schedule, select_candidates
 from bps.run.runner import Runner
 
