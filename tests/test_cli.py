@@ -71,10 +71,11 @@ def test_discrete_action_space(capsys, tmp_path):
     assert "Box action space" in err and not (tmp_path / "x").exists()
 
 
-def test_nan_observations_leave_no_half_written_folder(capsys, tmp_path):
+def test_nan_observations_leave_a_resumable_folder(capsys, tmp_path):
     err = run_error(capsys, "ars", "tests.fixtures.nan_env:NanEnv", "--out", tmp_path / "x",
                     "--workers", "1")
-    assert "non-finite observation" in err and not (tmp_path / "x").exists()
+    assert "non-finite observation" in err and f"bps resume {tmp_path / 'x'}" in err
+    assert {p.name for p in (tmp_path / "x").iterdir()} >= {"config.json", "checkpoint.pkl"}
 
 
 def test_inconsistent_options_name_the_fields(capsys, tmp_path):
@@ -96,10 +97,10 @@ def test_unwritable_output_folder(capsys, tmp_path):
 def test_existing_folder_without_resume_and_corrupt_checkpoint(capsys, tmp_path):
     out = tmp_path / "r"
     assert main(["run", "ars", "inverted-pendulum", *TINY, "--out", str(out)]) == 0
-    assert "--resume" in run_error(capsys, "ars", "inverted-pendulum", *TINY, "--out", out)
+    assert "bps resume" in run_error(capsys, "ars", "inverted-pendulum", *TINY, "--out", out)
     (out / "checkpoint.pkl").write_bytes(b"not a pickle")
     err = run_error(capsys, "ars", "inverted-pendulum", *TINY, "--out", out, "--resume")
-    assert "corrupt" in err
+    assert "damaged" in err
 
 
 def test_resume_with_changed_options_is_refused(capsys, tmp_path):

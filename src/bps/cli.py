@@ -11,13 +11,15 @@ from typing import Annotated, Any
 import tyro
 
 from bps.config import Config
-from bps.errors import BPSError
+from bps.errors import BPSError, CheckpointError, ConfigError
+from bps.run.runner import RunInterrupted
 from bps.run.sweep import SweepInterrupted
 
 USAGE = """usage: bps COMMAND ...
 
 commands:
   run METHOD TASK [options]   run a method on a task (`bps run METHOD TASK --help` for options)
+  resume RUN_DIR              continue an interrupted run with the options stored in its folder
   list                        methods, tasks and presets
   evaluate RUN_DIR            fresh episodes of a run's final and best policy
   plot RUN_DIR...             learning curves (mean ± 68% band over seeds) as PNG
@@ -31,7 +33,11 @@ commands:
 class RunArgs:
     config: Annotated[Config, tyro.conf.arg(name="")]
     resume: bool = False
-    """Continue the interrupted run in --out from its checkpoint (same numbers as uninterrupted)."""
+    """Continue the interrupted run in --out from its checkpoint (same numbers as uninterrupted;
+    `bps resume RUN_DIR` does the same without retyping the options)."""
+    trust_checkpoint: bool = False
+    """With --resume: load the checkpoint with plain pickle, which runs any code in it (only your
+    own folders)."""
     progress: bool = True
     """Show a progress bar."""
 
@@ -50,15 +56,49 @@ def _run(argv: list[str]) -> None:
     method, task, rest = argv[0], argv[1], argv[2:]
     default = make_config(method, task)
     args = tyro.cli(RunArgs, default=RunArgs(default), args=rest, prog=f"bps run {method} {task}")
+    if args.trust_checkpoint and not args.resume:
+        raise ConfigError("--trust-checkpoint applies only with --resume (a new run loads no "
+                          "checkpoint); drop it.")
+    _run_to_budget(args.config, args.resume, args.trust_checkpoint, args.progress)
+
+
+def _run_to_budget(config: Config, resume: bool, trust_checkpoint: bool, progress: bool) -> None:
     from bps.run.runner import Runner
 
-    config = args.config
-    with _Progress(config, enabled=args.progress) as progress:
-        runner = Runner(config, resume=args.resume, on_record=progress.update)
-        progress.start(runner.state.episodes)
+    with _Progress(config, enabled=progress) as bar:
+        runner = Runner(config, resume=resume, on_record=bar.update,
+                        trust_checkpoint=trust_checkpoint)
+        bar.start(runner.state.episodes)
         state = runner.run()
     print(f"done: {state.episodes} learning episodes, best return {state.best_return:.1f} "
           f"(best discounted {state.best_objective:.4f}); run folder {runner.folder}")
+
+
+@dataclass(frozen=True)
+class ResumeArgs:
+    run_dir: Annotated[tyro.conf.Positional[Path], tyro.conf.arg(metavar="RUN_DIR")]
+    """The folder of an interrupted run (its config.json holds method, task and options)."""
+    episodes: int | None = None
+    """A new budget of learning episodes (default: the stored one)."""
+    workers: int | None = None
+    """Rollout worker processes (default: the stored number; it does not change the numbers)."""
+    checkpoint_every: int | None = None
+    """Checkpoint every this many iterations (default: the stored value)."""
+    trust_env_entry_point: bool = False
+    """Allow the folder's environment entry point (module:attr): making it runs that code."""
+    trust_checkpoint: bool = False
+    """Load the checkpoint with plain pickle, which runs any code in it (only your own folders)."""
+    progress: bool = True
+    """Show a progress bar."""
+
+
+def _resume(argv: list[str]) -> None:
+    from bps.run.runner import resume_config
+
+    args = tyro.cli(ResumeArgs, args=argv, prog="bps resume")
+    config = resume_config(args.run_dir, args.trust_env_entry_point, episodes=args.episodes,
+                           workers=args.workers, checkpoint_every=args.checkpoint_every)
+    _run_to_budget(config, True, args.trust_checkpoint, args.progress)
 
 
 class _Progress:
@@ -138,13 +178,17 @@ class EvaluateArgs:
     """Seed of the evaluation episodes (a stream separate from learning and its evaluations)."""
     workers: int = 0
     """Worker processes (0: one per core)."""
+    trust_env_entry_point: bool = False
+    """Allow the folder's environment entry point (module:attr): making it runs that code."""
 
 
 def _evaluate(argv: list[str]) -> None:
     from bps.run.deploy import evaluate_run
 
     args = tyro.cli(EvaluateArgs, args=argv, prog="bps evaluate")
-    for name, stats in evaluate_run(args.run_dir, args.episodes, args.seed, args.workers).items():
+    results = evaluate_run(args.run_dir, args.episodes, args.seed, args.workers,
+                           args.trust_env_entry_point)
+    for name, stats in results.items():
         print(f"{name:<6} return {stats.mean_return:9.2f} ± {stats.std_return:7.2f}   "
               f"discounted {stats.mean_objective:.4f}   length {stats.mean_length:6.1f}   "
               f"({stats.episodes} episodes)")
@@ -195,10 +239,12 @@ def _sweep(argv: list[str]) -> None:
 
     split = argv.index("--") if "--" in argv else len(argv)
     args = tyro.cli(SweepArgs, args=argv[:split], prog="bps sweep")
+    _check_sweep_args(args)
     options = argv[split + 1 :]
     runs = plan(args.methods, args.tasks, args.seeds, args.out)
     budgets = {r: config_from_options(r.method, r.task, options).validate().run.episodes
                for r in runs}  # checks every method, task and option before anything starts
+    _make_sweep_folder(args.out)
     ray_init = None
     if args.ray or args.ray_address:
         ray_init = {"address": args.ray_address or "auto"}
@@ -216,6 +262,29 @@ def _sweep(argv: list[str]) -> None:
     if failed:
         raise BPSError(f"{len(failed)} of {len(outcomes)} runs failed (listed above); rerun the "
                        "same command to retry them: finished runs are skipped.")
+
+
+def _check_sweep_args(args: SweepArgs) -> None:
+    problems = [f"--{name} must be ≥ {low}, got {value}" for name, value, low in
+                (("seeds", args.seeds, 1), ("parallel", args.parallel, 0),
+                 ("retries", args.retries, 0)) if value < low]
+    problems += [f"--{name} needs at least one entry" for name, values in
+                 (("methods", args.methods), ("tasks", args.tasks)) if not values]
+    if args.out.exists() and not args.out.is_dir():
+        problems.append(f"--out {args.out} is a file; the sweep needs a folder")
+    if problems:
+        raise ConfigError("Invalid sweep: " + "; ".join(problems) + ". E.g. `bps sweep "
+                          "--methods mpd ars --tasks swimmer --seeds 5 --out runs/sweep`.")
+
+
+def _make_sweep_folder(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / ".write-test").write_text("")
+        (out / ".write-test").unlink()
+    except OSError as e:
+        raise CheckpointError(f"Cannot write to the sweep folder {out}: {e.strerror}. Choose a "
+                              "writable folder with --out.") from e
 
 
 @dataclass(frozen=True)
@@ -239,8 +308,8 @@ def _report(argv: list[str]) -> None:
         print(f"missing or partial: {line}")
 
 
-COMMANDS = {"run": _run, "list": _list, "evaluate": _evaluate, "plot": _plot, "sweep": _sweep,
-            "report": _report}
+COMMANDS = {"run": _run, "resume": _resume, "list": _list, "evaluate": _evaluate, "plot": _plot,
+            "sweep": _sweep, "report": _report}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -251,11 +320,17 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if not argv or argv[0] in ("-h", "--help") else 2
     try:
         COMMANDS[argv[0]](argv[1:])
-    except SweepInterrupted as e:
+    except (SweepInterrupted, RunInterrupted) as e:
         print(str(e), file=sys.stderr)
         return 130
     except BPSError as e:
         print(f"error: {e}", file=sys.stderr)
+        return 1
+    except OSError as e:  # a path the user named: missing, read-only, a file for a folder
+        where = f" {e.filename}" if e.filename else ""
+        print(f"error: cannot use{where}: {e.strerror or e}. Check that the path exists, is of "
+              "the kind asked for (file or folder) and that you may write there; or choose "
+              "another path.", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

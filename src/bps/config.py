@@ -13,6 +13,7 @@ from typing import Annotated, Any, Literal
 import tyro
 
 from bps.errors import ConfigError
+from bps.option_ranges import check_fields
 
 Aggregation = Literal["softmax", "mean", "max", "single"]
 """How ABS weights its critics (ALGORITHM §6)."""
@@ -223,47 +224,25 @@ class Config:
         self.__dict__.update(state)
 
     def validate(self) -> Config:
-        """Raise ConfigError naming the fields if the options are inconsistent; else self."""
-        problems: list[str] = []
-        e, b, a, r = self.env, self.bo, self.ars, self.run
+        """Raise ConfigError naming the fields (and their flags) if an option is out of its range
+        (`bps.option_ranges`) or the options are inconsistent; else the config, with paths
+        given as text made Paths."""
+        config, problems = check_fields(self)
+        if problems:  # cross-field checks assume well-typed values
+            raise ConfigError("Invalid configuration: " + "; ".join(problems) + ".")
+        b, a, r = config.bo, config.ars, config.run
 
         def need(ok: bool, message: str) -> None:
             if not ok:
                 problems.append(message)
 
-        need(0.0 < e.gamma <= 1.0, f"env.gamma must lie in (0, 1], got {e.gamma}")
-        need(e.reward_scale > 0, f"env.reward_scale must be positive, got {e.reward_scale}")
-        need(e.max_episode_steps >= 1, f"env.max_episode_steps must be ≥ 1, got {e.max_episode_steps}")
         lo, hi = b.lengthscale_bounds
         need(0 < lo <= hi, f"bo.lengthscale_bounds must satisfy 0 < a ≤ b, got {b.lengthscale_bounds}")
-        need(b.sigma > 0, f"bo.sigma must be positive, got {b.sigma}")
-        need(b.queries >= 1, f"bo.queries must be ≥ 1, got {b.queries}")
-        need(b.center_rollouts >= 1, f"bo.center_rollouts must be ≥ 1, got {b.center_rollouts}")
         need(b.window >= b.queries + 1,
              f"bo.window (n_max={b.window}) must hold at least one iteration "
              f"(bo.queries + 1 = {b.queries + 1}); the paper uses 3·(N+1)")
-        need(b.gp_restarts >= 1 and b.acquisition_restarts >= 1,
-             f"bo.gp_restarts and bo.acquisition_restarts must be ≥ 1, got {b.gp_restarts} "
-             f"and {b.acquisition_restarts}")
-        need(b.acquisition_box > 0, f"bo.acquisition_box must be positive, got {b.acquisition_box}")
-        need(0.5 <= b.mpd_probability < 1.0,
-             f"bo.mpd_probability must lie in [0.5, 1), got {b.mpd_probability}")
-        need(a.directions >= 1, f"ars.directions must be ≥ 1, got {a.directions}")
-        need(1 <= a.top_b <= a.directions,
+        need(a.top_b <= a.directions,
              f"ars.top_b must lie in [1, ars.directions={a.directions}], got {a.top_b}")
-        need(a.step_size > 0 and a.noise > 0, "ars.step_size and ars.noise must be positive")
-        need(r.episodes >= 1, f"run.episodes must be ≥ 1, got {r.episodes}")
-        need(r.workers >= 0, f"run.workers must be ≥ 0 (0 = one per core), got {r.workers}")
-        need(r.eval_margin >= 0, f"run.eval_margin must be ≥ 0, got {r.eval_margin}")
-        need(r.eval_episodes >= 1, f"run.eval_episodes must be ≥ 1, got {r.eval_episodes}")
-        need(r.checkpoint_every >= 1, f"run.checkpoint_every must be ≥ 1, got {r.checkpoint_every}")
-        c = self.abs
-        need(c.critics >= 1 and c.hidden >= 1 and c.batch_size >= 1,
-             "abs.critics, abs.hidden and abs.batch_size must be ≥ 1")
-        need(min(c.td_steps_first, c.td_steps_center, c.td_steps_query) >= 0,
-             "abs.td_steps_* must be ≥ 0")
-        need(0 <= c.dropout < 1, f"abs.dropout must lie in [0, 1), got {c.dropout}")
-        need(c.step_lr > 0, f"abs.step_lr must be positive, got {c.step_lr}")
         need(not self.method.startswith("abs") or self.policy.squash == "tanh",
              f"{self.method} needs policy.squash=tanh (got {self.policy.squash!r}): its critics "
              "differentiate through the policy, and a clipped action has no gradient where it "
@@ -275,7 +254,7 @@ class Config:
                  f"(bo.center_rollouts + bo.window − 1 = {first}); raise run.episodes")
         if problems:
             raise ConfigError("Invalid configuration: " + "; ".join(problems) + ".")
-        return self
+        return config
 
 
 def to_jsonable(obj: Any) -> Any:

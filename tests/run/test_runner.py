@@ -60,7 +60,7 @@ def test_resume_equals_uninterrupted(tmp_path, monkeypatch, method, tells, worke
     full = Runner(tiny_config(method, tmp_path / "full")).run()
     runner = Runner(tiny_config(method, tmp_path / "cut", workers=workers))
     _interrupt_after(monkeypatch, runner, tells)
-    with pytest.raises(RunInterrupted, match="--resume"):
+    with pytest.raises(RunInterrupted, match="Resume with: bps resume"):
         runner.run()
     monkeypatch.undo()
     resumed = Runner(tiny_config(method, tmp_path / "cut", workers=workers), resume=True).run()

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from bps.config import EnvConfig
-from bps.errors import EnvironmentSpecError
+from bps.errors import EnvironmentSpecError, UntrustedEntryPointError
 
 V4_WALKER_XML = "walker2d.xml"
 """Gymnasium ships the v4 Walker2d model (left foot friction 0.9) beside the v5 one."""
@@ -33,12 +34,43 @@ def make_kwargs(config: EnvConfig) -> dict[str, Any]:
     return kwargs
 
 
+def is_entry_point(env_id: str) -> bool:
+    """`module:attr` (or Gymnasium's `module:EnvId`): making it imports `module`, i.e. runs code."""
+    return ":" in env_id
+
+
+def require_trusted_env(config: EnvConfig, folder: Path, trusted: bool) -> None:
+    """Refuse an entry point read from a run folder unless the user allowed it.
+
+    A folder from someone else could name any importable callable as its environment; a
+    registered Gymnasium id only selects installed code, so it needs no permission.
+    """
+    if trusted or not is_entry_point(config.env_id):
+        return
+    raise UntrustedEntryPointError(
+        f"The run folder {folder} names the environment entry point {config.env_id!r} "
+        f"(with env_kwargs {config.env_kwargs}); making it would import and run that code, "
+        "so BPS refuses to do it on the folder's word alone. If you trust that code, add "
+        "--trust-env-entry-point (or, for `bps run ... --resume`, give the same entry point "
+        "as the task on the command line).")
+
+
+def _kwargs_hint(config: EnvConfig) -> str:
+    if not make_kwargs(config):
+        return ("BPS passes no keyword arguments here, so the environment's constructor itself "
+                "raised this TypeError; fix the constructor.")
+    return (f"The keyword arguments {make_kwargs(config)} come from the task preset (its "
+            "v4-compatible settings) on the command line: choose the task that matches "
+            "--env.env-id, or its plain name with -v5 (e.g. hopper-v5), which passes none; in "
+            "Python, fix EnvConfig(env_kwargs=...).")
+
+
 def make_env(config: EnvConfig) -> Any:
     """gymnasium.make with the time limit, the v4-compatible settings and no env checker."""
     import gymnasium as gym
 
     env_id: Any = config.env_id
-    if ":" in env_id and env_id.split(":")[-1] not in gym.registry:
+    if is_entry_point(env_id) and env_id.split(":")[-1] not in gym.registry:
         # "package.module:EnvClass": an entry point rather than a registered id
         env_id = gym.envs.registration.EnvSpec(id=env_id.split(":")[-1], entry_point=env_id)
     try:
@@ -46,11 +78,17 @@ def make_env(config: EnvConfig) -> Any:
                         disable_env_checker=True, **make_kwargs(config))
     except (gym.error.Error, ImportError, AttributeError) as e:
         raise EnvironmentSpecError(
-            f"Gymnasium cannot make {config.env_id!r}: {e}. Check the id (`bps list`) and "
-            "env.env_kwargs.") from e
+            f"Gymnasium cannot make {config.env_id!r}: {e}. Check the task or --env.env-id "
+            "(`bps list` shows the presets; a custom environment is 'module:Class' with its "
+            "module importable).") from e
     except TypeError as e:
         raise EnvironmentSpecError(
-            f"Bad keyword arguments for {config.env_id!r}: {e}. Fix env.env_kwargs.") from e
+            f"Bad keyword arguments for {config.env_id!r}: {e}. {_kwargs_hint(config)}") from e
+    except Exception as e:  # a user's environment may raise anything while it is built
+        raise EnvironmentSpecError(
+            f"The environment {config.env_id!r} raised {type(e).__name__} while being made: "
+            f"{e}. Fix the environment's constructor (or its keyword arguments "
+            f"{make_kwargs(config)}).") from e
 
 
 def inspect_env(config: EnvConfig) -> EnvSpec:
@@ -61,7 +99,7 @@ def inspect_env(config: EnvConfig) -> EnvSpec:
     try:
         obs_space, act_space = env.observation_space, env.action_space
     finally:
-        env.close()
+        _close_quietly(env)
     if not isinstance(act_space, gym.spaces.Box):
         raise EnvironmentSpecError(
             f"{config.env_id} has a {type(act_space).__name__} action space; BPS's policies are "
@@ -77,3 +115,14 @@ def inspect_env(config: EnvConfig) -> EnvSpec:
             f"{config.env_id} has action space {act_space}; BPS needs a flat, bounded Box "
             "(tanh is rescaled onto it).")
     return EnvSpec(int(obs_space.shape[0]), int(act_space.shape[0]), low, high)
+
+
+def _close_quietly(env: Any) -> None:
+    """Close, reporting a failing close as the environment's fault rather than a traceback."""
+    try:
+        env.close()
+    except Exception as e:  # a user's environment may raise anything
+        name = getattr(getattr(env, "spec", None), "id", type(env).__name__)
+        raise EnvironmentSpecError(
+            f"The environment {name!r} raised {type(e).__name__} in close(): {e}. Fix its "
+            "close method.") from e

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from functools import partial
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -36,11 +38,38 @@ class Episode(NamedTuple):
     transitions: Transitions | None
 
 
+API = {"reset": "(observation, info)", "step": "(observation, reward, terminated, truncated, info)"}
+"""What Gymnasium's environment API returns from each call."""
+ARITY = {what: returns.count(",") + 1 for what, returns in API.items()}
+
+
+def _name(env: Any) -> str:
+    return getattr(getattr(env, "spec", None), "id", None) or type(env.unwrapped).__name__
+
+
+def _call_env(env: Any, what: str, seed: int, t: int, call: Callable[..., Any],
+              *args: Any) -> tuple[Any, ...]:
+    """`call(*args)`, with any exception of the user's environment, or a result of the wrong
+    shape, turned into a RolloutError that names it (as plain text, which crosses process
+    boundaries even where the original exception would not pickle)."""
+    try:
+        out = call(*args)
+    except Exception as e:  # environments are user code: they may raise anything
+        raise RolloutError(
+            f"The environment {_name(env)!r} raised {type(e).__name__} in {what}() at step {t} "
+            f"(episode seed {seed}): {e}. Fix the environment's {what}().") from e
+    if not isinstance(out, tuple) or len(out) != ARITY[what]:
+        raise RolloutError(
+            f"The environment {_name(env)!r} returned {type(out).__name__} from {what}() at step {t}; "
+            f"Gymnasium's API returns {API[what]}. Fix the environment's {what}().")
+    return out
+
+
 def play_episode(env: Any, policy: LinearPolicy, seed: int, gamma: float, reward_scale: float,
                  survival_bonus: float = 0.0, record: bool = True) -> Episode:
     """Run `policy` from `env.reset(seed=seed)` until termination or truncation."""
     act = policy.actor()
-    obs, _ = env.reset(seed=seed)
+    obs, _ = _call_env(env, "reset", seed, 0, partial(env.reset, seed=seed))
     observations, actions, rewards, next_obs, terminated_flags = [], [], [], [], []
     objective, ret, discount, t = 0.0, 0.0, 1.0, 0
     while True:
@@ -49,7 +78,8 @@ def play_episode(env: Any, policy: LinearPolicy, seed: int, gamma: float, reward
                 f"The environment returned a non-finite observation at step {t} "
                 f"(seed {seed}): {obs}. Check the environment; BPS cannot learn from NaN or inf.")
         action = act(obs)
-        next_o, reward, terminated, truncated, _ = env.step(action)
+        next_o, reward, terminated, truncated, _ = _call_env(env, "step", seed, t, env.step,
+                                                             action)
         reward = float(reward)
         if not np.isfinite(reward):
             raise RolloutError(

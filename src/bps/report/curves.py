@@ -10,7 +10,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from bps.errors import BPSError
-from bps.run.records import CONFIG_FILE, is_finished, read_config, read_metrics
+from bps.run.records import find_run_folders, is_finished, read_config, read_metrics
 
 
 class RunData(NamedTuple):
@@ -39,7 +39,7 @@ def find_runs(paths: list[Path]) -> list[RunData]:
         if not path.exists():
             raise BPSError(f"{path} does not exist. Pass run folders written by `bps run` "
                            "(or folders that contain them).")
-        folders += sorted({p.parent for p in path.rglob(CONFIG_FILE)})
+        folders += find_run_folders(path)
     runs = []
     for folder in folders:
         config = read_config(folder)

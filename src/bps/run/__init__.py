@@ -1,5 +1,5 @@
 """Running methods: the loop, checkpoints and metrics."""
 
-from bps.run.runner import RunInterrupted, Runner, RunState, run
+from bps.run.runner import RunInterrupted, Runner, RunState, resume, run
 
-__all__ = ["RunInterrupted", "RunState", "Runner", "run"]
+__all__ = ["RunInterrupted", "RunState", "Runner", "resume", "run"]

@@ -1,4 +1,8 @@
-"""Atomic checkpoints of a run: the method's state and the runner's, in one pickle."""
+"""Atomic checkpoints of a run: the method's state and the runner's, in one pickle.
+
+Loading never runs code from the file: `safe_pickle` admits only the classes and functions a
+BPS checkpoint is made of, unless the caller trusts the folder (`trust=True`, plain pickle).
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,8 @@ import pickle
 from pathlib import Path
 from typing import Any
 
-from bps.errors import CheckpointError
+from bps.errors import CheckpointError, UnsafeCheckpointError
+from bps.run.safe_pickle import safe_load
 
 CHECKPOINT_FILE = "checkpoint.pkl"
 FORMAT = 1
@@ -24,19 +29,49 @@ def save_checkpoint(folder: Path, state: Any) -> None:
     os.replace(tmp, path)
 
 
-def load_checkpoint(folder: Path) -> Any:
+def load_checkpoint(folder: Path, expected: type | None = None, trust: bool = False) -> Any:
+    """The state saved in `folder`, checked to be an `expected` instance (default: the
+    runner's RunState).
+
+    Raises UnsafeCheckpointError if the file names anything outside the allow-list (unless
+    `trust`), CheckpointError if it is missing, damaged or not a BPS checkpoint.
+    """
+    if expected is None:
+        from bps.run.runner import RunState  # the runner imports this module
+
+        expected = RunState
     path = folder / CHECKPOINT_FILE
-    if not path.exists():
+    if not path.is_file():
         raise CheckpointError(
             f"No checkpoint in {folder}: nothing to resume. Start the run without --resume "
-            "(or point --out at the folder of an interrupted run).")
+            "(or point at the folder of an interrupted run).")
     try:
         with path.open("rb") as f:
-            payload = pickle.load(f)
-        if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-            raise ValueError(f"unknown checkpoint format {payload.get('format')!r}")
-        return payload["state"]
-    except Exception as e:  # pickle raises many types on corrupt input
+            payload = pickle.load(f) if trust else safe_load(f, str(path))
+    except UnsafeCheckpointError:
+        raise
+    except Exception as e:  # unpickling raises many types on damaged input
         raise CheckpointError(
-            f"The checkpoint {path} is corrupt or from another BPS version ({type(e).__name__}: "
-            f"{e}). Delete the run folder and start again, or use another --out.") from e
+            f"The checkpoint {path} is damaged and cannot be read ({type(e).__name__}: {e}); "
+            "it was probably cut by a crash or a full disk. Delete the run folder and start "
+            "again, or use another --out.") from e
+    is_payload = isinstance(payload, dict) and {"format", "state"} <= payload.keys()
+    if is_payload and payload["format"] != FORMAT:
+        raise CheckpointError(
+            f"{path} has checkpoint format {payload['format']!r}; this BPS reads format "
+            f"{FORMAT}. Resume it with the BPS version that wrote it, or start the run again.")
+    state = payload["state"] if is_payload else None
+    if not isinstance(state, expected):
+        raise CheckpointError(
+            f"{path} is a pickle but not a BPS checkpoint: expected a dict with the format "
+            f"number and a {expected.__name__}, got {_describe(payload)}. Point at a folder "
+            "written by `bps run`, or delete this file and start the run again.")
+    return state
+
+
+def _describe(payload: Any) -> str:
+    if isinstance(payload, dict) and "state" in payload:
+        return f"a dict whose state is a {type(payload['state']).__name__}"
+    if isinstance(payload, dict):
+        return f"a dict with keys {sorted(map(str, payload))[:5]}"
+    return f"a {type(payload).__name__}"

@@ -8,10 +8,11 @@ from typing import NamedTuple
 import numpy as np
 
 from bps.envs.evaluator import EvalJob, Evaluator
+from bps.envs.make import inspect_env, require_trusted_env
 from bps.envs.seeds import DEPLOY, episode_seed
-from bps.errors import CheckpointError
+from bps.errors import CheckpointError, ConfigError
 from bps.policies.linear import LinearPolicy
-from bps.run.records import read_config
+from bps.run.records import read_config, resume_command
 
 
 class EvaluationStats(NamedTuple):
@@ -22,17 +23,35 @@ class EvaluationStats(NamedTuple):
     episodes: int
 
 
-def evaluate_run(folder: Path, episodes: int, seed: int = 0,
-                 workers: int = 0) -> dict[str, EvaluationStats]:
-    """Fresh-episode statistics of the run's `final` and `best` policies."""
+def evaluate_run(folder: Path, episodes: int, seed: int = 0, workers: int = 0,
+                 trust_env_entry_point: bool = False) -> dict[str, EvaluationStats]:
+    """Fresh-episode statistics of the run's `final` and `best` policies.
+
+    The environment comes from the folder's config.json; an entry point (`module:attr`) there
+    is refused unless `trust_env_entry_point` (making it runs that module's code).
+    """
+    for name, value, low in (("--episodes", episodes, 1), ("--seed", seed, 0),
+                             ("--workers", workers, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ConfigError(f"bps evaluate {name} must be a whole number ≥ {low}, got "
+                              f"{value!r}; e.g. {name} {max(low, 10 if low else 0)}.")
     config = read_config(folder)
+    require_trusted_env(config.env, folder, trust_env_entry_point)
     policies = {}
     for name in ("final", "best"):
         path = folder / f"{name}_policy.npz"
         if not path.exists():
-            raise CheckpointError(f"{path} is missing: the run has not finished. Resume it with "
-                                  f"`bps run {config.method} {config.task} --out {folder} --resume`.")
+            raise CheckpointError(f"{path} is missing: the run has not finished. Finish it with "
+                                  f"`{resume_command(folder)}`.")
         policies[name] = LinearPolicy.load(path)[0]
+    spec = inspect_env(config.env)
+    for name, policy in policies.items():
+        if (policy.obs_dim, policy.act_dim) != (spec.obs_dim, spec.act_dim):
+            raise CheckpointError(
+                f"{folder / f'{name}_policy.npz'} maps {policy.obs_dim} observations to "
+                f"{policy.act_dim} actions, but the folder's environment {config.env.env_id} "
+                f"has {spec.obs_dim} and {spec.act_dim}: the policy file does not belong to "
+                "this run folder. Restore the folder's own policy files, or rerun the run.")
     jobs = [EvalJob(p, tuple(episode_seed(seed, DEPLOY, 0, i, e) for e in range(episodes)), False)
             for i, p in enumerate(policies.values())]
     with Evaluator(config.env, workers) as evaluator:

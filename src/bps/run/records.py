@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import platform
+import shlex
 import types
 import typing
 from importlib import metadata
@@ -14,8 +16,15 @@ from typing import Any
 from bps.config import ARSConfig, BOConfig, Config, EnvConfig, RunConfig, to_jsonable
 from bps.errors import CheckpointError
 
+log = logging.getLogger(__name__)
+
 CONFIG_FILE, METRICS_FILE = "config.json", "metrics.jsonl"
 FINAL_POLICY, BEST_POLICY = "final_policy.npz", "best_policy.npz"
+
+
+def resume_command(folder: Path) -> str:
+    """The shell command that continues the run in `folder` (`bps resume`)."""
+    return f"bps resume {shlex.quote(str(folder))}"
 
 
 def is_finished(folder: Path) -> bool:
@@ -57,16 +66,44 @@ def _section(cls: type, values: dict[str, Any]) -> Any:
 
 
 def read_config(folder: Path) -> Config:
+    """The configuration stored in a run folder (not validated: an old folder may predate a
+    check; callers that run it validate it)."""
     path = folder / CONFIG_FILE
+    if not folder.is_dir():
+        raise CheckpointError(
+            f"{folder} {'is a file' if folder.exists() else 'does not exist'}; expected a run "
+            "folder written by `bps run` (with config.json and metrics.jsonl).")
     try:
         d = json.loads(path.read_text())["config"]
         return Config(method=d["method"], task=d["task"], env=_section(EnvConfig, d["env"]),
                       bo=_section(BOConfig, d["bo"]), ars=_section(ARSConfig, d["ars"]),
                       run=_section(RunConfig, d["run"]), **_extra_sections(d))
-    except (OSError, KeyError, TypeError, json.JSONDecodeError) as e:
+    except (OSError, KeyError, TypeError, ValueError, AttributeError) as e:
         raise CheckpointError(
-            f"{folder} is not a readable BPS run folder ({path}: {e}). Expected the folder that "
-            "`bps run` wrote, with config.json and metrics.jsonl.") from e
+            f"{folder} is not a readable BPS run folder ({path}: {type(e).__name__}: {e}). "
+            "Expected the folder that `bps run` wrote, with config.json and metrics.jsonl.") from e
+
+
+def is_run_folder(folder: Path) -> bool:
+    """`folder` holds a config.json written by BPS (not some other tool's file of that name)."""
+    try:
+        d = json.loads((folder / CONFIG_FILE).read_text())
+    except (OSError, ValueError):
+        return False
+    c = d.get("config") if isinstance(d, dict) else None
+    return isinstance(c, dict) and {"method", "task", "env", "run"} <= c.keys()
+
+
+def find_run_folders(path: Path) -> list[Path]:
+    """BPS run folders at or below `path` (any depth), sorted; foreign config.json files (other
+    tools', a dataset's) are skipped with a debug message rather than aborting the search."""
+    folders = []
+    for folder in sorted({p.parent for p in path.rglob(CONFIG_FILE)}):
+        if is_run_folder(folder):
+            folders.append(folder)
+        else:
+            log.debug("skipping %s: its %s was not written by BPS", folder, CONFIG_FILE)
+    return folders
 
 
 def _extra_sections(d: dict[str, Any]) -> dict[str, Any]:

@@ -30,7 +30,7 @@ from threadpoolctl import threadpool_limits
 
 from bps.config import Config, FillsNewFields
 from bps.envs.evaluator import EvalJob, Evaluator, Pending
-from bps.envs.make import inspect_env
+from bps.envs.make import inspect_env, require_trusted_env
 from bps.envs.seeds import EVALUATE, LEARN, episode_seed
 from bps.errors import BPSError, CheckpointError, ConfigError
 from bps.methods.base import Method, Metrics
@@ -39,10 +39,12 @@ from bps.policies.linear import LinearPolicy
 from bps.run.checkpoint import CHECKPOINT_FILE, load_checkpoint, save_checkpoint
 from bps.run.records import (
     BEST_POLICY,
+    CONFIG_FILE,
     FINAL_POLICY,
     METRICS_FILE,
     MetricsWriter,
     read_config,
+    resume_command,
     write_config,
 )
 from bps.run.reevaluation import Estimate, select_candidates
@@ -56,7 +58,7 @@ RESUMABLE_CHANGES = {"episodes", "workers", "out", "checkpoint_every"}
 
 
 class RunInterrupted(BPSError):
-    """SIGTERM or Ctrl-C: a checkpoint was written and the run can be resumed."""
+    """SIGTERM or Ctrl-C stopped the run; the message says whether and how it can resume."""
 
 
 @dataclass
@@ -94,17 +96,21 @@ def default_out(config: Config) -> Path:
     return Path("runs") / f"{config.method}-{config.task}-s{config.run.seed}"
 
 
-def prepare_folder(folder: Path, resume: bool) -> bool:
-    """Check the run folder can be used; returns True if this call created it."""
-    if resume:
-        if not (folder / CHECKPOINT_FILE).exists():
-            raise CheckpointError(f"Cannot resume: {folder} has no checkpoint. Run without "
-                                  "--resume to start a new run there.")
-        return False
-    if folder.exists() and any(folder.iterdir()):
+def check_new_folder(folder: Path) -> None:
+    """A new run may go into `folder`: it is absent, or an empty folder (nothing is created)."""
+    if folder.exists() and not folder.is_dir():
         raise CheckpointError(
-            f"The run folder {folder} already holds files. Pass --resume to continue that run, "
-            "or choose another folder with --out.")
+            f"The run folder {folder} is a file, not a folder. Choose a folder (new or empty) "
+            "with --out.")
+    if folder.is_dir() and any(folder.iterdir()):
+        raise CheckpointError(
+            f"The run folder {folder} already holds files. Continue that run with "
+            f"`{resume_command(folder)}`, or choose another folder with --out.")
+
+
+def prepare_folder(folder: Path) -> bool:
+    """Create the folder of a new run and check that it is writable; True if this call made it."""
+    check_new_folder(folder)
     created = not folder.exists()
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -112,9 +118,16 @@ def prepare_folder(folder: Path, resume: bool) -> bool:
         probe.write_text("")
         probe.unlink()
     except OSError as e:
+        if created:
+            shutil.rmtree(folder, ignore_errors=True)
         raise CheckpointError(f"Cannot write to the run folder {folder}: {e.strerror}. Choose a "
                               "writable folder with --out.") from e
     return created
+
+
+def is_resumable(folder: Path) -> bool:
+    """The folder holds what `bps resume` needs: the stored options and a checkpoint."""
+    return (folder / CONFIG_FILE).is_file() and (folder / CHECKPOINT_FILE).is_file()
 
 
 @contextmanager
@@ -150,27 +163,35 @@ def _check_resume_config(stored: Config, given: Config) -> Config:
         raise ConfigError(
             f"--resume with options that differ from the stored run: {', '.join(diffs)}. "
             "A resumed run must use the options it started with (only run.episodes, "
-            "run.workers and run.checkpoint_every may change).")
+            "run.workers and run.checkpoint_every may change); `bps resume RUN_DIR` reads them "
+            "from the folder, so there is nothing to retype.")
     return stored.replace(run=dataclasses.replace(
-        stored.run, episodes=given.run.episodes, workers=given.run.workers,
-        checkpoint_every=given.run.checkpoint_every))
+        stored.run, **{name: getattr(given.run, name) for name in RESUMABLE_CHANGES}))
 
 
 class Runner:
-    """Runs one configuration to its episode budget. `on_record` sees every logged record."""
+    """Runs one configuration to its episode budget. `on_record` sees every logged record.
+
+    With `resume`, `config` must equal the stored one (except RESUMABLE_CHANGES) and the run
+    continues from the folder's checkpoint, loaded with the allow-list unless `trust_checkpoint`.
+    """
 
     def __init__(self, config: Config, resume: bool = False,
-                 on_record: Callable[[Record], None] | None = None) -> None:
+                 on_record: Callable[[Record], None] | None = None,
+                 trust_checkpoint: bool = False) -> None:
         config = config.validate()
         self.folder = config.run.out or default_out(config)
         config = config.replace(run=dataclasses.replace(config.run, out=self.folder))
         self.spec_method = get_method(config.method)
         self.env_spec = inspect_env(config.env)
+        self.resume = resume
         if resume:
-            prepare_folder(self.folder, resume=True)
+            if not self.folder.is_dir() or not (self.folder / CHECKPOINT_FILE).exists():
+                raise CheckpointError(f"Cannot resume: {self.folder} has no checkpoint. Run "
+                                      "without --resume to start a new run there.")
             stored = read_config(self.folder)
             config = _check_resume_config(stored, config)
-            self.state: RunState = load_checkpoint(self.folder)
+            self.state: RunState = load_checkpoint(self.folder, RunState, trust_checkpoint)
             if self.state.finished and config.run.episodes != stored.run.episodes:
                 raise ConfigError(
                     f"The run in {self.folder} already finished at its budget of "
@@ -178,25 +199,56 @@ class Runner:
                     f"budget (its last, unplayed request was already drawn). Start a new run "
                     f"with --episodes {config.run.episodes} in another --out folder: the same "
                     "seed replays the same first episodes.")
-            self.created = False
         else:
-            self.created = prepare_folder(self.folder, resume=False)
+            check_new_folder(self.folder)
             method = self.spec_method.build(config, self.env_spec, config.run.seed)
             self.state = RunState(method)
         self.config = config
         self.on_record = on_record
         self._stop: str | None = None
         self._closing: _Closing | None = None
+        self._saved = (self.state.records, self.state.episodes) if resume else None
+        """(records, episodes) of the checkpoint now in the folder."""
+        self._started = False
 
     # --- the loop ------------------------------------------------------------------------
     def run(self) -> RunState:
-        with run_lock(self.folder):
-            return self._run_locked()
+        created = False if self.resume else prepare_folder(self.folder)
+        try:
+            with run_lock(self.folder):
+                return self._run_locked()
+        except BaseException as e:
+            # a budget below the first request is bad input: it leaves no folder either
+            kept = self.resume or (is_resumable(self.folder) and not isinstance(e, ConfigError))
+            if not kept:
+                _remove_new_run(self.folder, created)  # a folder is resumable or gone
+            if isinstance(e, KeyboardInterrupt):  # before or after the signal handlers' reign
+                raise RunInterrupted(
+                    f"Interrupted. {self._kept_folder()}" if kept else
+                    f"Interrupted before the run folder {self.folder} held a checkpoint; it was "
+                    "removed, so there is nothing to resume: start the run again.") from e
+            if kept and self._started and isinstance(e, BPSError) \
+                    and not isinstance(e, RunInterrupted):
+                e.args = (f"{e} {self._kept_folder()}",)
+            raise
+
+    def _kept_folder(self) -> str:
+        """What a failed run leaves behind, for the error message."""
+        records, episodes = self._saved or (0, 0)
+        when = (f"at {episodes} learning episodes ({records} logged iterations)" if episodes
+                else "from before its first episode")
+        return (f"The run folder {self.folder} keeps its checkpoint {when}: once the cause is "
+                f"fixed, `{resume_command(self.folder)}` continues from there.")
+
+    def _save(self) -> None:
+        save_checkpoint(self.folder, self.state)
+        self._saved = (self.state.records, self.state.episodes)
 
     def _run_locked(self) -> RunState:
+        self._started = True
         write_config(self.folder, self.config)  # on --resume too: it may change the budget
         if not self.state.records:
-            save_checkpoint(self.folder, self.state)  # a folder with a config is resumable
+            self._save()  # a folder with a config is resumable
         writer = MetricsWriter(self.folder, keep=self.state.records)
         previous = {}
         if threading.current_thread() is threading.main_thread():
@@ -209,19 +261,21 @@ class Runner:
                     self._step(evaluator, writer)
                     if self._stop:
                         self._checkpoint(writer)
-                        raise RunInterrupted(
-                            f"Stopped by {self._stop}; checkpoint written to {self.folder}. "
-                            f"Resume with: bps run {self.config.method} {self.config.task} "
-                            f"--out {self.folder} --resume")
-        except BPSError:
-            if self.created and self.state.records == 0:
-                shutil.rmtree(self.folder, ignore_errors=True)
-            raise
+                        raise RunInterrupted(self._interrupted_message(self._stop))
         finally:
             for s, handler in previous.items():
                 signal.signal(s, handler)
         self._finish()
         return self.state
+
+    def _interrupted_message(self, by: str) -> str:
+        s = self.state
+        if s.records == 0:
+            when = "during the first iteration (nothing logged yet)"
+        else:
+            when = f"after {s.records} logged iterations ({s.episodes} learning episodes)"
+        return (f"Stopped by {by} {when}; checkpoint written to {self.folder}. Resume with: "
+                f"{resume_command(self.folder)}")
 
     def _request_stop(self, signum: int, frame: object) -> None:
         if self._stop is not None:  # a second Ctrl-C / SIGTERM: stop now, the last checkpoint stands
@@ -236,6 +290,12 @@ class Runner:
         iteration = method.iteration
         request = method.ask()
         cost = len(request.policies) * request.episodes
+        if s.episodes == 0 and cost > run.episodes:
+            raise ConfigError(
+                f"run.episodes={run.episodes} (--episodes) is below the first request of "
+                f"{self.config.method}, {len(request.policies)} policies × {request.episodes} "
+                f"episodes = {cost}: the run would end without playing an episode. Raise "
+                "--episodes.")
         if s.episodes + cost > run.episodes:
             if s.candidates or s.times:
                 self._close_iteration(evaluator, writer, iteration, {"partial": 1.0}, start)
@@ -266,7 +326,7 @@ class Runner:
         wait = time.perf_counter()
         self._finish_closing(writer)
         self._add_time("time/evaluation", time.perf_counter() - wait)  # the next iteration's
-        save_checkpoint(self.folder, self.state)
+        self._save()
 
     def _close_iteration(self, evaluator: Evaluator, writer: MetricsWriter, iteration: int,
                          metrics: Record, start: float | None) -> None:
@@ -345,6 +405,18 @@ class Runner:
         log.info("run finished: %d episodes, best return %.1f", s.episodes, s.best_return)
 
 
+def _remove_new_run(folder: Path, created: bool) -> None:
+    """Undo a new run that stopped before its folder became resumable."""
+    if created:
+        shutil.rmtree(folder, ignore_errors=True)
+        return
+    for child in folder.iterdir():  # the folder was empty before this run
+        if child.is_dir():
+            shutil.rmtree(child, ignore_errors=True)
+        else:
+            child.unlink(missing_ok=True)
+
+
 def run(config: Config, resume: bool = False,
         on_record: Callable[[Record], None] | None = None) -> Path:
     """Run `config` to its budget (or resume it); returns the run folder."""
@@ -353,4 +425,28 @@ def run(config: Config, resume: bool = False,
     return runner.folder
 
 
-__all__ = ["METRICS_FILE", "RunInterrupted", "RunState", "Runner", "run"]
+def resume_config(folder: Path, trust_env_entry_point: bool = False,
+                  **run_changes: Any) -> Config:
+    """The stored configuration of the run in `folder`, with `run_changes` (only
+    RESUMABLE_CHANGES; None keeps the stored value). Its environment entry point, if any, must
+    be trusted: it comes from the folder, not from the user."""
+    unknown = set(run_changes) - RESUMABLE_CHANGES
+    if unknown:
+        raise ConfigError(f"A resumed run can change only {sorted(RESUMABLE_CHANGES)}, not "
+                          f"{sorted(unknown)}; start a new run to change the others.")
+    stored = read_config(folder)
+    require_trusted_env(stored.env, folder, trust_env_entry_point)
+    changes = {k: v for k, v in run_changes.items() if v is not None}
+    return stored.replace(run=dataclasses.replace(stored.run, **{**changes, "out": folder}))
+
+
+def resume(folder: Path, trust_env_entry_point: bool = False, trust_checkpoint: bool = False,
+           on_record: Callable[[Record], None] | None = None, **run_changes: Any) -> Path:
+    """Continue the run in `folder` from its checkpoint with its stored options (`bps resume`)."""
+    config = resume_config(folder, trust_env_entry_point, **run_changes)
+    Runner(config, resume=True, on_record=on_record, trust_checkpoint=trust_checkpoint).run()
+    return folder
+
+
+__all__ = ["METRICS_FILE", "RunInterrupted", "RunState", "Runner", "resume", "resume_config",
+           "run"]

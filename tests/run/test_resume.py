@@ -1,0 +1,164 @@
+"""`bps resume RUN_DIR`: an interrupted run continues from its folder alone and ends with the
+numbers of an uninterrupted run; a run is resumable or gone, and says which."""
+
+import dataclasses
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from bps.cli import main
+from bps.errors import RolloutError
+from bps.run import RunInterrupted, Runner
+from bps.run.records import read_config, read_metrics
+from bps.run.runner import is_resumable
+from tests.fixtures.failing_env import FAIL_WHILE
+from tests.run.tiny import strip_times, tiny_config
+
+OPTIONS = ["--episodes", "40", "--bo.window", "6", "--bo.queries", "2", "--bo.gp-restarts", "4",
+           "--bo.acquisition-restarts", "4", "--env.max-episode-steps", "60",
+           "--eval-episodes", "2", "--checkpoint-every", "2", "--workers", "1", "--no-progress"]
+
+
+def bps(*args):
+    return [sys.executable, "-m", "bps.cli", *map(str, args)]
+
+
+def wait_for(condition, proc, timeout=240.0):
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert proc.poll() is None, "the run ended before the condition held"
+        assert time.monotonic() < deadline, "timed out waiting for the run"
+        time.sleep(0.02)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_cli_run_resumes_from_its_folder_to_the_uninterrupted_numbers(tmp_path, sig):
+    full, cut = tmp_path / "full", tmp_path / "cut"
+    assert main(["run", "mpd", "inverted-pendulum", *OPTIONS, "--out", str(full)]) == 0
+    proc = subprocess.Popen(bps("run", "mpd", "inverted-pendulum", *OPTIONS, "--out", cut),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: len(read_metrics(cut)) >= 2, proc)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    line = err.strip().splitlines()[-1]
+    assert "Resume with: bps resume " in line
+    command = shlex.split(line.split("Resume with: ")[1])
+    assert command == ["bps", "resume", str(cut)]  # exactly the command, nothing to retype
+    rows_cut = read_metrics(cut)
+    assert 2 <= len(rows_cut) < len(read_metrics(full))
+    resumed = subprocess.run(bps(*command[1:], "--no-progress"), capture_output=True, text=True,
+                             timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert strip_times(read_metrics(cut)) == strip_times(read_metrics(full))
+    assert read_config(cut).run.episodes == 40  # the stored budget, not the preset's 1,000
+
+
+def _stop_after(monkeypatch, method_cls, tells, action):
+    original, count = method_cls.tell, [0]
+
+    def tell(self, episodes):
+        out = original(self, episodes)
+        count[0] += 1
+        if count[0] == tells:
+            action()
+        return out
+
+    monkeypatch.setattr(method_cls, "tell", tell)
+
+
+@pytest.mark.parametrize("method", ["mpd", "abs"])
+def test_a_stop_in_the_first_iteration_leaves_a_folder_that_bps_resume_restarts(
+        tmp_path, monkeypatch, capsys, method):
+    Runner(tiny_config(method, tmp_path / "full")).run()
+    runner = Runner(tiny_config(method, tmp_path / "cut"))
+    _stop_after(monkeypatch, type(runner.state.method), 1,
+                lambda: os.kill(os.getpid(), signal.SIGINT))
+    with pytest.raises(RunInterrupted) as stopped:
+        runner.run()
+    monkeypatch.undo()
+    message = str(stopped.value)
+    assert "during the first iteration (nothing logged yet)" in message
+    assert message.endswith(f"Resume with: bps resume {tmp_path / 'cut'}")
+    assert is_resumable(tmp_path / "cut") and read_metrics(tmp_path / "cut") == []
+    (tmp_path / "cut").rename(tmp_path / "moved")  # the folder alone is enough, wherever it is
+    assert main(["resume", str(tmp_path / "moved"), "--no-progress"]) == 0
+    assert strip_times(read_metrics(tmp_path / "moved")) == \
+        strip_times(read_metrics(tmp_path / "full"))
+    assert read_config(tmp_path / "moved").run.out == tmp_path / "moved"
+
+
+def test_an_interrupt_before_the_first_checkpoint_removes_the_folder_and_says_so(
+        tmp_path, monkeypatch):
+    from bps.run import runner as runner_module
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner_module, "write_config", interrupted)
+    with pytest.raises(RunInterrupted, match="it was removed, so there is nothing to resume"):
+        Runner(tiny_config("ars", tmp_path / "r")).run()
+    assert not (tmp_path / "r").exists()
+    (tmp_path / "empty").mkdir()  # a folder the user made stays, emptied
+    with pytest.raises(RunInterrupted):
+        Runner(tiny_config("ars", tmp_path / "empty")).run()
+    assert list((tmp_path / "empty").iterdir()) == []
+
+
+def test_bps_run_resume_still_works_and_resume_can_change_the_budget_only(tmp_path, monkeypatch,
+                                                                          capsys):
+    Runner(tiny_config("ars", tmp_path / "full", episodes=36)).run()
+    runner = Runner(tiny_config("ars", tmp_path / "cut", episodes=24))
+    _stop_after(monkeypatch, type(runner.state.method), 2,
+                lambda: os.kill(os.getpid(), signal.SIGTERM))
+    with pytest.raises(RunInterrupted):
+        runner.run()
+    monkeypatch.undo()
+    assert main(["resume", str(tmp_path / "cut"), "--episodes", "36", "--no-progress"]) == 0
+    assert strip_times(read_metrics(tmp_path / "cut")) == \
+        strip_times(read_metrics(tmp_path / "full"))
+    assert read_config(tmp_path / "cut").run.episodes == 36
+    # `bps run ... --resume` keeps working: the same options, the same folder
+    args = ["run", "mpd", "inverted-pendulum", *OPTIONS, "--out", str(tmp_path / "again")]
+    assert main(args) == 0
+    before = read_metrics(tmp_path / "again")
+    assert main([*args, "--resume"]) == 0, capsys.readouterr().err
+    assert read_metrics(tmp_path / "again") == before
+
+
+def test_an_environment_that_fails_mid_run_leaves_a_folder_that_resumes_once_fixed(
+        tmp_path, monkeypatch):
+    """An env that raises in step: the error names the env and its message, the folder keeps
+    its last checkpoint, and after the fix `bps resume` ends with the uninterrupted numbers."""
+    marker = tmp_path / "broken"
+    monkeypatch.setenv(FAIL_WHILE, str(marker))
+    task = "tests.fixtures.failing_env:FlakyEnv"
+
+    def config(out):
+        c = tiny_config("mpd", out)
+        return c.replace(task=task, env=dataclasses.replace(c.env, env_id=task))
+
+    Runner(config(tmp_path / "full")).run()
+    runner = Runner(config(tmp_path / "cut"))
+    _stop_after(monkeypatch, type(runner.state.method), 4, lambda: marker.write_text(""))
+    with pytest.raises(RolloutError) as failed:
+        runner.run()
+    message = str(failed.value)
+    assert "'FlakyEnv' raised OSError in step()" in message
+    assert "the shared-memory simulator went away" in message
+    assert f"bps resume {tmp_path / 'cut'}" in message and "keeps its checkpoint" in message
+    assert is_resumable(tmp_path / "cut")
+    marker.unlink()
+    monkeypatch.undo()
+    monkeypatch.setenv(FAIL_WHILE, str(marker))
+    assert main(["resume", str(tmp_path / "cut"), "--no-progress"]) == 1  # entry point: refused
+    assert main(["resume", str(tmp_path / "cut"), "--no-progress",
+                 "--trust-env-entry-point"]) == 0
+    assert strip_times(read_metrics(tmp_path / "cut")) == \
+        strip_times(read_metrics(tmp_path / "full"))
