@@ -187,3 +187,20 @@ def test_trust_checkpoint_loads_a_foreign_type_that_the_allow_list_refuses(tmp_p
     assert "fractions.Fraction" in capsys.readouterr().err
     assert main(["resume", str(folder), "--no-progress", "--trust-checkpoint"]) == 0
     assert strip_times(read_metrics(folder)) == strip_times(read_metrics(full))
+
+
+def test_a_sweep_over_a_received_folder_refuses_its_malicious_checkpoint(tmp_path):
+    from bps.presets import config_from_options
+    from bps.run.sweep import plan, sweep
+
+    options = ["--episodes", "12", "--env.max-episode-steps", "30", "--eval-episodes", "1"]
+    (run,) = plan(["ars"], ["inverted-pendulum"], 1, tmp_path / "sweep")
+    config = config_from_options("ars", "inverted-pendulum", [
+        *options, "--seed", "0", "--out", str(run.folder), "--workers", "1"])
+    Runner(config).run()
+    (run.folder / "final_policy.npz").unlink()  # unfinished: the sweep will resume it
+    marker = tmp_path / "pwned"
+    write_payload(run.folder, {"format": FORMAT, "state": WritesMarker("os.system", marker)})
+    (outcome,) = sweep([run], options, parallel=1, retries=0, poll_seconds=0.2)
+    assert outcome.status == "failed" and "UnsafeCheckpointError" in outcome.error
+    assert "posix.system" in outcome.error and not marker.exists()
