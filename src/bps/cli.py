@@ -328,6 +328,9 @@ def main(argv: list[str] | None = None) -> int:
     except BPSError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # the output was piped into `head` or the like: nothing to say
+        sys.stderr.close()
+        return 0
     except OSError as e:  # a path the user named: missing, read-only, a file for a folder
         where = f" {e.filename}" if e.filename else ""
         print(f"error: cannot use{where}: {e.strerror or e}. Check that the path exists, is of "

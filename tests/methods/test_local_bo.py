@@ -3,6 +3,7 @@
 import dataclasses
 
 import numpy as np
+import pytest
 
 import bps.gp.model as gp_model
 from bps.gp.fit import (
@@ -11,6 +12,7 @@ from bps.gp.fit import (
     negative_log_likelihood,
 )
 from bps.run import Runner
+from bps.run.records import read_metrics
 from tests.run.tiny import tiny_config
 
 
@@ -41,13 +43,16 @@ def test_warm_query_fits_start_only_from_the_previous_optimum(tmp_path, monkeypa
             assert calls[i][1] == 0 and calls[i][2] is not None
 
 
-def test_the_paper_refits_every_datum_from_random_starts(tmp_path, monkeypatch):
+@pytest.mark.parametrize("method", ["mpd-paper", "gibo-paper", "abs-paper"])
+def test_the_paper_protocol_refits_every_datum_from_random_starts(tmp_path, monkeypatch, method):
     calls = _record_fits(monkeypatch)
-    config = tiny_config("mpd", tmp_path / "r", episodes=30)
-    config = config.replace(bo=dataclasses.replace(config.bo, gp_query_fit="multistart",
-                                                   gp_warm_start=False))
+    config = tiny_config(method, tmp_path / "r", episodes=30)
     Runner(config).run()
     assert calls and all(r == config.bo.gp_restarts and w is None for _, r, w in calls)
+    assert config.bo.acquisition_prune_rounds == 0
+    rows = [r for r in read_metrics(tmp_path / "r") if "partial" not in r]
+    assert [r["eval/candidates"] for r in rows] == (  # every candidate is re-evaluated
+        [config.bo.window] + [1 + config.bo.queries] * (len(rows) - 1))
 
 
 def test_a_warm_refit_descends_from_its_start():

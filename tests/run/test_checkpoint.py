@@ -190,7 +190,7 @@ def test_trust_checkpoint_loads_a_foreign_type_that_the_allow_list_refuses(tmp_p
 
 
 def test_a_sweep_over_a_received_folder_refuses_its_malicious_checkpoint(tmp_path):
-    from bps.presets import config_from_options
+    from bps.configure import config_from_options
     from bps.run.sweep import plan, sweep
 
     options = ["--episodes", "12", "--env.max-episode-steps", "30", "--eval-episodes", "1"]

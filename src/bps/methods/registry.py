@@ -76,8 +76,29 @@ PAPER_TD_BUDGET: dict[str, Any] = {"hidden": 256, "batch_size": 256, "td_steps_f
 """The paper's critic budget and width, with every visited state in the mean."""
 
 
-def _abs_adapt(overrides: dict[str, Any]) -> Callable[[Config, TaskPreset], Config]:
+PAPER_PROTOCOL: dict[str, dict[str, Any]] = {
+    "bo": {"gp_restarts": 32, "gp_warm_start": False, "gp_query_fit": "multistart",
+           "acquisition_prune_rounds": 0},
+    "run": {"eval_candidates": "all"},
+}
+"""The paper's local-BO protocol where BPS's defaults are cheaper (BENCHMARKS.md, issue 15): 32
+random starts for every GP fit after every datum, every acquisition start run to its end, and
+every candidate re-evaluated for the best-so-far curve."""
+
+
+def paper_protocol(config: Config) -> Config:
+    return config.replace(**{section: dataclasses.replace(getattr(config, section), **changes)
+                             for section, changes in PAPER_PROTOCOL.items()})
+
+
+def _paper(config: Config, preset: TaskPreset) -> Config:
+    return paper_protocol(config)
+
+
+def _abs_adapt(overrides: dict[str, Any],
+               protocol: bool = False) -> Callable[[Config, TaskPreset], Config]:
     def adapt(config: Config, preset: TaskPreset) -> Config:
+        config = paper_protocol(config) if protocol else config
         return config.replace(abs=dataclasses.replace(config.abs, step_lr=preset.abs_lr, **overrides))
 
     return adapt
@@ -108,16 +129,22 @@ def _ars() -> type[Method]:
 
 
 def _abs_variant(name: str, summary: str, overrides: dict[str, Any] | None = None,
-                 ablation_of: str | None = None) -> MethodSpec:
-    return MethodSpec(name=name, summary=summary, factory=_abs, adapt=_abs_adapt(overrides or {}),
+                 ablation_of: str | None = None, paper_protocol: bool = False) -> MethodSpec:
+    return MethodSpec(name=name, summary=summary, factory=_abs,
+                      adapt=_abs_adapt(overrides or {}, paper_protocol),
                       requires=LOCAL_BO_WITH_CRITICS, uses_critics=True, ablation_of=ablation_of)
 
 
 _SPECS = [
     MethodSpec(name="mpd", summary="MPD: most-probable-descent local BO (constant mean, 0.01 walk)",
                factory=_mpd, requires=LOCAL_BO),
+    MethodSpec(name="mpd-paper", summary="MPD with the paper's GP protocol (32-start fits after "
+               "every datum, every candidate re-evaluated)", factory=_mpd, adapt=_paper,
+               requires=LOCAL_BO),
     MethodSpec(name="gibo", summary="GIBO: gradient-information local BO (normalized step)",
                factory=_gibo, requires=LOCAL_BO),
+    MethodSpec(name="gibo-paper", summary="GIBO with the paper's GP protocol", factory=_gibo,
+               adapt=_paper, requires=LOCAL_BO),
     MethodSpec(name="ars", summary="ARS with the ABS paper's settings (discounted scaled objective)",
                factory=_ars),
     MethodSpec(name="ars-original",
@@ -128,10 +155,12 @@ _SPECS = [
     _abs_variant("abs-mean-target", "ABS, CPU budget, TD targets from the twin mean of fast targets "
                  "(τ 0.05 every step; see BENCHMARKS.md)",
                  {"twin_target": "mean", "tau": 0.05, "target_every": 1}),
-    _abs_variant("abs-paper-budget", "ABS with the paper's critic budget (256 wide; 10k/5k TD steps)",
-                 PAPER_TD_BUDGET),
-    _abs_variant("abs-released", "ABS as the released code behaves (B1, B2, B4)",
-                 {"mode": "released"}),
+    _abs_variant("abs-paper", "ABS, CPU critic budget, the paper's GP protocol", {},
+                 paper_protocol=True),
+    _abs_variant("abs-paper-budget", "ABS with the paper's critic budget (256 wide; 10k/5k TD "
+                 "steps) and GP protocol", PAPER_TD_BUDGET, paper_protocol=True),
+    _abs_variant("abs-released", "ABS as the released code behaves (B1, B2, B4), the paper's GP "
+                 "protocol", {"mode": "released"}, paper_protocol=True),
     _abs_variant("abs-single", "Fig. 4 ablation: a single critic",
                  {"critics": 1, "aggregation": "single", "reset_worst": False}, ablation_of="abs"),
     _abs_variant("abs-average", "Fig. 4 ablation: uniform average of 5 critics, no reset",
