@@ -25,7 +25,8 @@ def test_promising_keeps_what_is_within_the_margin_of_either_best():
     negative = [Estimate(-12.0, -0.2), Estimate(-13.0, -0.9)]
     assert select_candidates("promising", negative, -10.0, -0.5, 0.25) == [0]
     assert select_candidates("promising", ESTIMATES, 100.0, 0.6, 0.0) == [0]  # ties kept
-    assert select_candidates("promising", ESTIMATES, -math.inf, -math.inf, 0.25) == [0, 1, 2, 3]
+    # nothing measured yet: the iteration's own best estimates (100, 0.58) stand in
+    assert select_candidates("promising", ESTIMATES, -math.inf, -math.inf, 0.25) == [0, 1, 2]
 
 
 def test_a_cheaper_schedule_changes_no_learning(tmp_path):

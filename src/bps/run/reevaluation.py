@@ -29,14 +29,17 @@ def select_candidates(schedule: Schedule, estimates: list[Estimate], best_return
 
     "promising" keeps a query whose learning return is within `margin`·|best return| of the best
     return so far, or whose learning objective is within `margin`·|best objective| of the best
-    objective; before anything was measured, it keeps every query.
+    objective. Before anything was measured (iteration 0's design), the best of this
+    iteration's own learning estimates takes the place of the best so far.
     """
     if schedule == "all":
         return list(range(len(estimates)))
     if schedule == "centers" or not estimates:
         return []
-    if not (np.isfinite(best_return) and np.isfinite(best_objective)):
-        return list(range(len(estimates)))
+    if not np.isfinite(best_return):
+        best_return = max(e.ret for e in estimates)
+    if not np.isfinite(best_objective):
+        best_objective = max(e.objective for e in estimates)
     ret_floor = best_return - margin * abs(best_return)
     objective_floor = best_objective - margin * abs(best_objective)
     return [i for i, e in enumerate(estimates)
