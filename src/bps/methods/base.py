@@ -68,6 +68,11 @@ class Method(ABC):
     @abstractmethod
     def tell(self, episodes: list[list[Episode]]) -> Metrics: ...
 
+    def time_so_far(self) -> Metrics:
+        """The `time/...` seconds of the iteration in progress (the runner logs them when the
+        budget ends an iteration part way)."""
+        return {}
+
     def evaluation_scorer(self, candidates: list[LinearPolicy]) -> Callable[[list[float]], Metrics]:
         """Called at the end of an iteration with the candidates the runner re-evaluates (the
         center first); the returned function turns their fresh objectives into metrics. It is

@@ -152,5 +152,8 @@ class LocalBO(Method):
         self.iteration += 1
         return metrics
 
+    def time_so_far(self) -> Metrics:
+        return {k: v for k, v in self.metrics.items() if k.startswith("time/")}
+
     def _add_time(self, key: str, start: float) -> None:
         self.metrics[key] = self.metrics.get(key, 0.0) + time.perf_counter() - start

@@ -298,7 +298,8 @@ class Runner:
                 "--episodes.")
         if s.episodes + cost > run.episodes:
             if s.candidates or s.times:
-                self._close_iteration(evaluator, writer, iteration, {"partial": 1.0}, start)
+                self._close_iteration(evaluator, writer, iteration,
+                                      {"partial": 1.0, **method.time_so_far()}, start)
             s.finished = True
             self._checkpoint(writer)
             return
