@@ -194,7 +194,7 @@ class Evaluator:
         if self._background is None:
             self._background = _Pool(self.config, max(1, self.workers - 1))
         background = self._background
-        submitted = background.submit(tasks, 2 * background.workers)
+        submitted = background.submit(tasks, len(tasks))  # one episode each: a stop waits for one
         return Pending(lambda: _regroup(jobs, background.gather(submitted)))
 
     def _play_here(self, tasks: list[Task]) -> list[Episode]:
