@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import difflib
 import logging
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import tyro
 
@@ -21,29 +23,23 @@ commands:
   run METHOD TASK [options]   run a method on a task (`bps run METHOD TASK --help` for options)
   resume RUN_DIR              continue an interrupted run with the options stored in its folder
   list                        methods, tasks and presets
-  evaluate RUN_DIR            fresh episodes of a run's final and best policy
+  show RUN_DIR                what a run folder holds: method, task, budget, best return, times
+  evaluate RUN_DIR            fresh episodes of a run's final and best policy (--video FILE.mp4)
   plot RUN_DIR...             learning curves (mean ± 68% band over seeds) as PNG
   sweep --methods ... --tasks ... --seeds N --out DIR [-- run options]
                               a grid of runs on a local pool or a Ray cluster (resumable)
-  report DIR [--out DIR]      results table (Markdown, CSV) and figures from run folders
+  report DIR... [--out DIR]   results table (Markdown, CSV) and figures from run folders
+  landscape [--out FILE]      Fig. 1: runs a short ABS on Pendulum and draws its acquisition landscape
+  help [COMMAND]              this text, or a command's options
+
+options: --version, --help. Documentation: docs/README.md in the repository.
 """
-
-
-@dataclass(frozen=True)
-class RunArgs:
-    config: Annotated[Config, tyro.conf.arg(name="")]
-    resume: bool = False
-    """Continue the interrupted run in --out from its checkpoint (same numbers as uninterrupted;
-    `bps resume RUN_DIR` does the same without retyping the options)."""
-    trust_checkpoint: bool = False
-    """With --resume: load the checkpoint with plain pickle, which runs any code in it (only your
-    own folders)."""
-    progress: bool = True
-    """Show a progress bar."""
 
 
 def _run(argv: list[str]) -> None:
     from bps.configure import make_config
+    from bps.methods.registry import get_method
+    from bps.options import parse_run_options
 
     if argv[:1] in (["-h"], ["--help"]):
         print("usage: bps run METHOD TASK [options]\n\nRuns METHOD on TASK (`bps list` shows "
@@ -55,16 +51,21 @@ def _run(argv: list[str]) -> None:
                        " `bps list` shows the methods and tasks.")
     method, task, rest = argv[0], argv[1], argv[2:]
     default = make_config(method, task)
-    args = tyro.cli(RunArgs, default=RunArgs(default), args=rest, prog=f"bps run {method} {task}")
-    if args.trust_checkpoint and not args.resume:
+    config, front = parse_run_options(get_method(method).factory(), default, rest,
+                                      prog=f"bps run {method} {task}")
+    if front["trust_checkpoint"] and not front["resume"]:
         raise ConfigError("--trust-checkpoint applies only with --resume (a new run loads no "
                           "checkpoint); drop it.")
-    _run_to_budget(args.config, args.resume, args.trust_checkpoint, args.progress)
+    _run_to_budget(config, front["resume"], front["trust_checkpoint"], front["progress"])
 
 
 def _run_to_budget(config: Config, resume: bool, trust_checkpoint: bool, progress: bool) -> None:
     from bps.run.runner import Runner
 
+    if config.run.tensorboard:
+        from bps.run.tensorboard import require_tensorboard
+
+        require_tensorboard()  # before the run folder exists
     with _Progress(config, enabled=progress) as bar:
         runner = Runner(config, resume=resume, on_record=bar.update,
                         trust_checkpoint=trust_checkpoint)
@@ -179,20 +180,85 @@ class EvaluateArgs:
     """Seed of the evaluation episodes (a stream separate from learning and its evaluations)."""
     workers: int = 0
     """Worker processes (0: one per core)."""
+    video: Path | None = None
+    """Instead of the statistics, write a video of one episode to this .mp4 (rendered headless;
+    needs the extra: pip install -e '.[video]')."""
+    policy: Literal["best", "final"] = "best"
+    """The policy of the video: the best one found (highest fresh-episode return) or the last
+    center."""
+    video_steps: int | None = None
+    """Stop the video's episode after this many steps (default: play it to its end)."""
+    fps: int = 30
+    """Frames per second of the video (every k-th step is drawn, so that it plays in real time)."""
+    width: int = 320
+    """Width of the video in pixels."""
+    height: int = 240
+    """Height of the video in pixels."""
     trust_env_entry_point: bool = False
-    """Allow the folder's environment entry point (module:attr): making it runs that code."""
+    """Make the environment even if the folder names it by a code entry point (module:attr)."""
 
 
 def _evaluate(argv: list[str]) -> None:
     from bps.run.deploy import evaluate_run
 
     args = tyro.cli(EvaluateArgs, args=argv, prog="bps evaluate")
+    if args.video is not None:
+        _video(args)
+        return
     results = evaluate_run(args.run_dir, args.episodes, args.seed, args.workers,
                            args.trust_env_entry_point)
     for name, stats in results.items():
         print(f"{name:<6} return {stats.mean_return:9.2f} ± {stats.std_return:7.2f}   "
               f"discounted {stats.mean_objective:.4f}   length {stats.mean_length:6.1f}   "
               f"({stats.episodes} episodes)")
+
+
+def _video(args: EvaluateArgs) -> None:
+    from bps.run.load import load_run
+    from bps.run.video import VideoSettings, record_video
+
+    assert args.video is not None
+    if args.video_steps is not None and args.video_steps < 1:
+        raise BPSError(f"--video-steps must be ≥ 1, got {args.video_steps}.")
+    run = load_run(args.run_dir, args.policy, args.trust_env_entry_point)
+    result = record_video(run, args.video, VideoSettings(args.fps, args.width, args.height,
+                                                         args.video_steps, args.seed))
+    print(f"wrote {result.path}: {result.frames} frames of {result.steps} steps of the "
+          f"{args.policy} policy, return {result.ret:.1f}")
+
+
+@dataclass(frozen=True)
+class ShowArgs:
+    run_dir: tyro.conf.Positional[Path]
+    """A run folder written by `bps run`."""
+
+
+def _show(argv: list[str]) -> None:
+    from bps.run.summary import summarize_run
+
+    args = tyro.cli(ShowArgs, args=argv, prog="bps show")
+    s = summarize_run(args.run_dir)
+    print(f"{s.folder}: {s.method} on {s.task} ({s.env_id}), seed {s.seed}, {s.status}")
+    print(f"  budget      {s.episodes} of {s.budget} learning episodes in {s.iterations} "
+          f"iterations (+{s.eval_episodes} evaluation episodes)")
+    if s.best_return is not None:
+        print(f"  best        return {s.best_return:.1f}, discounted {s.best_objective:.4f}; "
+              f"last center {s.center_return:.1f}")
+    total = s.seconds["total"]
+    parts = ", ".join(f"{p.replace('_', ' ')} {v:.1f} s ({v / total:.0%})"
+                      for p, v in s.seconds.items() if p != "total" and total > 0)
+    print(f"  time        {total:.1f} s" + (f": {parts}" if parts else ""))
+    print("  files       " + ", ".join(f"{name} ({_size(size)})" for name, size in s.files))
+    for problem in s.problems:
+        print(f"  problem     {problem}")
+
+
+def _size(size: int) -> str:
+    for unit in ("B", "kB", "MB"):
+        if size < 1000:
+            return f"{size:.0f} {unit}"
+        size = size // 1000
+    return f"{size:.0f} GB"
 
 
 @dataclass(frozen=True)
@@ -244,8 +310,13 @@ def _sweep(argv: list[str]) -> None:
     _check_sweep_args(args)
     options = argv[split + 1 :]
     runs = plan(args.methods, args.tasks, args.seeds, args.out)
-    budgets = {r: get_method(r.method).validate(config_from_options(r.method, r.task, options))
-               .run.episodes for r in runs}  # checks every method, task and option before anything starts
+    configs = {r: get_method(r.method).validate(config_from_options(r.method, r.task, options))
+               for r in runs}  # checks every method, task and option before anything starts
+    budgets = {r: c.run.episodes for r, c in configs.items()}
+    if any(c.run.tensorboard for c in configs.values()):
+        from bps.run.tensorboard import require_tensorboard
+
+        require_tensorboard()
     _make_sweep_folder(args.out)
     ray_init = None
     if args.ray or args.ray_address:
@@ -293,33 +364,86 @@ def _make_sweep_folder(out: Path) -> None:
 class ReportArgs:
     run_dirs: tyro.conf.Positional[list[Path]]
     """Sweep folders or run folders."""
-    out: Path = Path("results")
-    """Where the table and figures go."""
-    landscape: bool = True
-    """Also draw Fig. 1, the acquisition landscape on Pendulum (runs a short ABS, ~1 minute)."""
+    out: Path = Path("report")
+    """Where the table and figures go: a new folder, or one that an earlier report wrote."""
+    force: bool = False
+    """Write into --out even if `bps report` did not create it (files with the report's names
+    there are replaced or removed)."""
+    landscape: bool = False
+    """Also draw Fig. 1 into --out (runs `bps landscape`: a short ABS on Pendulum, ~1 minute)."""
 
 
 def _report(argv: list[str]) -> None:
     from bps.report import make_report
 
+    usage = ("Usage: bps report DIR... [--out DIR]: name the sweep or run folders to report on, "
+             "e.g. `bps report sweeps/main --out report` (`bps report --help` for the options).")
+    if not argv:
+        raise BPSError(usage)
     args = tyro.cli(ReportArgs, args=argv, prog="bps report")
-    report = make_report(args.run_dirs, args.out, args.landscape)
+    if not args.run_dirs:
+        raise BPSError(usage)
+    report = make_report(args.run_dirs, args.out, args.force)
+    if args.landscape:
+        from bps.experiments.landscape import LANDSCAPE_FILE, plot_landscape
+
+        report.files.append(plot_landscape(args.out / LANDSCAPE_FILE))
     for path in report.files:
         print(f"wrote {path}")
     for line in report.missing:
         print(f"missing or partial: {line}")
 
 
-COMMANDS = {"run": _run, "resume": _resume, "list": _list, "evaluate": _evaluate, "plot": _plot,
-            "sweep": _sweep, "report": _report}
+@dataclass(frozen=True)
+class LandscapeArgs:
+    out: Path = Path("landscape.png")
+    """The PNG to write."""
+    seed: int = 0
+    """Seed of the short ABS run."""
+
+
+def _landscape(argv: list[str]) -> None:
+    from bps.experiments.landscape import plot_landscape
+
+    args = tyro.cli(LandscapeArgs, args=argv, prog="bps landscape")
+    print(f"wrote {plot_landscape(args.out, args.seed)}")
+
+
+def _help(argv: list[str]) -> None:
+    if argv and argv[0] in COMMANDS and argv[0] != "help":
+        COMMANDS[argv[0]]([*argv[1:], "--help"])
+        return
+    if argv:
+        raise BPSError(_unknown(argv[0]))
+    print(USAGE, end="")
+
+
+COMMANDS: dict[str, Callable[[list[str]], None]] = {
+    "run": _run, "resume": _resume, "list": _list, "show": _show, "evaluate": _evaluate, "plot": _plot,
+    "sweep": _sweep, "report": _report, "landscape": _landscape, "help": _help}
+
+
+def _unknown(command: str) -> str:
+    close = difflib.get_close_matches(command, COMMANDS, n=1)
+    hint = f" Did you mean '{close[0]}'?" if close else ""
+    return (f"Unknown command {command!r}.{hint} The commands are {', '.join(COMMANDS)} "
+            "(`bps --help` describes them).")
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+    if not argv or argv[0] in ("-h", "--help"):
         print(USAGE, end="")
-        return 0 if not argv or argv[0] in ("-h", "--help") else 2
+        return 0
+    if argv[0] in ("-V", "--version"):
+        from bps import __version__
+
+        print(f"bps {__version__}")
+        return 0
+    if argv[0] not in COMMANDS:
+        print(f"error: {_unknown(argv[0])}", file=sys.stderr)
+        return 2
     try:
         COMMANDS[argv[0]](argv[1:])
     except (SweepInterrupted, RunInterrupted) as e:

@@ -38,172 +38,164 @@ class FillsNewFields:
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """The task: a Gymnasium environment and the training objective on it."""
+    """The task: which environment, and the score that learning maximizes on it."""
 
     env_id: str = "InvertedPendulum-v5"
-    """Gymnasium id (any registered id with Box observation and action spaces)."""
+    """Gymnasium id of the environment (any id with continuous observations and actions)."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Keyword arguments for gymnasium.make."""
     v4_compatible: bool = False
-    """Apply the paper's v4-compatible settings (Ant observation and contact cost, Walker2d
-    foot friction)."""
+    """Make v5 behave like the paper's v4 (Ant: 27-number observation, no contact cost;
+    Walker2d: the old foot friction)."""
     max_episode_steps: int = 1000
-    """Episode length limit."""
+    """Longest episode, in steps."""
     gamma: float = 0.99
-    """Discount of the training objective J = Σ γ^t (r_t − survival_bonus) / reward_scale."""
+    """Discount factor of the score that learning maximizes: later rewards count less [γ]."""
     reward_scale: float = 100.0
-    """Divisor of rewards in the training objective (scaled discounted returns lie in (−1, 1))."""
+    """Rewards are divided by this in the learning score, so that scores lie in about (−1, 1)."""
     survival_bonus: float = 0.0
-    """Subtracted from every training reward (the original ARS paper's trick); 0 in ABS."""
+    """Subtracted from every reward while learning (the original ARS paper's); 0 in ABS's."""
     normalize_observations: bool = False
-    """ARS-V2 running observation normalization (ignored by ARS, whose variant decides)."""
+    """Standardize observations by their running mean and spread (for ARS, its variant decides)."""
 
 
 @dataclass(frozen=True)
 class BOConfig(FillsNewFields):
-    """Local Bayesian optimization (MPD, GIBO, ABS): GP, acquisition, iteration sizes."""
+    """Local Bayesian optimization (MPD, GIBO, ABS): the model of the score, the choice of the
+    policies to try, and the moves of the current policy."""
 
     sigma: float = 0.02
-    """Std of the initial random design θ₀ + σ·N(0, I) and of acquisition restarts."""
+    """Spread of the first random policies and of the search starts [σ]."""
     queries: int = 6
-    """N: acquisition queries per iteration (1 rollout each)."""
+    """Policies tried per iteration to learn the uphill direction, one episode each [N]."""
     window: int = 21
-    """n_max: the GP keeps the newest this many points."""
+    """The model remembers the newest this many tried policies [n_max]."""
     center_rollouts: int = 2
-    """E: rollouts of each new center."""
+    """Episodes of each new current policy [E]."""
     lengthscale_bounds: tuple[float, float] = (0.0025, 0.05)
-    """[a, b]: box of the ARD lengthscales ℓ_j (the kernel uses ℓ_j·√d)."""
+    """Range of the model's length scales: how far apart two policies may score alike [a, b]."""
     gp_restarts: int = 8
-    """Random starts of the multi-start marginal-likelihood fit (the paper: 32)."""
+    """Random starts when fitting the model's settings to the data (the paper: 32)."""
     gp_warm_start: bool = True
-    """Also start each multi-start fit from the previous fit's optimum (the paper: off). With
-    8 random starts it costs ~1/4 of the paper's 32 and mostly reaches their optimum
-    (BENCHMARKS.md)."""
+    """Also start each fit from the last fit's result (the paper: off); with 8 random starts
+    this costs a quarter of the paper's 32 and mostly finds the same fit (BENCHMARKS.md)."""
     gp_query_fit: Literal["multistart", "warm"] = "warm"
-    """How the GP is refitted after each query: by one L-BFGS-B run from the previous fit's
-    optimum (~1/30 of a multi-start fit), or multi-start as at every datum (the paper). The fits
-    after each new center and the initial design are always multi-start."""
+    """Refit after each query once from the last fit (warm: ~1/30 of the time) or from every
+    start (the paper). Fits after a new current policy always use every start."""
     acquisition_restarts: int = 32
-    """Random starts of the acquisition optimization."""
+    """Random starts when searching for the next policy to try."""
     acquisition_prune_rounds: int = 5
-    """After this many objective calls only the acquisition_prune_keep best starts go on (0: all
-    run to the end, the paper); 3.4x less time per query at the same value on Hopper's GPs
-    (BENCHMARKS.md)."""
+    """After this many steps of the search only the best --bo.acquisition-prune-keep starts go
+    on (0: all, the paper); 3.4x less time per query on Hopper (BENCHMARKS.md)."""
     acquisition_prune_keep: int = 4
-    """How many acquisition starts go on after acquisition_prune_rounds."""
+    """Search starts that go on after --bo.acquisition-prune-rounds."""
     acquisition_box: float = 0.1
-    """Queries z = θ + u with u in [−box, box]^d."""
+    """Policies tried differ from the current one by at most this per parameter."""
     mpd_step: float = 0.01
-    """MPD walk: length of each step along the most probable ascent direction."""
+    """MPD: length of each step along the most probable ascent direction."""
     mpd_probability: float = 0.65
-    """MPD walk: keep stepping while the ascent probability exceeds this."""
+    """MPD: keep stepping while the probability of going uphill exceeds this."""
     mpd_max_steps: int = 1000
-    """MPD walk: at most this many steps per iteration."""
+    """MPD: at most this many steps per iteration."""
     gibo_lr: float = 0.5
-    """GIBO step: θ ← θ + lr·(μ′/‖μ′‖)⊙ℓ."""
+    """GIBO: step size along the estimated gradient's direction [lr]."""
     noise_floor: float = 1e-4
-    """Lower floor of σ̂ and s in the hyperparameter boxes (deterministic returns give 0)."""
+    """Smallest noise and signal size the model may assume (deterministic tasks would give 0)."""
 
 
 @dataclass(frozen=True)
 class PolicyConfig:
-    """The deterministic linear policy a = squash(W ŝ), rescaled to the action box."""
+    """The policy: a squashed linear function of the observation, stretched to the action range."""
 
     squash: Squash = "tanh"
-    """tanh (ALGORITHM §2, every method of the ABS paper) or clip to [−1, 1] (the original ARS
-    paper's raw linear action, which the simulator clips; `ars-original` uses it). ABS needs
-    tanh: its critics differentiate through the policy."""
+    """tanh (the ABS paper) or clip to [−1, 1] (the original ARS paper's). ABS needs tanh."""
 
 
 @dataclass(frozen=True)
 class ARSConfig:
-    """Augmented Random Search (Mania et al., 2018)."""
+    """Augmented Random Search: tries opposite random changes and steps towards the better ones."""
 
     variant: Literal["v1", "v2", "v1-t", "v2-t"] = "v1-t"
-    """v2: observation normalization; -t: update with the top_b best directions only."""
+    """v2: standardize observations; -t: step along the best directions only (--ars.top-b)."""
     step_size: float = 0.02
-    """α."""
+    """Step size [α]."""
     noise: float = 0.02
-    """σ of the perturbations θ ± σδ."""
+    """Size of the random changes tried [σ]."""
     directions: int = 3
-    """Directions δ per iteration (2 rollouts each)."""
+    """Random directions per iteration, two episodes each (one per sign)."""
     top_b: int = 2
-    """b: directions kept by max(r⁺, r⁻) (variants with -t; else all)."""
+    """Directions kept for the step, the best-scoring ones (variants with -t) [b]."""
 
 
 @dataclass(frozen=True)
 class ABSConfig:
-    """ABS: the advantage mean function and its critic ensemble (ALGORITHM §5–6, §10).
-
-    The defaults are the CPU preset (BENCHMARKS.md gives the evidence); `abs-paper-budget`
-    restores the paper's width, batch and TD-step budget."""
+    """ABS: learned value estimates (critics) that give the model its prior guess of the score.
+    Sized for a CPU (BENCHMARKS.md); the method abs-paper-budget has the paper's sizes."""
 
     mode: Literal["paper", "released"] = "paper"
-    """paper: as the paper describes. released: the released code's behaviour (B1: GP
-    hyperparameters fitted as if the mean were its window average; B2: the worst critic is never
-    re-initialized; B4: uniform aggregation), overriding aggregation and reset_worst."""
+    """paper: as the paper describes it; released: as the authors' code behaves (docs/method.md).
+    released overrides --abs.aggregation and --abs.reset-worst."""
     aggregation: Aggregation = "softmax"
-    """Critic weights: softmax of R² (the paper), uniform mean, the best critic, or critic 0."""
+    """Combine the critics weighted by how well each predicts measured scores (softmax of R²),
+    equally, or take the best one or only the first."""
     reset_worst: bool = True
-    """At each new center, re-initialize the critic with the worst R² if it is negative."""
+    """At each new current policy, restart the worst critic if it is worse than a constant."""
     critics: int = 5
-    """K independent twin critics (2K networks)."""
+    """Independent critics, two networks each [K]."""
     hidden: int = 64
     """Width of the critics' two hidden layers (the paper: 256)."""
     dropout: float = 0.01
     """Dropout rate of the hidden layers."""
     critic_lr: float = 3e-4
-    """Adam learning rate of the critics."""
+    """Learning rate of the critics (Adam)."""
     batch_size: int = 64
-    """TD minibatch per critic (the paper: 256)."""
+    """Transitions per training step of each critic (the paper: 256)."""
     tau: float = 0.005
-    """Polyak factor of the target networks."""
+    """How fast the slow copies of the critics (target networks) follow them [τ]."""
     target_every: int = 2
-    """Polyak update every this many TD steps."""
+    """Update the slow copies every this many training steps."""
     twin_target: TwinTarget = "min"
-    """How a TD target combines the twin target networks at (s', π_θ(s')): their minimum (the
-    paper, TD3's clipped double Q) or their mean (no underestimation bias; π_θ is fixed here, so
-    there is no maximization bias for the minimum to offset)."""
+    """Training targets take the minimum of a critic's two slow copies (the paper, as TD3) or
+    their mean (no underestimation; the policy is fixed, so nothing overestimates)."""
     td_steps_first: int = 200
-    """TD steps of the first critic fit (the paper: 1,000)."""
+    """Training steps of the first fit (the paper: 1,000)."""
     td_steps_center: int = 200
-    """TD steps after each new center (the paper: 10,000)."""
+    """Training steps after each new current policy (the paper: 10,000)."""
     td_steps_query: int = 20
-    """TD steps after each query (the paper: 5,000)."""
+    """Training steps after each policy tried (the paper: 5,000)."""
     max_states: int = 256
-    """States kept per policy for the advantage mean and R², sampled ∝ γ^t (0: all)."""
+    """States per episode used to compare policies with the critics (0: all)."""
     replay_capacity: int = 1_000_000
-    """Replay buffer capacity (transitions)."""
+    """Transitions kept for training the critics."""
     step_lr: float = 0.0025
-    """ABS step Δ = lr·Σ′⁻¹μ′, capped so that mean|Δ| ≤ the upper lengthscale bound."""
+    """Step size of the current policy along the most probable uphill direction [lr]."""
     threads: int = 1
-    """Torch threads for critic work (0: torch's default). One is as fast at the CPU preset's
-    size and never thrashes when runs share the cores (BENCHMARKS.md)."""
+    """Threads for the critics (0: torch's default; 1 is as fast here, see BENCHMARKS.md)."""
 
 
 @dataclass(frozen=True)
 class RunConfig(FillsNewFields):
-    """The run: budget, seed, output, parallelism, evaluation, checkpoints."""
+    """The run: budget, seed, output folder, parallel episodes, evaluation, checkpoints."""
 
     seed: int = 0
-    """Run seed; every episode seed derives from it."""
+    """Seed of the run; every episode's seed is derived from it."""
     episodes: int = 1000
-    """Budget of learning episodes (every one counts, the initial design included)."""
+    """Budget of learning episodes (every one counts, the first random ones included)."""
     out: Path | None = None
     """Run folder (default: runs/METHOD-TASK-sSEED)."""
     workers: int = 0
-    """Rollout worker processes; 0: one per core, 1: serial in this process."""
+    """Processes that play episodes; 0: one per core, 1: all in this process."""
     eval_episodes: int = 5
-    """Fresh episodes to re-evaluate each candidate (not counted in the budget)."""
+    """Fresh episodes measuring each policy tried, for the best-so-far curve (not in the budget)."""
     eval_candidates: Literal["all", "promising", "centers"] = "all"
-    """Which candidates get fresh episodes for the best-so-far curve: every center and query
-    (the paper), the center and the queries whose learning return is within eval_margin of the
-    best so far, or only centers (cheapest; not the paper's metric)."""
+    """Which policies tried get fresh episodes for the best-so-far curve: all (the paper), the
+    current one and the tried ones scoring near the best (promising), or the current ones only."""
     eval_margin: float = 0.25
-    """"promising": re-evaluate a query whose learning return (or objective) is at least
-    (1 − margin)·best so far."""
+    """promising: measure a tried policy whose learning score is at least (1 − margin)·best."""
     checkpoint_every: int = 5
     """Write a checkpoint every this many iterations (and on SIGTERM / Ctrl-C)."""
+    tensorboard: bool = False
+    """Also write the metrics as TensorBoard scalars to RUN_DIR/tensorboard (extra: tensorboard)."""
 
 
 class MethodRequirements(NamedTuple):

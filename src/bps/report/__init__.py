@@ -7,53 +7,53 @@ from typing import NamedTuple
 
 from bps.errors import BPSError
 from bps.report.costs import write_costs
-from bps.report.curves import find_runs, plot_learning_curves
+from bps.report.curves import find_runs_checked, plot_learning_curves
 from bps.report.figures import plot_ablation, plot_r_squared
+from bps.report.output import claim_folder
 from bps.report.table import build_rows, write_table
 
 OUTPUTS = {"table": "table.md", "csv": "table.csv", "curves": "curves.png", "costs": "costs.md",
-           "ablation": "ablation.png", "r_squared": "r_squared.png", "missing": "missing.txt",
-           "landscape": "landscape.png"}
-"""The file names of a report, the only place they are chosen."""
-
-KEPT = {"landscape"}
-"""Outputs that do not depend on the runs. In a reused folder every other output that a report
-does not write this time is removed, so that no file describes runs that are no longer there."""
+           "ablation": "ablation.png", "r_squared": "r_squared.png", "missing": "missing.txt"}
+"""The file names of a report, the only place they are chosen. In a report's folder every one
+of them that a report does not write this time is removed, so that no file describes runs that
+are no longer there; other files (landscape.png, a README) are left alone."""
 
 
 class Report(NamedTuple):
     files: list[Path]
     missing: list[str]
-    """Runs without any logged iteration, and runs stopped well before their budget."""
+    """Runs without any logged iteration, runs stopped well before their budget, folders that are
+    not BPS runs and metrics lines that could not be read."""
 
 
-def make_report(folders: list[Path], out: Path, landscape: bool = False) -> Report:
-    """Table, cost split, curves, ablation and R² figures from the run folders; with `landscape`, also
-    Fig. 1 (it runs its own short ABS on Pendulum, about a minute)."""
-    runs = find_runs(folders)
+def make_report(folders: list[Path], out: Path, force: bool = False) -> Report:
+    """Table, cost split, curves, ablation and R² figures from the run folders, into `out`.
+
+    `out` must be new, empty or an earlier report's folder; `force` writes into another folder
+    (replacing files with the report's names)."""
+    runs, problems = find_runs_checked(folders)
     if not runs:
-        raise BPSError(f"No run folders under {', '.join(map(str, folders))}: expected folders "
-                       "written by `bps run` or `bps sweep` (with config.json).")
+        found = f" ({'; '.join(problems)})" if problems else ""
+        raise BPSError(f"No run folders under {', '.join(map(str, folders))}{found}: expected "
+                       "folders written by `bps run` or `bps sweep` (with config.json).")
     missing = [f"{r.folder.name}: no iteration logged" for r in runs if not r.rows]
     missing += [f"{r.folder.name}: stopped at {r.rows[-1]['episodes']} of {r.budget} episodes"
                 for r in runs if r.rows and not r.finished]
-    path = {key: out / name for key, name in OUTPUTS.items()}
-    files = list(write_table(build_rows(runs), path["table"], path["csv"]))
-    logged = [r for r in runs if r.rows]
-    if logged:
-        files.append(plot_learning_curves(logged, path["curves"]))
-    for written in (write_costs(logged, path["costs"]), plot_ablation(logged, path["ablation"]),
-                    plot_r_squared(logged, path["r_squared"])):
-        if written is not None:
-            files.append(written)
-    if landscape:
-        from bps.report.landscape import plot_landscape
-
-        files.append(plot_landscape(path["landscape"]))
-    if missing:
-        path["missing"].write_text("\n".join(missing) + "\n")
-        files.append(path["missing"])
-    for key in OUTPUTS.keys() - KEPT:
-        if path[key] not in files:
-            path[key].unlink(missing_ok=True)
+    missing += problems
+    with claim_folder(out, force):
+        path = {key: out / name for key, name in OUTPUTS.items()}
+        files = list(write_table(build_rows(runs), path["table"], path["csv"]))
+        logged = [r for r in runs if r.rows]
+        if logged:
+            files.append(plot_learning_curves(logged, path["curves"]))
+        for written in (write_costs(logged, path["costs"]), plot_ablation(logged, path["ablation"]),
+                        plot_r_squared(logged, path["r_squared"])):
+            if written is not None:
+                files.append(written)
+        if missing:
+            path["missing"].write_text("\n".join(missing) + "\n")
+            files.append(path["missing"])
+        for key in OUTPUTS:
+            if path[key] not in files:
+                path[key].unlink(missing_ok=True)
     return Report(files, missing)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import warnings
 from collections import defaultdict
 from pathlib import Path
@@ -9,8 +10,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from bps.errors import BPSError
-from bps.run.records import find_run_folders, is_finished, read_config, read_metrics
+from bps.errors import BPSError, CheckpointError
+from bps.run.records import CONFIG_FILE, is_finished, read_config, read_metrics_checked
+
+log = logging.getLogger(__name__)
 
 
 class RunData(NamedTuple):
@@ -22,6 +25,8 @@ class RunData(NamedTuple):
     rows: list[dict[str, Any]]
     finished: bool = False
     """The run reached its budget (it wrote its final policy)."""
+    problems: tuple[str, ...] = ()
+    """Lines of metrics.jsonl that could not be read (skipped)."""
 
     @property
     def logged_until(self) -> float:
@@ -33,20 +38,36 @@ class RunData(NamedTuple):
 
 
 def find_runs(paths: list[Path]) -> list[RunData]:
-    """Run folders among `paths` and their subfolders (any depth)."""
+    """Run folders among `paths` and their subfolders (any depth). A config.json that is not a
+    BPS run's is skipped; unreadable metrics lines are skipped too and named in `problems`."""
+    runs, _ = find_runs_checked(paths)
+    return runs
+
+
+def find_runs_checked(paths: list[Path]) -> tuple[list[RunData], list[str]]:
+    """`find_runs`, with the problems met on the way: foreign folders and unreadable lines."""
     folders: list[Path] = []
     for path in paths:
         if not path.exists():
             raise BPSError(f"{path} does not exist. Pass run folders written by `bps run` "
                            "(or folders that contain them).")
-        folders += find_run_folders(path)
-    runs = []
+        folders += sorted({p.parent for p in path.rglob(CONFIG_FILE)})
+    runs, problems = [], []
     for folder in folders:
-        config = read_config(folder)
+        try:
+            config = read_config(folder)
+        except CheckpointError as e:
+            problems.append(f"{folder}: not a BPS run folder, skipped ({e})")
+            log.warning(problems[-1])
+            continue
+        metrics = read_metrics_checked(folder)
+        for problem in metrics.problems:
+            log.warning(problem)
+        problems += metrics.problems
         runs.append(RunData(folder, config.method, config.task, config.run.seed,
-                            config.run.episodes, read_metrics(folder),
-                            is_finished(folder)))
-    return runs
+                            config.run.episodes, metrics.rows, is_finished(folder),
+                            tuple(metrics.problems)))
+    return runs, problems
 
 
 def step_curve(rows: list[dict[str, Any]], key: str, grid: np.ndarray,

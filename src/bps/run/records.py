@@ -11,7 +11,7 @@ import types
 import typing
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from bps.config import ARSConfig, BOConfig, Config, EnvConfig, RunConfig, to_jsonable
 from bps.errors import CheckpointError
@@ -20,6 +20,8 @@ log = logging.getLogger(__name__)
 
 CONFIG_FILE, METRICS_FILE = "config.json", "metrics.jsonl"
 FINAL_POLICY, BEST_POLICY = "final_policy.npz", "best_policy.npz"
+
+log = logging.getLogger(__name__)
 
 
 def resume_command(folder: Path) -> str:
@@ -113,18 +115,38 @@ def _extra_sections(d: dict[str, Any]) -> dict[str, Any]:
     return {k: _section(hints[k], v) for k, v in d.items() if k not in base and k in hints}
 
 
-def read_metrics(folder: Path) -> list[dict[str, Any]]:
+class Metrics(NamedTuple):
+    rows: list[dict[str, Any]]
+    problems: list[str]
+    """One line per line of metrics.jsonl that is not a JSON object (it was skipped)."""
+
+
+def read_metrics_checked(folder: Path) -> Metrics:
+    """The records of metrics.jsonl, and the lines that could not be read (named, not hidden)."""
     path = folder / METRICS_FILE
     if not path.exists():
-        return []
-    rows = []
-    for line in path.read_text().splitlines():
-        if line.strip():
-            try:
-                rows.append(json.loads(line))
-            except json.JSONDecodeError:
-                break  # a line cut by a crash: everything before it is good
-    return rows
+        return Metrics([], [])
+    rows, problems = [], []
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError as e:
+            row = e
+        if isinstance(row, dict):
+            rows.append(row)
+        else:  # a line cut by a crash (the last one), or a damaged file
+            problems.append(f"{path} line {number} is not a JSON object ({str(row)[:60]}); skipped")
+    return Metrics(rows, problems)
+
+
+def read_metrics(folder: Path) -> list[dict[str, Any]]:
+    """The records of metrics.jsonl; unreadable lines are skipped with a logged warning."""
+    metrics = read_metrics_checked(folder)
+    for problem in metrics.problems:
+        log.warning(problem)
+    return metrics.rows
 
 
 class MetricsWriter:

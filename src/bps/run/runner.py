@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import dataclasses
 import fcntl
+import json
 import logging
 import shutil
 import signal
 import threading
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,7 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from bps.config import Config, FillsNewFields
+from bps.config import Config, FillsNewFields, to_jsonable
 from bps.envs.evaluator import EvalJob, Evaluator, Pending
 from bps.envs.make import inspect_env, require_trusted_env
 from bps.envs.seeds import EVALUATE, LEARN, episode_seed
@@ -53,7 +54,7 @@ log = logging.getLogger(__name__)
 
 Record = dict[str, Any]
 LOCK_FILE = ".lock"
-RESUMABLE_CHANGES = {"episodes", "workers", "out", "checkpoint_every"}
+RESUMABLE_CHANGES = {"episodes", "workers", "out", "checkpoint_every", "tensorboard"}
 """RunConfig fields that may differ on --resume (they do not change the numbers)."""
 
 
@@ -215,7 +216,12 @@ class Runner:
     def run(self) -> RunState:
         created = False if self.resume else prepare_folder(self.folder)
         try:
-            with run_lock(self.folder):
+            with run_lock(self.folder), ExitStack() as sinks:
+                if self.config.run.tensorboard:
+                    from bps.run.tensorboard import tensorboard_log
+
+                    self.on_record = sinks.enter_context(
+                        tensorboard_log(self.folder, self.state.records, then=self.on_record))
                 return self._run_locked()
         except BaseException as e:
             # a budget below the first request is bad input: it leaves no folder either
@@ -400,7 +406,8 @@ class Runner:
 
     def _finish(self) -> None:
         s, meta = self.state, {"env_id": self.config.env.env_id, "task": self.config.task,
-                               "method": self.config.method}
+                               "method": self.config.method,  # env: see bps.run.load
+                               "env": json.dumps(to_jsonable(self.config.env))}
         s.method.center.save(self.folder / FINAL_POLICY, **meta)
         (s.best_policy or s.method.center).save(self.folder / BEST_POLICY, **meta)
         log.info("run finished: %d episodes, best return %.1f", s.episodes, s.best_return)

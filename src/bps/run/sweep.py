@@ -25,7 +25,7 @@ from typing import Any, NamedTuple
 
 from bps.errors import BPSError
 from bps.run.checkpoint import CHECKPOINT_FILE
-from bps.run.records import is_finished, read_metrics
+from bps.run.records import is_finished, read_metrics_checked
 
 log = logging.getLogger(__name__)
 
@@ -76,7 +76,9 @@ def _execute_catching(run: SweepRun, options: list[str]) -> str | None:
 
 def episodes_done(runs: list[SweepRun]) -> int:
     """Learning episodes logged so far by all runs, read from their folders."""
-    return sum(rows[-1]["episodes"] for rows in map(read_metrics, (r.folder for r in runs)) if rows)
+    # a line being written reads as cut: no warning here, the report names lasting problems
+    rows = (read_metrics_checked(r.folder).rows for r in runs)
+    return sum(r[-1]["episodes"] for r in rows if r)
 
 
 def sweep(runs: list[SweepRun], options: list[str], parallel: int = 2, retries: int = 2,

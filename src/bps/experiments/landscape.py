@@ -21,8 +21,12 @@ from bps.methods.abs import ABS
 from bps.report.curves import save_figure
 from bps.run.runner import Runner
 
+LANDSCAPE_FILE = "landscape.png"
+"""Its name in a report folder (`bps report --landscape`)."""
+
 
 def plot_landscape(out: Path, seed: int = 0) -> Path:
+    """Run the short ABS (about a minute) and draw Fig. 1 to the PNG `out`."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -1,0 +1,1 @@
+"""Experiments that make a figure of their own (they run methods, unlike `bps.report`)."""

@@ -1,0 +1,56 @@
+"""A short account of one run folder (`bps show`): what ran, how far, how well, where the time went."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import NamedTuple
+
+from bps.run.records import is_finished, read_config, read_metrics_checked
+
+TIME_PARTS = ("simulation", "evaluation", "gp_fit", "acquisition", "step", "critic_training",
+              "critic_validation", "other")
+"""The `time/...` keys of metrics.jsonl that add up to `time/total` (seconds)."""
+
+
+class RunSummary(NamedTuple):
+    folder: Path
+    method: str
+    task: str
+    env_id: str
+    seed: int
+    budget: int
+    episodes: int
+    """Learning episodes played up to the last logged iteration."""
+    eval_episodes: int
+    iterations: int
+    status: str
+    """finished, stopped (can be resumed) or not started (no iteration logged)."""
+    best_return: float | None
+    best_objective: float | None
+    center_return: float | None
+    seconds: dict[str, float]
+    """Wall-clock seconds per part, summed over iterations; `total` is their sum."""
+    files: list[tuple[str, int]]
+    """(name, size in bytes) of each file in the folder."""
+    problems: list[str]
+
+
+def summarize_run(folder: Path) -> RunSummary:
+    config = read_config(folder)
+    metrics = read_metrics_checked(folder)
+    rows = metrics.rows
+    last = rows[-1] if rows else {}
+    seconds = {p: sum(float(r.get(f"time/{p}", 0.0)) for r in rows) for p in TIME_PARTS}
+    seconds = {p: s for p, s in seconds.items() if s > 0}
+    seconds["total"] = sum(float(r.get("time/total", 0.0)) for r in rows)
+    status = "finished" if is_finished(folder) else "stopped" if rows else "not started"
+    files = sorted((p.name, p.stat().st_size) for p in folder.iterdir() if p.is_file())
+
+    def value(key: str) -> float | None:
+        return float(last[key]) if key in last else None
+
+    return RunSummary(folder, config.method, config.task, config.env.env_id, config.run.seed,
+                      config.run.episodes, int(last.get("episodes", 0)),
+                      int(last.get("eval_episodes", 0)), len(rows), status, value("best_return"),
+                      value("best_objective"), value("center_return"), seconds, files,
+                      metrics.problems)

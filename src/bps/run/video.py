@@ -1,0 +1,106 @@
+"""A video of one episode of a saved policy (`bps evaluate RUN_DIR --video FILE.mp4`).
+
+MuJoCo renders off-screen with no display through EGL (`MUJOCO_GL=egl`, the default set here
+unless the user chose another backend: osmesa or glfw). Frames are encoded with imageio's
+ffmpeg plugin, from the optional `video` extra. Rendering is a software rasterizer on most
+machines (about 0.2 s per 320×240 Hopper frame on a busy core), so by default only every k-th
+step is drawn, with k chosen to give `fps` frames per second of simulated time.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from bps.errors import BPSError
+from bps.run.load import LoadedRun
+
+GL_BACKENDS = ("egl", "osmesa", "glfw")
+
+
+class VideoSettings(NamedTuple):
+    fps: int = 30
+    """Frames per second of the video; every k-th step is drawn so that it plays in real time."""
+    width: int = 320
+    height: int = 240
+    max_steps: int | None = None
+    """Stop the episode after this many steps (None: play it to its end)."""
+    seed: int = 0
+    """Seed of the episode's initial state."""
+
+
+class VideoResult(NamedTuple):
+    path: Path
+    frames: int
+    steps: int
+    ret: float
+    """Undiscounted return of the steps played."""
+
+
+def _require_imageio() -> Any:
+    try:
+        import imageio.v2 as imageio
+        import imageio_ffmpeg  # noqa: F401  (the writer's ffmpeg binary)
+    except ImportError as e:
+        raise BPSError(
+            f"--video needs imageio and imageio-ffmpeg ({e}). Install the extra with "
+            "`pip install -e '.[video]'` (or `pip install bps[video]`).") from e
+    return imageio
+
+
+def _render_error(env_id: str, error: Exception) -> BPSError:
+    backend = os.environ.get("MUJOCO_GL", "")
+    return BPSError(
+        f"Cannot render {env_id} off-screen with MUJOCO_GL={backend!r}: {type(error).__name__}: "
+        f"{error}. BPS renders MuJoCo tasks headless with EGL: install an EGL driver (Mesa's "
+        "libegl1 provides one), or set MUJOCO_GL to another working backend "
+        f"({', '.join(GL_BACKENDS)}; osmesa needs libosmesa6, glfw a display).")
+
+
+def frame_stride(env: Any, fps: int) -> int:
+    """Steps per video frame so that the video plays at simulated speed: render_fps / fps."""
+    render_fps = env.metadata.get("render_fps") or fps
+    return max(1, round(render_fps / fps))
+
+
+def record_video(run: LoadedRun, out: Path, settings: VideoSettings | None = None) -> VideoResult:
+    """Play one episode of `run.policy` in its own environment and write it to `out` (.mp4)."""
+    imageio = _require_imageio()
+    settings = settings or VideoSettings()
+    if settings.fps < 1 or settings.width < 16 or settings.height < 16:
+        raise BPSError(f"Video settings must have fps ≥ 1 and a size of at least 16×16 pixels, got "
+                       f"fps={settings.fps}, {settings.width}×{settings.height}.")
+    if out.suffix.lower() != ".mp4":
+        raise BPSError(f"The video is written as MP4: name the file FILE.mp4, got {out}.")
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless; read when the first frame is drawn
+    env_id = run.env.env_id
+    env = run.make_env(render_mode="rgb_array", width=settings.width, height=settings.height)
+    try:
+        act = run.policy.actor()
+        obs, _ = env.reset(seed=settings.seed)
+        try:
+            first = env.render()
+        except Exception as e:  # GL errors come from several libraries and have no common type
+            raise _render_error(env_id, e) from e
+        stride = frame_stride(env, settings.fps)
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            writer = imageio.get_writer(out, fps=settings.fps, macro_block_size=1)
+        except OSError as e:
+            raise BPSError(f"Cannot write the video {out}: {e}. Choose a writable path.") from e
+        frames, steps, ret = 1, 0, 0.0
+        with writer:
+            writer.append_data(first)
+            while settings.max_steps is None or steps < settings.max_steps:
+                obs, reward, terminated, truncated, _ = env.step(act(obs))
+                steps, ret = steps + 1, ret + float(reward)
+                if steps % stride == 0:
+                    writer.append_data(env.render())
+                    frames += 1
+                if terminated or truncated or not math.isfinite(ret):
+                    break
+    finally:
+        env.close()
+    return VideoResult(out, frames, steps, ret)
