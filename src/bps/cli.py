@@ -423,9 +423,15 @@ COMMANDS: dict[str, Callable[[list[str]], None]] = {
     "sweep": _sweep, "report": _report, "landscape": _landscape, "help": _help}
 
 
+ALIASES = {"train": "run", "fit": "run", "eval": "evaluate", "test": "evaluate", "video": "evaluate",
+           "info": "show", "status": "show", "summary": "show", "ls": "list", "curves": "plot",
+           "table": "report"}
+"""Words that other tools use for BPS's commands: only for the did-you-mean of an unknown one."""
+
+
 def _unknown(command: str) -> str:
-    close = difflib.get_close_matches(command, COMMANDS, n=1)
-    hint = f" Did you mean '{close[0]}'?" if close else ""
+    close = difflib.get_close_matches(command, [*COMMANDS, *ALIASES], n=1)
+    hint = f" Did you mean '{ALIASES.get(close[0], close[0])}'?" if close else ""
     return (f"Unknown command {command!r}.{hint} The commands are {', '.join(COMMANDS)} "
             "(`bps --help` describes them).")
 

@@ -31,7 +31,7 @@ class RunSummary(NamedTuple):
     seconds: dict[str, float]
     """Wall-clock seconds per part, summed over iterations; `total` is their sum."""
     files: list[tuple[str, int]]
-    """(name, size in bytes) of each file in the folder."""
+    """(name, size in bytes) of each file and folder (name/) in the run folder."""
     problems: list[str]
 
 
@@ -44,7 +44,8 @@ def summarize_run(folder: Path) -> RunSummary:
     seconds = {p: s for p, s in seconds.items() if s > 0}
     seconds["total"] = sum(float(r.get("time/total", 0.0)) for r in rows)
     status = "finished" if is_finished(folder) else "stopped" if rows else "not started"
-    files = sorted((p.name, p.stat().st_size) for p in folder.iterdir() if p.is_file())
+    files = sorted((p.name + "/" * p.is_dir(), _size(p)) for p in folder.iterdir()
+                   if not p.name.startswith("."))  # .lock and temporary files say nothing
 
     def value(key: str) -> float | None:
         return float(last[key]) if key in last else None
@@ -54,3 +55,9 @@ def summarize_run(folder: Path) -> RunSummary:
                       int(last.get("eval_episodes", 0)), len(rows), status, value("best_return"),
                       value("best_objective"), value("center_return"), seconds, files,
                       metrics.problems)
+
+
+def _size(path: Path) -> int:
+    if path.is_dir():
+        return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+    return path.stat().st_size

@@ -74,15 +74,20 @@ def record_video(run: LoadedRun, out: Path, settings: VideoSettings | None = Non
                        f"fps={settings.fps}, {settings.width}×{settings.height}.")
     if out.suffix.lower() != ".mp4":
         raise BPSError(f"The video is written as MP4: name the file FILE.mp4, got {out}.")
-    os.environ.setdefault("MUJOCO_GL", "egl")  # headless; read when the first frame is drawn
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless
     env_id = run.env.env_id
-    env = run.make_env(render_mode="rgb_array", width=settings.width, height=settings.height)
+    try:  # mujoco reads MUJOCO_GL on import, gymnasium when it draws the first frame
+        env = run.make_env(render_mode="rgb_array", width=settings.width, height=settings.height)
+    except BPSError:
+        raise
+    except Exception as e:  # GL errors come from several libraries and have no common type
+        raise _render_error(env_id, e) from e
     try:
         act = run.policy.actor()
         obs, _ = env.reset(seed=settings.seed)
         try:
             first = env.render()
-        except Exception as e:  # GL errors come from several libraries and have no common type
+        except Exception as e:
             raise _render_error(env_id, e) from e
         stride = frame_stride(env, settings.fps)
         try:

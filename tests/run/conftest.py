@@ -1,0 +1,1 @@
+from tests.run.finished import finished_run  # noqa: F401  (a fixture)

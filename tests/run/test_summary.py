@@ -1,0 +1,35 @@
+"""bps show: a run folder's method, task, budget, best return, time split and files."""
+
+import pytest
+
+from bps.cli import main
+from bps.run.records import read_metrics
+from bps.run.summary import summarize_run
+
+
+def test_the_summary_adds_up_the_metrics(finished_run):
+    rows = read_metrics(finished_run)
+    s = summarize_run(finished_run)
+    assert (s.method, s.task, s.status, s.budget) == ("ars", "inverted-pendulum", "finished", 24)
+    assert (s.episodes, s.iterations) == (rows[-1]["episodes"], len(rows))
+    assert s.best_return == max(r["best_return"] for r in rows)
+    assert s.seconds["total"] == pytest.approx(sum(r["time/total"] for r in rows))
+    # the parts of every record add up to its total, so their sums add up to the sum of totals
+    assert sum(v for k, v in s.seconds.items() if k != "total") == pytest.approx(s.seconds["total"])
+    names = [name for name, _ in s.files]
+    assert {"config.json", "metrics.jsonl", "best_policy.npz", "final_policy.npz"} <= set(names)
+    assert ".lock" not in names
+
+
+def test_bps_show_prints_it(finished_run, capsys):
+    assert main(["show", str(finished_run)]) == 0
+    out = capsys.readouterr().out
+    rows = read_metrics(finished_run)
+    assert "ars on inverted-pendulum" in out and "finished" in out
+    assert f"{rows[-1]['episodes']} of 24 learning episodes" in out
+    assert f"return {rows[-1]['best_return']:.1f}" in out and "simulation" in out
+
+
+def test_bps_show_of_a_folder_that_is_not_a_run(tmp_path, capsys):
+    assert main(["show", str(tmp_path)]) == 1
+    assert "not a readable BPS run folder" in capsys.readouterr().err
