@@ -114,3 +114,35 @@ def test_resume_with_changed_options_is_refused(capsys, tmp_path):
 def test_run_help_without_method_and_task_explains_the_usage(capsys):
     assert main(["run", "--help"]) == 0
     assert "bps run METHOD TASK" in capsys.readouterr().out
+
+
+def test_version_and_python_dash_m(capsys):
+    from importlib import metadata
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out == f"bps {metadata.version('bps')}\n"
+    result = subprocess.run([sys.executable, "-m", "bps", "--version"], capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 0 and result.stdout == f"bps {metadata.version('bps')}\n"
+
+
+@pytest.mark.parametrize("typo,meant", [("trian", "run"), ("evalute", "evaluate"), ("shwo", "show"),
+                                        ("reprot", "report"), ("eval", "evaluate")])
+def test_an_unknown_command_says_which_one_was_meant(capsys, typo, meant):
+    assert main([typo]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: Unknown command '{typo}'. Did you mean '{meant}'?")
+
+
+def test_an_unknown_command_far_from_any(capsys):
+    assert main(["xyzzy"]) == 2
+    err = capsys.readouterr().err
+    assert "Unknown command 'xyzzy'." in err and "Did you mean" not in err
+
+
+def test_help_names_every_command(capsys):
+    from bps.cli import COMMANDS
+
+    assert main(["help"]) == 0
+    out = capsys.readouterr().out
+    assert all(f"  {name}" in out for name in COMMANDS)

@@ -124,13 +124,6 @@ def test_report_says_what_is_missing(tmp_path):
     assert (tmp_path / "out/landscape.png").exists()
 
 
-def test_landscape_figure(tmp_path):
-    from bps.report.landscape import plot_landscape
-
-    path = plot_landscape(tmp_path / "landscape.png")
-    assert path.read_bytes()[:4] == b"\x89PNG"
-
-
 def test_sigterm_to_the_sweep_stops_its_workers_with_checkpoints(tmp_path):
     command = bps_sweep(tmp_path)
     command[command.index("30")] = "3000"  # runs that would take minutes

@@ -142,7 +142,12 @@ def save_figure(fig: Any, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out, dpi=110)
+    except OSError as e:
+        raise BPSError(f"Cannot write {out}: {e.strerror or e}. Choose a writable path with "
+                       "--out.") from e
+    finally:
+        plt.close(fig)
     return out

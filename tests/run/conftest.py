@@ -1,1 +1,0 @@
-from tests.run.finished import finished_run  # noqa: F401  (a fixture)
