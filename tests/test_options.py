@@ -11,8 +11,6 @@ from bps.config import Config
 from bps.methods.registry import METHODS
 from bps.options import sections_used
 
-SECTIONS = {"env", "policy", "bo", "ars", "abs"}
-
 
 def full_help(capsys):
     """The help of every section, as tyro draws it for Config itself."""
