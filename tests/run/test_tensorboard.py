@@ -68,3 +68,12 @@ def test_a_missing_extra_is_a_clear_error(tmp_path, monkeypatch):
     with pytest.raises(BPSError, match=r"pip install -e '\.\[tensorboard\]'"):
         with tensorboard_log(tmp_path):
             pass
+
+
+def test_a_sweep_passes_tensorboard_to_its_runs(tmp_path):
+    from bps.run.sweep import execute, plan
+
+    (run,) = plan(["ars"], ["inverted-pendulum"], 1, tmp_path)
+    execute(run, ["--episodes", "12", "--env.max-episode-steps", "30", "--eval-episodes", "1",
+                  "--tensorboard"])
+    assert read_events(run.folder) == expected_events(read_metrics(run.folder))
