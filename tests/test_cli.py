@@ -146,3 +146,4 @@ def test_help_names_every_command(capsys):
     assert main(["help"]) == 0
     out = capsys.readouterr().out
     assert all(f"  {name}" in out for name in COMMANDS)
+

@@ -79,3 +79,24 @@ def test_a_missing_extra_and_bad_settings_are_clear_errors(finished_run, tmp_pat
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
     with pytest.raises(BPSError, match=r"pip install -e '\.\[video\]'"):
         record_video(run, tmp_path / "v.mp4")
+
+
+def test_an_environment_that_cannot_render_is_named(tmp_path, monkeypatch):
+    import json
+
+    import numpy as np
+
+    from bps.config import to_jsonable
+    from bps.policies import LinearPolicy, Normalizer
+    from bps.presets import make_config
+    from bps.run.records import write_config
+
+    config = make_config("ars", "tests.fixtures.nan_env:NanEnv")  # takes no width or height
+    folder = tmp_path / "r"
+    folder.mkdir()
+    write_config(folder, config)
+    LinearPolicy(np.zeros(3), Normalizer.identity(3), np.array([-1.0]), np.array([1.0])).save(
+        folder / "best_policy.npz", env=json.dumps(to_jsonable(config.env)))
+    run = bps.load_run(folder, trust_env_entry_point=True)
+    with pytest.raises(BPSError, match="Cannot make tests.fixtures.nan_env:NanEnv for rendering"):
+        record_video(run, tmp_path / "v.mp4")

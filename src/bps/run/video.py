@@ -78,8 +78,9 @@ def record_video(run: LoadedRun, out: Path, settings: VideoSettings | None = Non
     env_id = run.env.env_id
     try:  # mujoco reads MUJOCO_GL on import, gymnasium when it draws the first frame
         env = run.make_env(render_mode="rgb_array", width=settings.width, height=settings.height)
-    except BPSError:
-        raise
+    except BPSError as e:  # e.g. an environment that takes no width/height: not MuJoCo's
+        raise BPSError(f"Cannot make {env_id} for rendering (render_mode='rgb_array', width, "
+                       f"height): {e} --video renders MuJoCo tasks.") from e
     except Exception as e:  # GL errors come from several libraries and have no common type
         raise _render_error(env_id, e) from e
     try:
