@@ -96,3 +96,22 @@ def test_the_report_runs_no_experiment(runs, tmp_path):
                    "bps.methods.ars", "bps.critics.ensemble"}
     assert "bps.report.table" in loaded and not experiments & loaded
     assert not (tmp_path / "r" / "landscape.png").exists()
+
+
+def test_landscape_only_on_request(runs, tmp_path, monkeypatch, capsys):
+    import bps.experiments.landscape as landscape
+
+    drawn = []
+
+    def fake(out, seed=0):  # the experiment itself is tested in tests/experiments
+        drawn.append(out)
+        out.write_bytes(b"png")
+        return out
+
+    monkeypatch.setattr(landscape, "plot_landscape", fake)
+    assert main(["report", str(runs), "--out", str(tmp_path / "r")]) == 0
+    assert drawn == []
+    assert main(["report", str(runs), "--out", str(tmp_path / "r"), "--landscape"]) == 0
+    assert drawn == [tmp_path / "r" / landscape.LANDSCAPE_FILE]
+    assert main(["report", str(runs), "--out", str(tmp_path / "r")]) == 0
+    assert (tmp_path / "r" / "landscape.png").exists()  # not the report's to remove
