@@ -28,20 +28,26 @@ def help_of(capsys, method):
     return capsys.readouterr().out
 
 
-@pytest.mark.parametrize("method,shown", [("mpd", {"env", "policy", "bo"}),
-                                          ("gibo", {"env", "policy", "bo"}),
-                                          ("ars", {"env", "policy", "ars"}),
-                                          ("ars-original", {"env", "policy", "ars"}),
-                                          ("abs", {"env", "policy", "bo", "abs"}),
-                                          ("abs-single", {"env", "policy", "bo", "abs"})])
-def test_help_shows_only_the_sections_the_method_reads(capsys, method, shown):
+WALK = {("bo", "mpd-step"), ("bo", "mpd-probability"), ("bo", "mpd-max-steps")}
+
+
+@pytest.mark.parametrize("method,shown,unread", [
+    ("mpd", {"env", "policy", "bo"}, {("bo", "gibo-lr")}),
+    ("gibo", {"env", "policy", "bo"}, WALK),
+    ("ars", {"env", "policy", "ars"}, set()),
+    ("ars-original", {"env", "policy", "ars"}, set()),
+    ("abs", {"env", "policy", "bo", "abs"}, WALK | {("bo", "gibo-lr")}),
+    ("abs-single", {"env", "policy", "bo", "abs"}, WALK | {("bo", "gibo-lr")})])
+def test_help_shows_only_what_the_method_reads(capsys, method, shown, unread):
     text = help_of(capsys, method)
     options = set(re.findall(r"--(\w+)\.([\w-]+)", text))
     assert {section for section, _ in options} == shown
     every = set(re.findall(r"--(\w+)\.([\w-]+)", full_help(capsys)))
-    assert options == {(s, o) for s, o in every if s in shown}  # all of a shown section
+    assert options == {(s, o) for s, o in every if s in shown} - unread
     assert "--episodes" in text and "--resume" in text and "--tensorboard" in text
     assert "ALGORITHM" not in text  # the spec is not part of the package
+    assert "Policies tried per iteration" in text or "bo" not in shown  # help texts kept
+    assert "(default: 5000)" in text  # the budget of the hopper preset is the default shown
 
 
 def test_every_registered_method_has_a_family():
