@@ -234,31 +234,10 @@ class ShowArgs:
 
 
 def _show(argv: list[str]) -> None:
-    from bps.run.summary import summarize_run
+    from bps.run.summary import describe, summarize_run
 
     args = tyro.cli(ShowArgs, args=argv, prog="bps show")
-    s = summarize_run(args.run_dir)
-    print(f"{s.folder}: {s.method} on {s.task} ({s.env_id}), seed {s.seed}, {s.status}")
-    print(f"  budget      {s.episodes} of {s.budget} learning episodes in {s.iterations} "
-          f"iterations (+{s.eval_episodes} evaluation episodes)")
-    if s.best_return is not None:
-        print(f"  best        return {s.best_return:.1f}, discounted {s.best_objective:.4f}; "
-              f"last center {s.center_return:.1f}")
-    total = s.seconds["total"]
-    parts = ", ".join(f"{p.replace('_', ' ')} {v:.1f} s ({v / total:.0%})"
-                      for p, v in s.seconds.items() if p != "total" and total > 0)
-    print(f"  time        {total:.1f} s" + (f": {parts}" if parts else ""))
-    print("  files       " + ", ".join(f"{name} ({_size(size)})" for name, size in s.files))
-    for problem in s.problems:
-        print(f"  problem     {problem}")
-
-
-def _size(size: int) -> str:
-    for unit in ("B", "kB", "MB"):
-        if size < 1000:
-            return f"{size:.0f} {unit}"
-        size = size // 1000
-    return f"{size:.0f} GB"
+    print("\n".join(describe(summarize_run(args.run_dir))))
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ import pytest
 
 from bps.cli import main
 from bps.run.records import read_metrics
-from bps.run.summary import summarize_run
+from bps.run.summary import describe, summarize_run
 
 
 def test_the_summary_adds_up_the_metrics(finished_run):
@@ -33,3 +33,18 @@ def test_bps_show_prints_it(finished_run, capsys):
 def test_bps_show_of_a_folder_that_is_not_a_run(tmp_path, capsys):
     assert main(["show", str(tmp_path)]) == 1
     assert "not a readable BPS run folder" in capsys.readouterr().err
+
+
+def test_a_damaged_metrics_line_is_a_problem_of_the_summary(finished_run, tmp_path):
+    import shutil
+
+    folder = tmp_path / "copy"
+    shutil.copytree(finished_run, folder)
+    with (folder / "metrics.jsonl").open("a") as f:
+        f.write('{"iteration": 9, "epis')  # cut by a crash
+    s = summarize_run(folder)
+    assert s.iterations == len(read_metrics(finished_run))
+    (problem,) = s.problems
+    assert problem.startswith(f"{folder / 'metrics.jsonl'} line {s.iterations + 1} is not a JSON "
+                              "object (Unterminated string")
+    assert "  problem     " + problem in describe(s)

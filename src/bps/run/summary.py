@@ -61,3 +61,28 @@ def _size(path: Path) -> int:
     if path.is_dir():
         return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
     return path.stat().st_size
+
+
+def describe(s: RunSummary) -> list[str]:
+    """The summary as the lines `bps show` prints."""
+    lines = [f"{s.folder}: {s.method} on {s.task} ({s.env_id}), seed {s.seed}, {s.status}",
+             f"  budget      {s.episodes} of {s.budget} learning episodes in {s.iterations} "
+             f"iterations (+{s.eval_episodes} evaluation episodes)"]
+    if s.best_return is not None:
+        lines.append(f"  best        return {s.best_return:.1f}, discounted "
+                     f"{s.best_objective:.4f}; last center {s.center_return:.1f}")
+    total = s.seconds["total"]
+    parts = ", ".join(f"{p.replace('_', ' ')} {v:.1f} s ({v / total:.0%})"
+                      for p, v in s.seconds.items() if p != "total" and total > 0)
+    lines.append(f"  time        {total:.1f} s" + (f": {parts}" if parts else ""))
+    lines.append("  files       " + ", ".join(f"{name} ({_readable(size)})" for name, size in s.files))
+    lines += [f"  problem     {problem}" for problem in s.problems]
+    return lines
+
+
+def _readable(size: int) -> str:
+    for unit in ("B", "kB", "MB"):
+        if size < 1000:
+            return f"{size:.0f} {unit}"
+        size //= 1000
+    return f"{size:.0f} GB"
