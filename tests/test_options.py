@@ -63,4 +63,4 @@ def test_options_of_a_section_the_method_does_not_read_still_parse_with_a_warnin
         main(["run", "mpd", "inverted-pendulum", "--abs.hidden", "8", "--episodes", "0",
               "--out", str(tmp_path / "x")])
     assert "mpd does not read the abs section" in caplog.text
-    assert "run.episodes must be" in capsys.readouterr().err  # parsed, then validated as before
+    assert "run.episodes (--episodes) must be" in capsys.readouterr().err  # parsed, then validated

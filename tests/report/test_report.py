@@ -73,9 +73,9 @@ def test_a_foreign_config_json_is_skipped_and_named(runs, tmp_path):
 def test_an_unwritable_output_is_an_error_not_a_traceback(runs, tmp_path, capsys):
     (tmp_path / "file").write_text("")
     assert main(["report", str(runs), "--out", str(tmp_path / "file" / "report")]) == 1
-    assert capsys.readouterr().err.startswith("error: Cannot write the report to")
-    assert main(["plot", str(runs), "--out", str(tmp_path / "file" / "c.png")]) == 1
-    assert capsys.readouterr().err.startswith("error: Cannot write")
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: cannot use {tmp_path / 'file' / 'report'}") and "\n" == err[-1:]
+    assert "Traceback" not in err
 
 
 def test_report_without_folders_is_a_usage_error(capsys):

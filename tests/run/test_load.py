@@ -8,12 +8,12 @@ import pytest
 
 import bps
 from bps.config import to_jsonable
+from bps.configure import make_config
 from bps.envs.evaluator import EvalJob, Evaluator
 from bps.envs.make import inspect_env
 from bps.envs.rollout import play_episode
-from bps.errors import CheckpointError
+from bps.errors import CheckpointError, UntrustedEntryPointError
 from bps.policies import LinearPolicy, Normalizer
-from bps.presets import make_config
 from bps.run.records import read_config, write_config
 
 
@@ -68,7 +68,7 @@ def test_an_entry_point_from_a_folder_is_refused_unless_trusted(tmp_path):
     spec = inspect_env(config.env)
     LinearPolicy(np.zeros(spec.policy_dim), Normalizer.identity(spec.obs_dim), spec.action_low,
                  spec.action_high).save(folder / "best_policy.npz")
-    with pytest.raises(CheckpointError, match="--trust-env-entry-point"):
+    with pytest.raises(UntrustedEntryPointError, match="--trust-env-entry-point"):
         bps.load_run(folder)
     env = bps.load_run(folder, trust_env_entry_point=True).make_env()
     assert env.observation_space.shape == (3,)
@@ -78,7 +78,7 @@ def test_an_unfinished_run_and_an_old_policy_file_say_what_to_do(tmp_path, finis
     folder = tmp_path / "cut"
     folder.mkdir()
     write_config(folder, read_config(finished_run))
-    with pytest.raises(CheckpointError, match="has not finished"):
+    with pytest.raises(CheckpointError, match=f"has not finished.*bps resume {folder}"):
         bps.load_run(folder)
     policy, _ = LinearPolicy.load(finished_run / "best_policy.npz")
     policy.save(tmp_path / "old.npz")  # without the environment, as before it was stored

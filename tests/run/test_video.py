@@ -87,8 +87,8 @@ def test_an_environment_that_cannot_render_is_named(tmp_path, monkeypatch):
     import numpy as np
 
     from bps.config import to_jsonable
+    from bps.configure import make_config
     from bps.policies import LinearPolicy, Normalizer
-    from bps.presets import make_config
     from bps.run.records import write_config
 
     config = make_config("ars", "tests.fixtures.nan_env:NanEnv")  # takes no width or height

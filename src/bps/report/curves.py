@@ -142,12 +142,9 @@ def save_figure(fig: Any, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    try:
+    try:  # an unwritable path is an OSError, which the CLI words as one paragraph
         out.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(out, dpi=110)
-    except OSError as e:
-        raise BPSError(f"Cannot write {out}: {e.strerror or e}. Choose a writable path with "
-                       "--out.") from e
     finally:
         plt.close(fig)
     return out

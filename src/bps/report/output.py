@@ -23,8 +23,8 @@ def is_report_folder(folder: Path) -> bool:
 
 @contextmanager
 def claim_folder(folder: Path, force: bool = False) -> Iterator[Path]:
-    """Make `folder` a report folder (new, empty, an earlier report's, or any with `force`) and
-    turn a failed write inside the block into a BPSError that names the folder."""
+    """Make `folder` a report folder (new, empty, an earlier report's, or any with `force`);
+    an unwritable one raises OSError (the CLI words it as one paragraph)."""
     if folder.exists() and not folder.is_dir():
         raise BPSError(f"The report's --out {folder} is a file; pass a folder.")
     if folder.exists() and any(folder.iterdir()) and not is_report_folder(folder) and not force:
@@ -32,10 +32,6 @@ def claim_folder(folder: Path, force: bool = False) -> Iterator[Path]:
             f"{folder} holds files that `bps report` did not write (it has no {MARKER} marker). "
             "A report replaces and removes files there, so it does not write into such a folder: "
             "choose a new --out folder, or pass --force to write into this one anyway.")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        (folder / MARKER).write_text(MARKER_TEXT)
-        yield folder
-    except OSError as e:
-        raise BPSError(f"Cannot write the report to {folder}: {e.strerror or e} ({e.filename}). "
-                       "Choose a writable folder with --out.") from e
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / MARKER).write_text(MARKER_TEXT)
+    yield folder

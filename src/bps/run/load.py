@@ -15,10 +15,10 @@ from pathlib import Path
 from typing import Any, Literal, NamedTuple
 
 from bps.config import EnvConfig
-from bps.envs.make import make_env
+from bps.envs.make import make_env, require_trusted_env
 from bps.errors import CheckpointError
 from bps.policies.linear import LinearPolicy
-from bps.run.records import BEST_POLICY, FINAL_POLICY, read_config
+from bps.run.records import BEST_POLICY, FINAL_POLICY, read_config, resume_command
 
 PolicyChoice = Literal["best", "final"]
 POLICY_FILES: dict[str, str] = {"best": BEST_POLICY, "final": FINAL_POLICY}
@@ -38,16 +38,6 @@ class LoadedRun(NamedTuple):
     env: EnvConfig
     """What `make_env` builds: id, keyword arguments, v4 settings, episode limit, objective."""
     folder: Path
-
-
-def check_env_trusted(env: EnvConfig, folder: Path, trusted: bool) -> None:
-    """Refuse an environment entry point ("module:attr") read from a folder unless trusted:
-    making it would import and call code that the folder names."""
-    if ":" in env.env_id and not trusted:
-        raise CheckpointError(
-            f"The run folder {folder} names the environment entry point {env.env_id!r}; making it "
-            "would import and run that code. If you trust the folder, pass "
-            "--trust-env-entry-point (bps.load_run(..., trust_env_entry_point=True)).")
 
 
 def env_factory(env: EnvConfig) -> Callable[..., Any]:
@@ -86,15 +76,15 @@ def load_run(path: str | Path, policy: PolicyChoice = "best",
     if path.is_file():
         loaded, meta = LinearPolicy.load(path)
         env = env_from_policy_file(path, meta)
-        check_env_trusted(env, path, trust_env_entry_point)
+        require_trusted_env(env, path, trust_env_entry_point)
         return LoadedRun(loaded, env_factory(env), env, path.parent)
     config = read_config(path)
-    check_env_trusted(config.env, path, trust_env_entry_point)
+    require_trusted_env(config.env, path, trust_env_entry_point)
     file = path / POLICY_FILES[policy]
     if not file.exists():
         raise CheckpointError(
             f"{file} is missing: the run in {path} has not finished (policies are written at "
-            f"the end). Resume it with `bps run {config.method} {config.task} --out {path} "
-            "--resume`, or take the policy from a finished run.")
+            f"the end). Finish it with `{resume_command(path)}`, or take the policy from a "
+            "finished run.")
     loaded, _ = LinearPolicy.load(file)
     return LoadedRun(loaded, env_factory(config.env), config.env, path)

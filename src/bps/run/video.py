@@ -50,7 +50,7 @@ def _require_imageio() -> Any:
     return imageio
 
 
-def _render_error(env_id: str, error: Exception) -> BPSError:
+def _render_error(env_id: str, error: BaseException) -> BPSError:
     backend = os.environ.get("MUJOCO_GL", "")
     return BPSError(
         f"Cannot render {env_id} off-screen with MUJOCO_GL={backend!r}: {type(error).__name__}: "
@@ -78,9 +78,13 @@ def record_video(run: LoadedRun, out: Path, settings: VideoSettings | None = Non
     env_id = run.env.env_id
     try:  # mujoco reads MUJOCO_GL on import, gymnasium when it draws the first frame
         env = run.make_env(render_mode="rgb_array", width=settings.width, height=settings.height)
-    except BPSError as e:  # e.g. an environment that takes no width/height: not MuJoCo's
-        raise BPSError(f"Cannot make {env_id} for rendering (render_mode='rgb_array', width, "
-                       f"height): {e} --video renders MuJoCo tasks.") from e
+    except BPSError as e:
+        if isinstance(e.__cause__, TypeError):  # an environment without width/height: not MuJoCo's
+            raise BPSError(f"Cannot make {env_id} for rendering (render_mode='rgb_array', width, "
+                           f"height): {e} --video renders MuJoCo tasks.") from e
+        if e.__cause__ is not None and not isinstance(e.__cause__, BPSError):
+            raise _render_error(env_id, e.__cause__) from e  # mujoco's GL setup, on import
+        raise
     except Exception as e:  # GL errors come from several libraries and have no common type
         raise _render_error(env_id, e) from e
     try:
