@@ -187,10 +187,12 @@ class RunConfig(FillsNewFields):
     """Processes that play episodes; 0: one per core, 1: all in this process."""
     eval_episodes: int = 5
     """Fresh episodes measuring each policy tried, for the best-so-far curve (not in the budget)."""
-    eval_candidates: Literal["all", "promising", "centers"] = "all"
-    """Which policies tried get fresh episodes for the best-so-far curve: all (the paper), the
-    current one and the tried ones scoring near the best (promising), or the current ones only."""
-    eval_margin: float = 0.25
+    eval_candidates: Literal["all", "promising", "centers"] = "promising"
+    """Which policies tried get fresh episodes for the best-so-far curve: every one (the paper),
+    the current one and the tried ones whose learning score came near the best so far
+    (promising: the same curve on the runs measured in BENCHMARKS.md at a third of the
+    episodes), or the current ones only (not the paper's metric)."""
+    eval_margin: float = 0.1
     """promising: measure a tried policy whose learning score is at least (1 − margin)·best."""
     checkpoint_every: int = 5
     """Write a checkpoint every this many iterations (and on SIGTERM / Ctrl-C)."""

@@ -31,6 +31,7 @@ def test_promising_keeps_what_is_within_the_margin_of_either_best():
 
 def test_a_cheaper_schedule_changes_no_learning(tmp_path):
     base = tiny_config("mpd", tmp_path / "all", workers=2)
+    base = base.replace(run=dataclasses.replace(base.run, eval_candidates="all"))
     all_ = Runner(base).run()
     cheap = Runner(base.replace(run=dataclasses.replace(base.run, out=tmp_path / "p",
                                                         eval_candidates="promising"))).run()
