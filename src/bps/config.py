@@ -157,9 +157,10 @@ class ABSConfig:
     batch_size: int = 64
     """TD minibatch per critic (the paper: 256)."""
     tau: float = 0.005
-    """Polyak factor of the target networks."""
+    """Polyak factor of the target networks (the paper: 0.005). 1 makes every update a hard
+    copy of the online networks: with target_every = M, fitted-Q-evaluation rounds of M steps."""
     target_every: int = 2
-    """Polyak update every this many TD steps."""
+    """Polyak update every this many TD steps (the paper: 2)."""
     twin_target: TwinTarget = "min"
     """How a TD target combines the twin target networks at (s', π_θ(s')): their minimum (the
     paper, TD3's clipped double Q) or their mean (no underestimation bias; π_θ is fixed here, so
@@ -179,6 +180,29 @@ class ABSConfig:
     threads: int = 1
     """Torch threads for critic work (0: torch's default). One is as fast at the CPU preset's
     size and never thrashes when runs share the cores (BENCHMARKS.md)."""
+    minibatch_indices: Literal["numpy", "torch"] = "numpy"
+    """Who draws the TD minibatches' replay indices: the run's NumPy generator (`abs-cpu-v1`'s
+    numbers) or the ensemble's own torch generator (no per-step NumPy round trip). Either is
+    uniform sampling with replacement, as in the paper."""
+    recent_fraction: float = 0.0
+    """Share of each TD minibatch drawn from the `recent_transitions` newest transitions (those
+    of the current center and its nearby queries) instead of the whole buffer. The paper: 0
+    (uniform replay). Needs minibatch_indices=torch."""
+    recent_transitions: int = 50_000
+    """How many of the newest transitions count as recent (recent_fraction)."""
+    center_return_fraction: float = 0.0
+    """Share of each TD minibatch taken from the current center's own rollouts with Monte-Carlo
+    targets Σ_t' γ^(t'−t) r/scale, bootstrapped by the target networks only where an episode was
+    truncated: an unbiased target for Q^{π_θ} on the policy's own (deterministic) actions, which
+    carries the return along the center's states without waiting for TD to propagate it. The
+    paper: 0 (one-step TD only). Needs minibatch_indices=torch."""
+    reset_grace: int = 0
+    """A critic re-initialized at a center is not judged by the reset rule at the next
+    `reset_grace` centers, so a fresh critic gets a fair trial (the worst of the others is reset
+    instead). The paper: 0 (the worst critic is judged, and reset if R² < 0, at every center)."""
+    validation_states: int = 0
+    """States per window policy used for the R² validation (a sub-sample of the max_states kept,
+    ∝ γ^t, unbiased); 0: all of them (the paper: every state)."""
 
 
 @dataclass(frozen=True)
@@ -264,6 +288,13 @@ class Config:
              f"(bo.queries + 1 = {b.queries + 1}); the paper uses 3·(N+1)")
         need(a.top_b <= a.directions,
              f"ars.top_b must lie in [1, ars.directions={a.directions}], got {a.top_b}")
+        c = config.abs
+        need(c.recent_fraction + c.center_return_fraction <= 1,
+             "abs.recent_fraction and abs.center_return_fraction must sum to at most 1, got "
+             f"{c.recent_fraction} and {c.center_return_fraction}")
+        need(c.minibatch_indices == "torch" or c.recent_fraction == c.center_return_fraction == 0,
+             "abs.recent_fraction and abs.center_return_fraction need "
+             "--abs.minibatch-indices torch (the numpy path keeps the old numbers)")
         need(not requires.differentiable_squash or self.policy.squash == "tanh",
              f"{self.method} needs policy.squash=tanh (got {self.policy.squash!r}): its critics "
              "differentiate through the policy, and a clipped action has no gradient where it "

@@ -80,6 +80,11 @@ RANGES: dict[str, Range] = {
     "abs.replay_capacity": AT_LEAST_ONE,
     "abs.step_lr": POSITIVE,
     "abs.threads": NON_NEGATIVE,  # 0: torch's default
+    "abs.recent_fraction": Range(0, 1),
+    "abs.recent_transitions": AT_LEAST_ONE,
+    "abs.center_return_fraction": Range(0, 1),
+    "abs.reset_grace": NON_NEGATIVE,
+    "abs.validation_states": NON_NEGATIVE,  # 0: all kept states
     "run.seed": NON_NEGATIVE,  # NumPy's SeedSequence takes non-negative entropy only
     "run.episodes": AT_LEAST_ONE,
     "run.workers": NON_NEGATIVE,  # 0: one per core

@@ -11,8 +11,13 @@ from bps.critics.state_sample import StateSample
 from bps.critics.validation import aggregation_weights, predict_returns, r_squared
 from bps.envs.rollout import Episode, Transitions
 from bps.policies import Normalizer
+from bps.policies.torch_form import PolicyForm
 
 OBS, ACT = 3, 2
+
+
+def form(norm):
+    return PolicyForm(ACT, OBS, norm, "tanh", torch.float64)
 
 
 def setup(seed=0):
@@ -23,7 +28,8 @@ def setup(seed=0):
     norm = Normalizer.identity(OBS).update(rng.standard_normal((100, OBS)) * 2 + 1)
     theta = 0.3 * rng.standard_normal(OBS * ACT)
     weights = np.array([0.2, 0.5, 0.3])
-    return ens, AdvantageMean(ens, weights, theta, 0.7, sample, norm), theta, sample, norm, weights
+    return (ens, AdvantageMean(ens, weights, theta, 0.7, sample, form(norm)), theta, sample,
+            norm, weights)
 
 
 def test_mean_at_the_center_is_the_measured_return():
@@ -64,10 +70,10 @@ def test_validation_uses_each_policys_own_states():
     ens, mean, theta, sample, norm, _ = setup(3)
     X = np.stack([theta, theta + 0.1])
     own = [sample, StateSample(sample.states[:10] + 1.0, sample.weights[:10])]
-    pred = predict_returns(ens, X, own, theta, 0.7, norm)
+    pred = predict_returns(ens, X, own, theta, 0.7, form(norm))
     assert pred.shape == (3, 2)
     np.testing.assert_allclose(pred[:, 0], 0.7, atol=1e-12)  # the center predicts Ĵ(θ) exactly
-    alone = AdvantageMean(ens, np.eye(3)[1], theta, 0.7, own[1], norm)
+    alone = AdvantageMean(ens, np.eye(3)[1], theta, 0.7, own[1], form(norm))
     assert pred[1, 1] == pytest.approx(alone(X[1:])[0], rel=1e-10)
 
 

@@ -1,13 +1,29 @@
 """The batched ensemble: one computation equals training each member alone; resets are real."""
 
 import copy
+import dataclasses
 
 import numpy as np
 import torch
 
+from bps.config import ABSConfig
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.replay import ReplayBuffer
+from bps.critics.targets import TDBatch, TDProblem
 from bps.envs.rollout import Transitions
+from bps.policies import Normalizer
+from bps.policies.torch_form import PolicyForm
+
+
+def problem(W, gamma=0.9, scale=10.0, normalizer=None, dtype=torch.float32):
+    act, obs = W.shape
+    norm = Normalizer.identity(obs) if normalizer is None else normalizer
+    return TDProblem(W.reshape(-1), PolicyForm(act, obs, norm, "tanh", dtype), gamma, scale)
+
+
+def settings(batch=32, tau=0.05, every=2, **options):
+    return dataclasses.replace(ABSConfig(), batch_size=batch, tau=tau, target_every=every,
+                               **options)
 
 
 def buffer(obs=3, act=2, n=500, seed=0):
@@ -32,28 +48,39 @@ def member(ens: CriticEnsemble, k: int) -> CriticEnsemble:
 
 
 class FixedBatches:
-    """Replays the minibatches the ensemble drew, one critic's slice at a time."""
+    """Records the minibatch indices the ensemble drew."""
 
     def __init__(self, buf):
         self.buf, self.drawn = buf, []
         self.size = buf.size
 
     def sample(self, rng, shape):
-        batch = self.buf.sample(rng, shape)
-        self.drawn.append(batch)
-        return batch
+        index = self.buf.sample(rng, shape)
+        self.drawn.append(index)
+        return index
+
+    def sample_torch(self, generator, shape, *args):
+        index = self.buf.sample_torch(generator, shape, *args)
+        self.drawn.append(index)
+        return index
+
+    def gather(self, index, normalizer, dtype):
+        return self.buf.gather(index, normalizer, dtype)
 
 
 class Slice:
     """Critic k's slice of each recorded minibatch, in order."""
 
-    def __init__(self, drawn, k):
-        self.drawn, self.k, self.i, self.size = drawn, k, 0, 1
+    def __init__(self, buf, drawn, k):
+        self.buf, self.drawn, self.k, self.i, self.size = buf, drawn, k, 0, 1
 
     def sample(self, rng, shape):
-        b = self.drawn[self.i]
+        index = self.drawn[self.i]
         self.i += 1
-        return type(b)(*[a[self.k : self.k + 1] for a in b])
+        return index[self.k : self.k + 1]
+
+    def gather(self, index, normalizer, dtype):
+        return self.buf.gather(index, normalizer, dtype)
 
 
 def test_batched_training_equals_each_member_trained_alone():
@@ -62,10 +89,10 @@ def test_batched_training_equals_each_member_trained_alone():
     alone = [member(ens, k) for k in range(3)]
     recorder = FixedBatches(buf)
     W = np.random.default_rng(1).standard_normal((2, 3))
-    args = (W, np.zeros(3), np.ones(3), 10.0, 0.9, 32, 0.05, 2)
+    args = (problem(W, dtype=torch.float64), settings())
     ens.train(6, recorder, *args, np.random.default_rng(2))
     for k, single in enumerate(alone):
-        single.train(6, Slice(recorder.drawn, k), *args, np.random.default_rng(99))
+        single.train(6, Slice(buf, recorder.drawn, k), *args, np.random.default_rng(99))
         for (name, p), (_, q) in zip(ens.online.named_parameters(), single.online.named_parameters(),
                                      strict=True):
             torch.testing.assert_close(p[2 * k : 2 * k + 2], q, rtol=1e-10, atol=1e-12, msg=name)
@@ -79,12 +106,10 @@ def test_training_reduces_td_loss_and_is_deterministic():
     losses = []
     for _ in range(2):
         ens = CriticEnsemble(2, 3, 2, 32, 0.01, 3e-3, seed=0)
-        first = ens.train(20, buf, W, np.zeros(3), np.ones(3), 10.0, 0.9, 64, 0.05, 2,
-                          np.random.default_rng(0))
-        ens.train(300, buf, W, np.zeros(3), np.ones(3), 10.0, 0.9, 64, 0.05, 2,
-                  np.random.default_rng(1))
-        last = ens.train(20, buf, W, np.zeros(3), np.ones(3), 10.0, 0.9, 64, 0.05, 2,
-                         np.random.default_rng(2))
+        args = (problem(W), settings(batch=64))
+        first = ens.train(20, buf, *args, np.random.default_rng(0))
+        ens.train(300, buf, *args, np.random.default_rng(1))
+        last = ens.train(20, buf, *args, np.random.default_rng(2))
         losses.append((first, last))
     assert losses[0] == losses[1]
     assert losses[0][1] < 0.5 * losses[0][0]
@@ -94,8 +119,7 @@ def test_reinitialize_changes_only_that_critic_and_survives_pickling():
     import pickle
 
     ens = CriticEnsemble(3, 3, 2, 16, 0.01, 1e-3, seed=0)
-    ens.train(5, buffer(), np.zeros((2, 3)), np.zeros(3), np.ones(3), 10.0, 0.9, 16, 0.05, 2,
-              np.random.default_rng(0))
+    ens.train(5, buffer(), problem(np.zeros((2, 3))), settings(batch=16), np.random.default_rng(0))
     before = copy.deepcopy(ens.online.state_dict())
     ens.reinitialize(1)
     after = ens.online.state_dict()
@@ -107,8 +131,9 @@ def test_reinitialize_changes_only_that_critic_and_survives_pickling():
         assert torch.equal(p[2:4], q[2:4])
     clone = pickle.loads(pickle.dumps(ens))
     rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
-    args = (buffer(), np.zeros((2, 3)), np.zeros(3), np.ones(3), 10.0, 0.9, 16, 0.05, 2)
-    assert ens.train(3, *args, rng_a) == clone.train(3, *args, rng_b)
+    for indices in ("numpy", "torch"):
+        args = (buffer(), problem(np.zeros((2, 3))), settings(16, minibatch_indices=indices))
+        assert ens.train(3, *args, rng_a) == clone.train(3, *args, rng_b)
 
 
 def test_td_targets_by_hand():
@@ -127,7 +152,82 @@ def test_td_targets_by_hand():
                                     .expand(4, -1, -1))[2 * k : 2 * k + 2] for k in range(2)])
     for twin, combine in (("min", lambda h: h.min(1).values), ("mean", lambda h: h.mean(1))):
         expected = rewards / 7.0 + 0.9 * (1 - done) * combine(heads)
-        got = ens.td_targets(next_obs, rewards, done, W, 7.0, 0.9, twin)
+        batch = TDBatch(next_obs, next_obs[..., :2], rewards / 7.0, 0.9 * (1 - done), next_obs)
+        form = PolicyForm(2, 3, Normalizer.identity(3), "tanh", torch.float64)
+        got = ens.td_targets(batch, W.reshape(-1), form, twin)
         torch.testing.assert_close(got, expected)
-    assert not torch.allclose(ens.td_targets(next_obs, rewards, done, W, 7.0, 0.9, "min"),
-                              ens.td_targets(next_obs, rewards, done, W, 7.0, 0.9, "mean"))
+    assert not torch.allclose(ens.td_targets(batch, W.reshape(-1), form, "min"),
+                              ens.td_targets(batch, W.reshape(-1), form, "mean"))
+
+
+def eager_td_step(ens, raw, index, W, gamma, scale, tau, every, step_number):
+    """The TD step of ALGORITHM §6 written out on the raw buffer rows `index` (`K x b`), with
+    the ensemble's own networks and Adam: the reference for the batched, tensor-resident one."""
+    K, B = index.shape
+    obs, act, rew, nxt, term = (torch.as_tensor(a)[index] for a in raw)
+    with torch.no_grad():
+        x_next = torch.cat([nxt, torch.tanh(nxt @ W.T)], -1).repeat_interleave(2, 0)
+        y = rew / scale + gamma * (1 - term) * ens.target(x_next).reshape(K, 2, B).min(1).values
+    q = ens.online(torch.cat([obs, act], -1).repeat_interleave(2, 0), ens.generator).reshape(K, 2, B)
+    loss = ((q - y[:, None]) ** 2).mean(-1).sum()
+    ens.optimizer.zero_grad()
+    loss.backward()
+    ens.optimizer.step()
+    if step_number % every == 0:
+        with torch.no_grad():
+            for p_t, p in zip(ens.target.parameters(), ens.online.parameters(), strict=True):
+                p_t.mul_(1 - tau).add_(tau * p)
+    return float(loss.detach())
+
+
+def test_torch_sampled_step_equals_the_eager_step_on_the_same_rows():
+    rng = np.random.default_rng(0)
+    n, o, a = 300, 3, 2
+    raw = (rng.standard_normal((n, o)).astype(np.float32), rng.uniform(-0.9, 0.9, (n, a)).astype(np.float32),
+           rng.random(n).astype(np.float32), rng.standard_normal((n, o)).astype(np.float32),
+           (rng.random(n) < 0.05).astype(np.float32))
+    buf = ReplayBuffer(o, a)
+    buf.add(Transitions(*raw[:4], raw[4] > 0), -np.ones(a), np.ones(a))
+    W = rng.standard_normal((a, o)).astype(np.float32)
+    new = CriticEnsemble(2, o, a, 16, 0.01, 1e-3, seed=0)
+    old = copy.deepcopy(new)
+    recorder = FixedBatches(buf)
+    new_loss = [new.train(1, recorder, problem(W), settings(16, 0.05, 2, minibatch_indices="torch"),
+                          rng) * 2 * 2 for _ in range(5)]
+    old.online.train()
+    old_loss = [eager_td_step(old, raw, index, torch.as_tensor(W), 0.9, 10.0, 0.05, 2, i + 1)
+                for i, index in enumerate(recorder.drawn)]
+    np.testing.assert_allclose(new_loss, old_loss, rtol=1e-5)
+    for net_new, net_old in ((new.online, old.online), (new.target, old.target)):
+        for p, q in zip(net_new.parameters(), net_old.parameters(), strict=True):
+            torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-6)
+
+
+def test_normalized_rows_are_cached_and_extended_exactly():
+    rng = np.random.default_rng(0)
+    buf, norm = ReplayBuffer(3, 1, capacity=700), Normalizer.identity(3).update(rng.random((9, 3)))
+    for n in (400, 200, 300):  # the third episode wraps the ring
+        buf.add(Transitions(rng.standard_normal((n, 3)), np.zeros((n, 1)), np.zeros(n),
+                            rng.standard_normal((n, 3)), np.zeros(n, bool)), -np.ones(1), np.ones(1))
+        view = buf.normalized(norm)
+        expected = (buf._arrays.obs - torch.as_tensor(norm.shift, dtype=torch.float32)) / \
+            torch.as_tensor(norm.std, dtype=torch.float32)
+        assert torch.equal(view.obs, expected)
+
+
+def test_recent_share_of_the_minibatch_comes_from_the_newest_rows():
+    buf = buffer(n=500)
+    index = buf.sample_torch(torch.Generator().manual_seed(0), (4, 40), 0.25, 30)
+    assert ((index[:, 30:] >= 470) & (index[:, 30:] < 500)).all()
+    assert (index[:, :30] < 470).any()  # the rest is uniform over the buffer
+
+
+def test_tau_one_is_a_hard_sync_every_m_steps():
+    ens = CriticEnsemble(2, 3, 2, 8, 0.0, 1e-2, seed=0)
+    start = copy.deepcopy(ens.target.state_dict())
+    args = (buffer(), problem(np.zeros((2, 3))), settings(16, tau=1.0, every=3))
+    ens.train(2, *args, np.random.default_rng(0))
+    assert all(torch.equal(v, ens.target.state_dict()[k]) for k, v in start.items())
+    ens.train(1, *args, np.random.default_rng(1))
+    for p, q in zip(ens.target.parameters(), ens.online.parameters(), strict=True):
+        assert torch.equal(p, q)

@@ -85,3 +85,83 @@ def test_step_is_lr_times_the_independent_ascent_direction_capped_at_b():
         np.testing.assert_allclose(stepped, expected, rtol=1e-8)
         assert metrics["step/capped"] == float(capped) and metrics["ascent/probability"] == pytest.approx(p)
         assert capped == (lr == 1e-2), np.mean(np.abs(delta))
+
+
+def build_with(tmp_path=None, **options):
+    config = tiny_config("abs", tmp_path)
+    config = config.replace(abs=dataclasses.replace(config.abs, **options))
+    spec = get_method("abs")
+    return spec.build(spec.validate(config), inspect_env(config.env), 0)
+
+
+def test_reset_grace_spares_a_fresh_critic_for_that_many_centers():
+    m = build_with(reset_grace=2)
+    resets = []
+    for _ in range(4):
+        m.r2 = np.array([0.3, -0.5, -0.2, 0.2, 0.4])  # critic 1 stays the worst
+        before = m.ensemble.online.W1.detach().clone()
+        m._reset()
+        after = m.ensemble.online.W1.detach()
+        resets.append([k for k in range(5) if not torch.equal(before[2 * k], after[2 * k])])
+    # 1 is fresh at the 2nd and 3rd center, so the worst of the others (2) goes; then 2 is fresh
+    assert resets == [[1], [2], [], [1]]
+
+
+def test_paper_reset_judges_the_same_worst_critic_every_time():
+    m = build_with()
+    for _ in range(3):
+        m.r2 = np.array([0.3, -0.5, -0.2, 0.2, 0.4])
+        before = m.ensemble.online.W1.detach().clone()
+        m._reset()
+        assert not torch.equal(before[2], m.ensemble.online.W1.detach()[2])
+
+
+def test_center_returns_are_the_discounted_returns_to_go_bootstrapped_only_if_truncated():
+    from bps.critics.targets import CenterReturns
+    from bps.envs.rollout import Episode, Transitions
+    from bps.policies import Normalizer
+    from bps.policies.torch_form import PolicyForm
+
+    rng = np.random.default_rng(0)
+    episodes = []
+    for T, terminated in ((4, True), (3, False)):
+        done = np.zeros(T, bool)
+        done[-1] = terminated
+        episodes.append(Episode(0.0, 0.0, T, 0.9 ** np.arange(T), Transitions(
+            rng.standard_normal((T, 2)), rng.uniform(-2, 2, (T, 1)), rng.random(T),
+            rng.standard_normal((T, 2)), done)))
+    form = PolicyForm(1, 2, Normalizer.identity(2), "tanh", torch.float64)
+    c = CenterReturns.from_episodes(episodes, np.array([-2.0]), np.array([2.0]), 0.9, 5.0, form)
+    r0, r1 = episodes[0].transitions.rewards, episodes[1].transitions.rewards
+    base = [sum(0.9 ** (s - t) * r0[s] for s in range(t, 4)) / 5 for t in range(4)]
+    base += [sum(0.9 ** (s - t) * r1[s] for s in range(t, 3)) / 5 for t in range(3)]
+    np.testing.assert_allclose(c.base.numpy(), base, rtol=1e-12)
+    np.testing.assert_allclose(c.discount.numpy(), [0, 0, 0, 0, 0.9 ** 3, 0.9 ** 2, 0.9])
+    np.testing.assert_allclose(c.boot_obs[4:].numpy(),
+                               np.repeat(episodes[1].transitions.next_observations[-1:], 3, 0))
+    np.testing.assert_allclose(c.actions[:4].numpy()[:, 0], episodes[0].transitions.actions[:, 0] / 2)
+
+
+@pytest.mark.parametrize("options", [
+    {"minibatch_indices": "torch", "center_return_fraction": 0.25, "recent_fraction": 0.25},
+    {"validation_states": 8, "reset_grace": 1, "tau": 1.0, "target_every": 5},
+])
+def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
+    from bps.run import Runner
+    from bps.run.records import read_metrics
+    from tests.run.tiny import strip_times
+
+    rows = []
+    for name in ("a", "b"):
+        config = tiny_config("abs", tmp_path / name, episodes=30)
+        Runner(config.replace(abs=dataclasses.replace(config.abs, **options))).run()
+        rows.append(strip_times(read_metrics(tmp_path / name)))
+    assert rows[0] == rows[1]
+    assert np.isfinite(rows[0][1]["critics/r2_aggregate"])
+
+
+def test_options_that_need_torch_sampling_are_refused_on_the_numpy_path():
+    from bps.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="minibatch_indices=torch"):
+        build_with(center_return_fraction=0.5)

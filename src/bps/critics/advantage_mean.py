@@ -15,53 +15,51 @@ from torch import Tensor
 
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.state_sample import StateSample
-from bps.policies.normalizer import Normalizer
+from bps.policies.torch_form import PolicyForm
 
 
-def policy_actions(thetas: Tensor, obs: Tensor, act_dim: int) -> Tensor:
-    """u = tanh(W ŝ) for `thetas` (`q x d`) on normalized states `obs` (`b x o`): `q x b x a`."""
-    W = thetas.reshape(thetas.shape[0], act_dim, obs.shape[-1])
-    return torch.tanh(torch.einsum("bo,qao->qba", obs, W))
-
-
-def advantages(ensemble: CriticEnsemble, thetas: Tensor, q_center: Tensor, obs: Tensor,
-               weights: Tensor) -> Tensor:
+def advantages(ensemble: CriticEnsemble, policy: PolicyForm, thetas: Tensor, q_center: Tensor,
+               obs: Tensor, weights: Tensor) -> Tensor:
     """Σ_j ω_j [Q̄_k(s_j, π_x(s_j)) − Q̄_k(s_j, π_θ(s_j))] per critic and policy: `K x q`,
     given `q_center` = Q̄_k(s_j, π_θ(s_j)) (`K x b`)."""
-    q_x = ensemble.q_mean(obs, policy_actions(thetas, obs, ensemble.act_dim))  # K x q x b
+    q_x = ensemble.q_mean(obs, policy.actions_each(thetas, obs))  # K x q x b
     return ((q_x - q_center.unsqueeze(1)) * weights).sum(-1)
 
 
 class AdvantageMean:
     """m_θ for the center θ (`d`) with measured return Ĵ(θ), its state sample, and critic
-    weights `w` (`K`). Evaluates policies in chunks of `chunk` to bound memory."""
+    weights `w` (`K`); `policy` is the policies' form (squash, normalizer). Evaluates policies
+    in chunks of `chunk` to bound memory."""
 
     learns_constant = False
 
     def __init__(self, ensemble: CriticEnsemble, weights: np.ndarray, center: np.ndarray,
-                 center_return: float, sample: StateSample, normalizer: Normalizer,
+                 center_return: float, sample: StateSample, policy: PolicyForm,
                  chunk: int = 16) -> None:
-        self.ensemble, self.center_return, self.chunk = ensemble, center_return, chunk
+        self.ensemble, self.policy = ensemble, policy
+        self.center_return, self.chunk = center_return, chunk
         dtype = ensemble.dtype
         self.w = torch.as_tensor(weights, dtype=dtype)
         self.center = torch.as_tensor(center, dtype=dtype)
-        self.obs = torch.as_tensor(normalizer(sample.states), dtype=dtype)
+        self.obs = policy.normalize(sample.states)
         self.omega = torch.as_tensor(sample.weights, dtype=dtype)
         with torch.no_grad():
-            self.q_center = ensemble.q_mean(self.obs, policy_actions(self.center[None], self.obs,
-                                                                     ensemble.act_dim)[0])
+            self.q_center = ensemble.q_mean(self.obs,
+                                            policy.actions_each(self.center[None], self.obs)[0])
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         out = []
         with torch.no_grad():
             for i in range(0, len(X), self.chunk):
                 thetas = torch.as_tensor(X[i : i + self.chunk], dtype=self.ensemble.dtype)
-                adv = advantages(self.ensemble, thetas, self.q_center, self.obs, self.omega)
+                adv = advantages(self.ensemble, self.policy, thetas, self.q_center, self.obs,
+                                 self.omega)
                 out.append((self.w @ adv).double().numpy())
         return self.center_return + np.concatenate(out) if out else np.zeros(0)
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
         theta = torch.as_tensor(x, dtype=self.ensemble.dtype).requires_grad_(True)
-        adv = advantages(self.ensemble, theta[None], self.q_center, self.obs, self.omega)
+        adv = advantages(self.ensemble, self.policy, theta[None], self.q_center, self.obs,
+                         self.omega)
         (grad,) = torch.autograd.grad(self.w @ adv[:, 0], theta)
         return grad.double().numpy()

@@ -2,6 +2,8 @@
 
 TD target (ALGORITHM §6): y = r/scale + γ (1 − terminated) min_{twin} Q_targ(s', π_θ(s')),
 with π_θ the current center; Adam, Polyak averaging of the targets every `target_every` steps.
+Options (ABSConfig) change the twin rule, the target schedule (τ = 1: hard syncs), how the
+minibatch is drawn, and mix in Monte-Carlo targets from the center's own rollouts.
 Each critic k draws its own minibatch (its twin heads share it), so the members are trained
 independently, in one batched computation.
 """
@@ -15,9 +17,11 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from bps.config import TwinTarget
+from bps.config import ABSConfig, TwinTarget
 from bps.critics.networks import EnsembleMLP
 from bps.critics.replay import ReplayBuffer
+from bps.critics.targets import CenterReturns, TDBatch, TDProblem
+from bps.policies.torch_form import PolicyForm
 
 
 class CriticEnsemble:
@@ -25,6 +29,7 @@ class CriticEnsemble:
                  lr: float, seed: int, dtype: torch.dtype = torch.float32) -> None:
         self.critics, self.obs_dim, self.act_dim, self.lr = critics, obs_dim, act_dim, lr
         self.generator = torch.Generator().manual_seed(seed)
+        self.sampler = torch.Generator().manual_seed(seed + 1)  # minibatch indices (torch path)
         self.online = EnsembleMLP(2 * critics, obs_dim + act_dim, hidden, dropout, self.generator,
                                   dtype)
         self.target = copy.deepcopy(self.online).eval()
@@ -36,15 +41,18 @@ class CriticEnsemble:
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
         state["generator"] = self.generator.get_state()
+        state["sampler"] = self.sampler.get_state()
         state["optimizer"] = self.optimizer.state_dict()
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        generator = torch.Generator()
+        generator, sampler = torch.Generator(), torch.Generator()
         generator.set_state(state["generator"])
+        if "sampler" in state:  # checkpoints from before the torch sampling path lack it
+            sampler.set_state(state["sampler"])
         optimizer_state = state["optimizer"]
         self.__dict__.update(state)
-        self.generator = generator
+        self.generator, self.sampler = generator, sampler
         self.optimizer = torch.optim.Adam(self.online.parameters(), lr=self.lr, fused=True)
         self.optimizer.load_state_dict(optimizer_state)
 
@@ -63,55 +71,76 @@ class CriticEnsemble:
         return q.mean(1)
 
     # --- training --------------------------------------------------------------------------------
-    def train(self, steps: int, buffer: ReplayBuffer, center_W: np.ndarray, shift: np.ndarray,
-              scale: np.ndarray, reward_scale: float, gamma: float, batch_size: int, tau: float,
-              target_every: int, rng: np.random.Generator, twin: TwinTarget = "min") -> float:
-        """`steps` TD steps on minibatches from `buffer`; returns the mean TD loss per critic.
+    def train(self, steps: int, buffer: ReplayBuffer, problem: TDProblem, settings: ABSConfig,
+              rng: np.random.Generator, center_returns: CenterReturns | None = None) -> float:
+        """`steps` TD steps on minibatches from `buffer`; returns the mean TD loss per network.
 
-        `center_W` (`a x o`) is the center policy (u = tanh(W ŝ)); `shift`/`scale` normalize s.
-        `twin` combines the twin target networks at (s', π_θ(s')): their minimum (the paper)
-        or their mean.
+        `problem` says whose Q is estimated (the center θ, its policy form and the MDP's γ and
+        reward scale); `settings` how (batch, targets, twin rule, sampling; ABSConfig's fields).
+        With `settings.center_return_fraction` > 0, that share of each minibatch comes from
+        `center_returns` (the center's own rollouts) with Monte-Carlo targets.
         """
         if steps <= 0 or buffer.size == 0:
             return float("nan")
         self.online.train()
-        W = torch.as_tensor(center_W, dtype=self.dtype)
-        mu, sd = torch.as_tensor(shift, dtype=self.dtype), torch.as_tensor(scale, dtype=self.dtype)
-        K, total = self.critics, 0.0
+        K, B, total = self.critics, settings.batch_size, 0.0
+        theta = torch.as_tensor(problem.theta, dtype=self.dtype)
+        m = 0
+        if center_returns is not None and settings.center_return_fraction > 0:
+            m = int(round(settings.center_return_fraction * B))
         for _ in range(steps):
-            b = buffer.sample(rng, (K, batch_size))
-            obs = (torch.as_tensor(b.obs, dtype=self.dtype) - mu) / sd
-            next_obs = (torch.as_tensor(b.next_obs, dtype=self.dtype) - mu) / sd
-            y = self.td_targets(next_obs, torch.as_tensor(b.rewards, dtype=self.dtype),
-                                torch.as_tensor(b.terminated, dtype=self.dtype), W, reward_scale,
-                                gamma, twin)
-            x = torch.cat([obs, torch.as_tensor(b.actions, dtype=self.dtype)], -1)
-            q = self.online(x.repeat_interleave(2, 0), self.generator).reshape(K, 2, batch_size)
-            loss = ((q - y.unsqueeze(1)) ** 2).mean(-1).sum()  # a sum: members stay independent
-            self.optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            self.optimizer.step()
-            self.steps += 1
-            if self.steps % target_every == 0:
-                self._polyak(tau)
-            total += float(loss.detach())
+            if settings.minibatch_indices == "numpy":
+                index = buffer.sample(rng, (K, B))
+            else:
+                index = buffer.sample_torch(self.sampler, (K, B - m), settings.recent_fraction,
+                                            settings.recent_transitions)
+            b = buffer.gather(index, problem.policy.normalizer, self.dtype)
+            step = TDBatch(b.obs, b.actions, b.rewards / problem.reward_scale,
+                           problem.gamma * (1.0 - b.terminated), b.next_obs)
+            if m > 0:
+                assert center_returns is not None
+                step = TDBatch(*[torch.cat(pair, 1) for pair in zip(
+                    step, center_returns.sample(self.sampler, (K, m)), strict=True)])
+            total += self.td_step(step, theta, problem.policy, settings)
         self.online.eval()
         return total / steps / (2 * K)
 
-    def td_targets(self, next_obs: Tensor, rewards: Tensor, terminated: Tensor, center_W: Tensor,
-                   reward_scale: float, gamma: float, twin: TwinTarget = "min") -> Tensor:
-        """y = r/scale + γ (1 − terminated) · twin(Q_targ(s', π_θ(s'))) per critic: `K x b`,
-        from normalized `next_obs` (`K x b x o`)."""
+    def td_step(self, batch: TDBatch, theta: Tensor, policy: PolicyForm,
+                settings: ABSConfig) -> float:
+        """One Adam step on Σ_k mean_b (Q_k(s, a) − y)², y = base + discount · twin(Q_targ(s′,
+        π_θ(s′))), for the `K x b` minibatch `batch`; then the target schedule. Returns the loss."""
+        K, B = self.critics, batch.obs.shape[1]
+        y = self.td_targets(batch, theta, policy, settings.twin_target)
+        x = torch.cat([batch.obs, batch.actions], -1)
+        q = self.online(x.repeat_interleave(2, 0), self.generator).reshape(K, 2, B)
+        loss = ((q - y.unsqueeze(1)) ** 2).mean(-1).sum()  # a sum: members stay independent
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        self.steps += 1
+        if self.steps % settings.target_every == 0:
+            self._polyak(settings.tau)
+        return float(loss.detach())
+
+    def td_targets(self, batch: TDBatch, theta: Tensor, policy: PolicyForm,
+                   twin: TwinTarget = "min") -> Tensor:
+        """y = base + discount · twin(Q_targ(s′, π_θ(s′))) per critic: `K x b`, from the
+        normalized bootstrap states `batch.next_obs` (`K x b x o`). One-step TD has base r/scale
+        and discount γ(1 − terminated); `twin` is the minimum (the paper) or the mean."""
         with torch.no_grad():
-            x_next = torch.cat([next_obs, torch.tanh(next_obs @ center_W.T)], -1)
+            x_next = torch.cat([batch.next_obs, policy.actions(theta, batch.next_obs)], -1)
             q = self.target(x_next.repeat_interleave(2, 0)).reshape(self.critics, 2, -1)
             q_next = q.min(1).values if twin == "min" else q.mean(1)
-            return rewards / reward_scale + gamma * (1.0 - terminated) * q_next
+            return batch.base + batch.discount * q_next
 
     def _polyak(self, tau: float) -> None:
+        """θ_targ ← θ_targ + τ (θ − θ_targ); τ = 1 is a hard copy (a fitted-Q round ends)."""
         with torch.no_grad():
             for p_t, p in zip(self.target.parameters(), self.online.parameters(), strict=True):
-                p_t.lerp_(p, tau)
+                if tau == 1.0:
+                    p_t.copy_(p)
+                else:
+                    p_t.lerp_(p, tau)
 
     # --- resets ----------------------------------------------------------------------------------
     def reset_optimizer(self) -> None:

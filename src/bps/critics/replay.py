@@ -1,48 +1,122 @@
-"""A replay buffer of every transition collected so far (ALGORITHM §6), grown on demand."""
+"""A replay buffer of every transition collected so far (ALGORITHM §6), grown on demand.
+
+The transitions live in float32 torch tensors, so a TD step gathers its minibatch without a
+NumPy round trip; their normalized observations are cached per normalizer (it is frozen
+between iterations) and extended as episodes arrive.
+"""
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+import torch
+from torch import Tensor
 
 from bps.envs.rollout import Transitions
+from bps.policies.normalizer import Normalizer
 
 
 class Batch(NamedTuple):
-    """Raw observations and actions in the policy's tanh space (−1, 1); shapes `... x b x ·`."""
+    """Observations and actions in the policy's squashed space (−1, 1); shapes `... x b x ·`."""
 
-    obs: np.ndarray
-    actions: np.ndarray
-    rewards: np.ndarray
-    next_obs: np.ndarray
-    terminated: np.ndarray
+    obs: Tensor
+    actions: Tensor
+    rewards: Tensor
+    next_obs: Tensor
+    terminated: Tensor
+
+
+class Normalized(NamedTuple):
+    """ŝ and ŝ′ of every stored row under one normalizer (float32: (s − μ)/σ)."""
+
+    obs: Tensor
+    next_obs: Tensor
+
+
+def _normalize(states: Tensor, normalizer: Normalizer) -> Tensor:
+    shift = torch.as_tensor(normalizer.shift, dtype=states.dtype)
+    scale = torch.as_tensor(normalizer.std, dtype=states.dtype)
+    return (states - shift) / scale
 
 
 class ReplayBuffer:
     def __init__(self, obs_dim: int, act_dim: int, capacity: int = 1_000_000) -> None:
         self.capacity, self.size, self.next = capacity, 0, 0
-        self._arrays = Batch(np.zeros((0, obs_dim), np.float32), np.zeros((0, act_dim), np.float32),
-                             np.zeros(0, np.float32), np.zeros((0, obs_dim), np.float32),
-                             np.zeros(0, np.float32))
+        self.added = 0  # rows ever added (the cache's clock)
+        f32 = torch.float32
+        self._arrays = Batch(torch.zeros(0, obs_dim, dtype=f32), torch.zeros(0, act_dim, dtype=f32),
+                             torch.zeros(0, dtype=f32), torch.zeros(0, obs_dim, dtype=f32),
+                             torch.zeros(0, dtype=f32))
+        self._cache: tuple[Normalizer, int, Normalized] | None = None
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Checkpoints written before the buffer moved to torch hold NumPy arrays."""
+        arrays = state["_arrays"]
+        state["_arrays"] = Batch(*[torch.as_tensor(a) for a in arrays])
+        state.setdefault("added", state["size"])
+        state["_cache"] = None
+        self.__dict__.update(state)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_cache": None}
 
     def add(self, t: Transitions, action_low: np.ndarray, action_high: np.ndarray) -> None:
-        """Store an episode's transitions (actions mapped back to tanh space)."""
+        """Store an episode's transitions (actions mapped back to the squashed space)."""
         u = 2.0 * (t.actions - action_low) / (action_high - action_low) - 1.0
-        rows = Batch(t.observations, u, t.rewards, t.next_observations, t.terminated)
+        rows = [np.asarray(v, np.float32)
+                for v in (t.observations, u, t.rewards, t.next_observations, t.terminated)]
         n = len(t.rewards)
         needed = min(self.capacity, self.size + n)
         if needed > len(self._arrays.rewards):
             new = min(self.capacity, max(needed, 2 * len(self._arrays.rewards), 1024))
-            self._arrays = Batch(*[np.concatenate([a, np.zeros((new - len(a),) + a.shape[1:], a.dtype)])
+            self._arrays = Batch(*[torch.cat([a, a.new_zeros((new - len(a),) + a.shape[1:])])
                                    for a in self._arrays])
-        index = (self.next + np.arange(n)) % self.capacity
+            self._cache = None
+        index = torch.from_numpy((self.next + np.arange(n)) % self.capacity)
         for store, value in zip(self._arrays, rows, strict=True):
-            store[index] = value
+            store[index] = torch.from_numpy(value)
         self.next = int((self.next + n) % self.capacity)
         self.size = min(self.size + n, self.capacity)
+        self.added += n
 
-    def sample(self, rng: np.random.Generator, shape: tuple[int, ...]) -> Batch:
-        """Uniform sample with replacement of `shape` transitions (e.g. `k x b`)."""
-        index = rng.integers(0, self.size, size=shape)
-        return Batch(*[a[index] for a in self._arrays])
+    def normalized(self, normalizer: Normalizer, dtype: torch.dtype = torch.float32) -> Normalized:
+        """ŝ, ŝ′ of all rows in `dtype`; recomputes only the rows added since the last call."""
+        cached = self._cache
+        length = len(self._arrays.rewards)
+        if (cached is None or cached[0] is not normalizer or len(cached[2].obs) != length
+                or cached[2].obs.dtype != dtype or self.added - cached[1] > self.capacity):
+            view = Normalized(_normalize(self._arrays.obs.to(dtype), normalizer),
+                              _normalize(self._arrays.next_obs.to(dtype), normalizer))
+        else:
+            view, fresh = cached[2], self.added - cached[1]
+            if fresh:
+                rows = torch.arange(self.next - fresh, self.next) % self.capacity
+                view.obs[rows] = _normalize(self._arrays.obs[rows].to(dtype), normalizer)
+                view.next_obs[rows] = _normalize(self._arrays.next_obs[rows].to(dtype), normalizer)
+        self._cache = (normalizer, self.added, view)
+        return view
+
+    def gather(self, index: Tensor, normalizer: Normalizer,
+               dtype: torch.dtype = torch.float32) -> Batch:
+        """The rows `index` (any shape, e.g. `k x b`) in `dtype`, observations normalized."""
+        view = self.normalized(normalizer, dtype)
+        a = self._arrays
+        return Batch(view.obs[index], a.actions[index].to(dtype), a.rewards[index].to(dtype),
+                     view.next_obs[index], a.terminated[index].to(dtype))
+
+    def sample(self, rng: np.random.Generator, shape: tuple[int, ...]) -> Tensor:
+        """Uniform indices with replacement of `shape` rows, drawn by NumPy's `rng`."""
+        return torch.from_numpy(rng.integers(0, self.size, size=shape))
+
+    def sample_torch(self, generator: torch.Generator, shape: tuple[int, ...],
+                     recent_fraction: float = 0.0, recent: int = 0) -> Tensor:
+        """Indices of `shape` (`k x b`) rows drawn in torch: uniform over the buffer, except that
+        the last `round(recent_fraction · b)` of each row come uniformly from the `recent`
+        newest transitions (those of the current center and its neighbours)."""
+        index = torch.randint(0, self.size, shape, generator=generator)
+        m = int(round(recent_fraction * shape[-1]))
+        if m > 0 and recent > 0:
+            back = torch.randint(1, min(recent, self.size) + 1, (*shape[:-1], m), generator=generator)
+            index[..., shape[-1] - m:] = (self.next - back) % self.capacity
+        return index

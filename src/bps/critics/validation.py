@@ -8,7 +8,7 @@ import torch
 from bps.config import Aggregation
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.state_sample import StateSample
-from bps.policies.normalizer import Normalizer
+from bps.policies.torch_form import PolicyForm
 
 
 def r_squared(y: np.ndarray, predictions: np.ndarray) -> np.ndarray:
@@ -19,19 +19,17 @@ def r_squared(y: np.ndarray, predictions: np.ndarray) -> np.ndarray:
 
 
 def predict_returns(ensemble: CriticEnsemble, thetas: np.ndarray, samples: list[StateSample],
-                    center: np.ndarray, center_return: float, normalizer: Normalizer) -> np.ndarray:
+                    center: np.ndarray, center_return: float, policy: PolicyForm) -> np.ndarray:
     """Each critic's prediction of J(x_i) on x_i's **own** visited states (performance-
     difference lemma with Q ≈ Q^{π_θ}): Ĵ(θ) + Σ_j ω_ij [Q̄_k(s, π_{x_i}(s)) − Q̄_k(s, π_θ(s))].
     Returns `K x n`."""
     dtype = ensemble.dtype
-    obs = torch.as_tensor(normalizer(np.concatenate([s.states for s in samples])), dtype=dtype)
+    obs = policy.normalize(np.concatenate([s.states for s in samples]))
     omega = torch.as_tensor(np.concatenate([s.weights for s in samples]), dtype=dtype)
     owner = torch.as_tensor(np.repeat(np.arange(len(samples)), [len(s.weights) for s in samples]))
-    W = torch.as_tensor(thetas, dtype=dtype).reshape(len(thetas), ensemble.act_dim, -1)
-    W_center = torch.as_tensor(center, dtype=dtype).reshape(ensemble.act_dim, -1)
     with torch.no_grad():
-        u_own = torch.tanh(torch.einsum("bo,bao->ba", obs, W[owner]))
-        u_center = torch.tanh(obs @ W_center.T)
+        u_own = policy.actions_own(torch.as_tensor(thetas, dtype=dtype)[owner], obs)
+        u_center = policy.actions(torch.as_tensor(center, dtype=dtype), obs)
         diff = (ensemble.q_mean(obs, u_own) - ensemble.q_mean(obs, u_center)) * omega  # K x b
         adv = torch.zeros(ensemble.critics, len(samples), dtype=dtype).index_add_(1, owner, diff)
     return center_return + adv.double().numpy()

@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 import torch
@@ -21,6 +22,7 @@ from bps.critics.advantage_mean import AdvantageMean
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.replay import ReplayBuffer
 from bps.critics.state_sample import StateSample
+from bps.critics.targets import CenterReturns, TDProblem
 from bps.critics.validation import aggregation_weights, predict_returns, r_squared
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
@@ -29,6 +31,7 @@ from bps.gp.model import GradientGP
 from bps.methods.base import Metrics, Request, mean_objective
 from bps.methods.local_bo import LocalBO
 from bps.policies.linear import LinearPolicy
+from bps.policies.torch_form import PolicyForm
 
 
 @contextmanager
@@ -41,6 +44,10 @@ def torch_threads(threads: int) -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(previous)
+
+
+NEVER_RESET = 1 << 40
+"""The age of a critic that was never re-initialized (larger than any grace)."""
 
 
 class ABS(LocalBO):
@@ -57,12 +64,23 @@ class ABS(LocalBO):
                                        a.critic_lr, critic_seed)
         self.buffer = ReplayBuffer(spec.obs_dim, spec.act_dim, a.replay_capacity)
         self.samples: list[StateSample] = []  # aligned with self.X: each point's own states
+        self.validation_samples: list[StateSample] = []  # the same, for R² (validation_states)
+        self.center_returns: CenterReturns | None = None
+        self.reset_age = np.full(a.critics, NEVER_RESET)  # centers since each was re-initialized
         self.center_sample: StateSample | None = None
         self.center_return = 0.0
         self.r2 = np.zeros(a.critics)
         self.weights = aggregation_weights(self.r2, self.aggregation)
         self.mean: AdvantageMean | None = None
         self.iteration_mean: AdvantageMean | None = None  # m_θ of the last finished iteration
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Checkpoints from before the critic options lack their state: give it its start."""
+        critics = state["config"].abs.critics
+        state.setdefault("validation_samples", [])
+        state.setdefault("center_returns", None)
+        state.setdefault("reset_age", np.full(critics, NEVER_RESET))
+        self.__dict__.update(state)
 
     def ask(self) -> Request:
         with torch_threads(self.config.abs.threads):
@@ -102,9 +120,18 @@ class ABS(LocalBO):
                 assert e.transitions is not None
                 self.buffer.add(e.transitions, self.spec.action_low, self.spec.action_high)
             self.samples.append(StateSample.from_episodes(group, a.max_states, self.rng))
+            if a.validation_states > 0:
+                self.validation_samples.append(
+                    StateSample.from_episodes(group, a.validation_states, self.rng))
         del self.samples[: -self.config.bo.window]
+        del self.validation_samples[: -self.config.bo.window]
         if role == "center":
             self.center_sample, self.center_return = self.samples[-1], mean_objective(episodes[0])
+            if a.center_return_fraction > 0:
+                env = self.config.env
+                self.center_returns = CenterReturns.from_episodes(
+                    episodes[0], self.spec.action_low, self.spec.action_high, env.gamma,
+                    env.reward_scale, self.policy_form())
             if self.iteration > 0:
                 self._reset()
             steps = a.td_steps_first if self.iteration == 0 else a.td_steps_center
@@ -115,21 +142,31 @@ class ABS(LocalBO):
         self._train(steps)
         self._validate()
 
+    def policy_form(self) -> PolicyForm:
+        """The policies' squashed action as the critics see it, under the current normalizer."""
+        return PolicyForm(self.spec.act_dim, self.spec.obs_dim, self.normalizer,
+                          self.config.policy.squash, self.ensemble.dtype)
+
     def _reset(self) -> None:
-        """Primacy bias (§6): fresh Adam states for all; re-initialize the worst if R² < 0."""
+        """Primacy bias (§6): fresh Adam states for all; re-initialize the worst if R² < 0.
+        With reset_grace = g, a critic re-initialized in the last g centers is not judged."""
         self.ensemble.reset_optimizer()
-        worst = int(np.argmin(self.r2))
+        self.reset_age = np.minimum(self.reset_age + 1, NEVER_RESET)
+        judged = self.reset_age > self.config.abs.reset_grace
+        if not judged.any():
+            return
+        worst = int(np.argmin(np.where(judged, self.r2, np.inf)))
         if self.reset_worst and self.r2[worst] < 0:
             self.ensemble.reinitialize(worst)
+            self.reset_age[worst] = 0
             self.metrics["critics/reinitialized"] = self.metrics.get("critics/reinitialized", 0) + 1
 
     def _train(self, steps: int) -> None:
-        a, env = self.config.abs, self.config.env
+        env = self.config.env
         start = time.perf_counter()
-        loss = self.ensemble.train(
-            steps, self.buffer, self.theta.reshape(self.spec.act_dim, self.spec.obs_dim),
-            self.normalizer.shift, self.normalizer.std, env.reward_scale, env.gamma,
-            a.batch_size, a.tau, a.target_every, self.rng, a.twin_target)
+        problem = TDProblem(self.theta, self.policy_form(), env.gamma, env.reward_scale)
+        loss = self.ensemble.train(steps, self.buffer, problem, self.config.abs, self.rng,
+                                   self.center_returns)
         self.metrics["critics/loss"] = loss
         self.metrics["critics/td_steps"] = self.metrics.get("critics/td_steps", 0) + steps
         self._add_time("time/critic_training", start)
@@ -140,13 +177,15 @@ class ABS(LocalBO):
         start = time.perf_counter()
         window = self.config.bo.window
         X, y = np.stack(self.X[-window:]), np.array(self.y[-window:])
-        predictions = predict_returns(self.ensemble, X, self.samples[-window:], self.theta,
-                                      self.center_return, self.normalizer)
+        samples = self.validation_samples if self.config.abs.validation_states > 0 else self.samples
+        policy = self.policy_form()
+        predictions = predict_returns(self.ensemble, X, samples[-window:], self.theta,
+                                      self.center_return, policy)
         self.r2 = r_squared(y, predictions)
         self.weights = aggregation_weights(self.r2, self.aggregation)
         assert self.center_sample is not None
         self.mean = AdvantageMean(self.ensemble, self.weights, self.theta, self.center_return,
-                                  self.center_sample, self.normalizer)
+                                  self.center_sample, policy)
         for k, (r2, w) in enumerate(zip(self.r2, self.weights, strict=True)):
             self.metrics[f"critics/r2_{k}"] = float(r2)
             self.metrics[f"critics/weight_{k}"] = float(w)
