@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -32,9 +33,11 @@ import torch
 
 from bps.critics.advantage_mean import AdvantageMean
 from bps.critics.state_sample import StateSample
+from bps.critics.targets import TDProblem
 from bps.critics.validation import predict_returns, r_squared
 from bps.envs.evaluator import EvalJob, Evaluator
 from bps.policies.linear import LinearPolicy
+from bps.policies.torch_form import PolicyForm
 from bps.run.checkpoint import load_checkpoint
 
 
@@ -60,12 +63,11 @@ def q_vs_monte_carlo(ensemble, normalizer, theta, episodes, gamma, scale, act_di
             "G_range": [round(float(G.min()), 4), round(float(G.max()), 4)]}
 
 
-def window_report(method, ensemble, center, center_return, normalizer, fresh):
+def window_report(method, ensemble, center, center_return, form, fresh):
     """`ensemble`'s predictions of the window's returns (each policy on its own states)."""
     window = method.config.bo.window
     X, y = np.stack(method.X[-window:]), np.array(method.y[-window:])
-    pred = predict_returns(ensemble, X, method.samples[-window:], center, center_return,
-                           normalizer)
+    pred = predict_returns(ensemble, X, method.samples[-window:], center, center_return, form)
     out = {"r2_pred_vs_y": np.round(r_squared(y, pred), 3).tolist(),
            "r2_const_vs_y": round(float(r_squared(y, np.full((1, len(y)), center_return))[0]), 3),
            "y_std": round(float(y.std()), 4), "y_mean": round(float(y.mean()), 4),
@@ -108,6 +110,7 @@ def main() -> None:
     # last end-of-iteration update, which the checkpoint does not keep; the current one differs
     # by one iteration's states (a small shift for the diagnosis).
     normalizer = m.normalizer
+    form = PolicyForm(spec.act_dim, spec.obs_dim, normalizer, m.config.policy.squash)
     print(f"iteration {m.iteration}, window {len(m.X[-window:])}, center at window index {ic}, "
           f"buffer {m.buffer.size}, TD steps so far {m.ensemble.steps}")
 
@@ -153,14 +156,14 @@ def main() -> None:
         if extra:
             ens.reset_optimizer()
             start = time.perf_counter()
-            ens.train(extra, m.buffer, center.reshape(spec.act_dim, spec.obs_dim), normalizer.shift,
-                      normalizer.std, env.reward_scale, env.gamma, a.batch_size, tau, every,
-                      np.random.default_rng(0), twin)
+            settings = dataclasses.replace(a, tau=tau, target_every=every, twin_target=twin)
+            ens.train(extra, m.buffer, TDProblem(center, form, env.gamma, env.reward_scale),
+                      settings, np.random.default_rng(0))
             print(f"{name}: {time.perf_counter() - start:.1f} s of training")
         results[name] = {
             "q_vs_mc": q_vs_monte_carlo(ens, normalizer, center, center_eps, env.gamma,
                                         env.reward_scale, spec.act_dim),
-            "window": window_report(m, ens, center, center_return, normalizer, fresh)}
+            "window": window_report(m, ens, center, center_return, form, fresh)}
         if fd_grad is not None:
             sample = StateSample.from_episodes(center_eps, a.max_states, np.random.default_rng(1))
             cr = float(np.mean([e.objective for e in center_eps]))
@@ -168,7 +171,7 @@ def main() -> None:
             for k in range(ens.critics):
                 w = np.zeros(ens.critics)
                 w[k] = 1.0
-                g = AdvantageMean(ens, w, center, cr, sample, normalizer).gradient(center)
+                g = AdvantageMean(ens, w, center, cr, sample, form).gradient(center)
                 per_critic.append(g)
             G = np.stack(per_critic)
             cos = G @ fd_grad / (np.linalg.norm(G, axis=1) * np.linalg.norm(fd_grad))
