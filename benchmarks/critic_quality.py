@@ -17,6 +17,7 @@ The fresh rollouts are played once per checkpoint and shared by all candidates.
 
     python benchmarks/critic_quality.py CKPT.pkl ... --seeds 0 1 --out results/critic-quality.json \\
         --plot results/critic-frontier.png
+    python benchmarks/critic_quality.py --from-json A.json B.json --plot results/critic-frontier.png
 """
 
 from __future__ import annotations
@@ -133,7 +134,9 @@ def measure(m: Any, settings: ABSConfig, seed: int, center: np.ndarray, center_r
 
 def main() -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("checkpoints", type=Path, nargs="+")
+    p.add_argument("checkpoints", type=Path, nargs="*")
+    p.add_argument("--from-json", type=Path, nargs="*", default=[],
+                   help="summarize and plot rows saved by earlier runs instead of measuring")
     p.add_argument("--candidates", nargs="*", default=list(CANDIDATES))
     p.add_argument("--seeds", type=int, nargs="*", default=[0])
     p.add_argument("--queries", type=int, default=12)
@@ -145,7 +148,7 @@ def main() -> None:
     p.add_argument("--plot", type=Path, default=None)
     args = p.parse_args()
     torch.set_num_threads(1)
-    rows: list[dict[str, Any]] = []
+    rows: list[dict[str, Any]] = [r for f in args.from_json for r in json.loads(f.read_text())]
     for path in args.checkpoints:
         m = load(path)
         window = m.config.bo.window
@@ -188,8 +191,9 @@ def main() -> None:
                       f"critics {r['r2_critics']} test {r['test_r2']:7.3f} "
                       f"cos {r.get('grad_cos', float('nan')):6.3f} "
                       f"{r['critic_s_per_iteration']:.2f} s (train {r['train_s']:.2f})", flush=True)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(rows, indent=1))
+    if args.checkpoints:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(rows, indent=1))
     summary(rows)
     if args.plot is not None:
         plot(rows, args.plot)

@@ -165,3 +165,12 @@ def test_options_that_need_torch_sampling_are_refused_on_the_numpy_path():
 
     with pytest.raises(ConfigError, match="minibatch_indices=torch"):
         build_with(center_return_fraction=0.5)
+
+
+def test_critic_v2_variant_changes_only_its_critic_options():
+    from bps.configure import make_config
+
+    base, variant = make_config("abs", "swimmer"), make_config("abs-critic-v2", "swimmer")
+    changed = {f.name for f in dataclasses.fields(base.abs)
+               if getattr(base.abs, f.name) != getattr(variant.abs, f.name)}
+    assert changed == {"twin_target", "tau", "target_every", "critic_lr", "validation_states"}

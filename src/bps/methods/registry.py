@@ -169,6 +169,10 @@ _SPECS = [
                  {"reset_worst": False}, ablation_of="abs"),
     _abs_variant("abs-average-reset", "Fig. 4 ablation: uniform average with reset",
                  {"aggregation": "mean"}, ablation_of="abs"),
+    _abs_variant("abs-critic-v2", "ABS, CPU budget, twin-mean targets (τ 0.05 every step), Adam "
+                 "1e-3, R² on 64 states per policy (BENCHMARKS.md, critic quality)",
+                 {"twin_target": "mean", "tau": 0.05, "target_every": 1, "critic_lr": 1e-3,
+                  "validation_states": 64}),
 ]
 
 METHODS: dict[str, MethodSpec] = {spec.name: spec for spec in _SPECS}
