@@ -86,7 +86,8 @@ class CriticEnsemble:
         K, B, total = self.critics, settings.batch_size, 0.0
         theta = torch.as_tensor(problem.theta, dtype=self.dtype)
         m = 0
-        if center_returns is not None and settings.center_return_fraction > 0:
+        if (center_returns is not None and settings.center_return_fraction > 0
+                and settings.minibatch_indices == "torch"):  # the numpy path keeps old numbers
             m = int(round(settings.center_return_fraction * B))
         for _ in range(steps):
             if settings.minibatch_indices == "numpy":
