@@ -231,3 +231,29 @@ def test_tau_one_is_a_hard_sync_every_m_steps():
     ens.train(1, *args, np.random.default_rng(1))
     for p, q in zip(ens.target.parameters(), ens.online.parameters(), strict=True):
         assert torch.equal(p, q)
+
+
+def test_center_returns_alone_fit_the_monte_carlo_returns_of_a_terminated_episode():
+    """With every minibatch row from the center's own rollout, Q converges to its discounted
+    return-to-go (no bootstrap after termination), an independent computation here."""
+    from bps.critics.targets import CenterReturns
+    from bps.envs.rollout import Episode
+
+    rng = np.random.default_rng(0)
+    T = 6
+    done = np.zeros(T, bool)
+    done[-1] = True
+    t = Transitions(rng.standard_normal((T, 3)), rng.uniform(-0.9, 0.9, (T, 2)),
+                    rng.uniform(0, 0.2, T), rng.standard_normal((T, 3)), done)
+    form = PolicyForm(2, 3, Normalizer.identity(3))
+    returns = CenterReturns.from_episodes([Episode(0.0, 0.0, T, 0.9 ** np.arange(T), t)],
+                                          -np.ones(2), np.ones(2), 0.9, 1.0, form)
+    ens = CriticEnsemble(1, 3, 2, 32, 0.0, 1e-2, seed=0)
+    ens.train(600, buffer(), problem(np.zeros((2, 3)), gamma=0.9, scale=1.0),
+              settings(32, minibatch_indices="torch", center_return_fraction=1.0), rng, returns)
+    G = [sum(0.9 ** (s - i) * t.rewards[s] for s in range(i, T)) for i in range(T)]
+    x = torch.cat([torch.as_tensor(t.observations, dtype=torch.float32),
+                   torch.as_tensor(t.actions, dtype=torch.float32)], -1)
+    with torch.no_grad():
+        q = ens.online(x.expand(2, -1, -1)).numpy()
+    np.testing.assert_allclose(q, np.stack([G, G]), atol=0.02)
