@@ -163,7 +163,7 @@ def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
 def test_options_that_need_torch_sampling_are_refused_on_the_numpy_path():
     from bps.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="minibatch_indices=torch"):
+    with pytest.raises(ConfigError, match="minibatch-indices torch"):
         build_with(center_return_fraction=0.5)
 
 
