@@ -174,3 +174,14 @@ def test_critic_v2_variant_changes_only_its_critic_options():
     changed = {f.name for f in dataclasses.fields(base.abs)
                if getattr(base.abs, f.name) != getattr(variant.abs, f.name)}
     assert changed == {"twin_target", "tau", "target_every", "critic_lr", "validation_states"}
+
+
+def test_a_checkpoint_with_centre_returns_loads_through_the_allow_list(tmp_path):
+    from bps.run import Runner
+    from bps.run.checkpoint import load_checkpoint
+
+    config = tiny_config("abs", tmp_path / "r", episodes=30)
+    options = {"minibatch_indices": "torch", "center_return_fraction": 0.25}
+    Runner(config.replace(abs=dataclasses.replace(config.abs, **options))).run()
+    method = load_checkpoint(tmp_path / "r").method
+    assert method.center_returns is not None and method.mean.policy.squash == "tanh"

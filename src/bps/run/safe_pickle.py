@@ -27,7 +27,7 @@ BPS_CLASSES: frozenset[tuple[str, str]] = frozenset({
     ("bps.critics.ensemble", "CriticEnsemble"),
     ("bps.critics.networks", "EnsembleMLP"),
     ("bps.critics.replay", "Batch"), ("bps.critics.replay", "ReplayBuffer"),
-    ("bps.critics.state_sample", "StateSample"),
+    ("bps.critics.state_sample", "StateSample"), ("bps.critics.targets", "CenterReturns"),
     ("bps.envs.make", "EnvSpec"), ("bps.envs.rollout", "Episode"),
     ("bps.envs.rollout", "Transitions"),
     ("bps.gp.fit", "Hyperparameters"),
@@ -36,7 +36,7 @@ BPS_CLASSES: frozenset[tuple[str, str]] = frozenset({
     ("bps.methods.abs", "ABS"), ("bps.methods.ars", "ARS"), ("bps.methods.gibo", "GIBO"),
     ("bps.methods.mpd", "MPD"), ("bps.methods.base", "Request"),
     ("bps.policies.linear", "LinearPolicy"),
-    ("bps.policies.normalizer", "Normalizer"),
+    ("bps.policies.normalizer", "Normalizer"), ("bps.policies.torch_form", "PolicyForm"),
     ("bps.run.reevaluation", "Estimate"), ("bps.run.runner", "RunState"),
 })
 """Every BPS class found in a checkpoint. Their constructors and __setstate__ only store
