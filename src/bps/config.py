@@ -151,9 +151,10 @@ class ABSConfig:
     batch_size: int = 64
     """Transitions per training step of each critic (the paper: 256)."""
     tau: float = 0.005
-    """How fast the slow copies of the critics (target networks) follow them [τ]."""
+    """How fast the slow copies of the critics (target networks) follow them [τ] (the paper:
+    0.005). 1 makes every update a hard copy: with target_every = M, fitted-Q rounds of M steps."""
     target_every: int = 2
-    """Update the slow copies every this many training steps."""
+    """Update the slow copies every this many training steps (the paper: 2)."""
     twin_target: TwinTarget = "min"
     """Training targets take the minimum of a critic's two slow copies (the paper, as TD3) or
     their mean (no underestimation; the policy is fixed, so nothing overestimates)."""
@@ -171,6 +172,29 @@ class ABSConfig:
     """Step size of the current policy along the most probable uphill direction [lr]."""
     threads: int = 1
     """Threads for the critics (0: torch's default; 1 is as fast here, see BENCHMARKS.md)."""
+    minibatch_indices: Literal["numpy", "torch"] = "numpy"
+    """Who draws the TD minibatches' replay indices: the run's NumPy generator (`abs`'s
+    numbers) or the ensemble's own torch generator (no per-step NumPy round trip). Either is
+    uniform sampling with replacement, as in the paper."""
+    recent_fraction: float = 0.0
+    """Share of each TD minibatch drawn from the `recent_transitions` newest transitions (those
+    of the current center and its nearby queries) instead of the whole buffer. The paper: 0
+    (uniform replay). Needs minibatch_indices=torch."""
+    recent_transitions: int = 50_000
+    """How many of the newest transitions count as recent (recent_fraction)."""
+    center_return_fraction: float = 0.0
+    """Share of each TD minibatch taken from the current center's own rollouts with Monte-Carlo
+    targets Σ_t' γ^(t'−t) r/scale, bootstrapped by the target networks only where an episode was
+    truncated: an unbiased target for Q^{π_θ} on the policy's own (deterministic) actions, which
+    carries the return along the center's states without waiting for TD to propagate it. The
+    paper: 0 (one-step TD only). Needs minibatch_indices=torch."""
+    reset_grace: int = 0
+    """A critic re-initialized at a center is not judged by the reset rule at the next
+    `reset_grace` centers, so a fresh critic gets a fair trial (the worst of the others is reset
+    instead). The paper: 0 (the worst critic is judged, and reset if R² < 0, at every center)."""
+    validation_states: int = 0
+    """States per window policy used for the R² validation (a sub-sample of the max_states kept,
+    ∝ γ^t, unbiased); 0: all of them (the paper: every state)."""
 
 
 @dataclass(frozen=True)
@@ -258,6 +282,13 @@ class Config:
              f"(bo.queries + 1 = {b.queries + 1}); the paper uses 3·(N+1)")
         need(a.top_b <= a.directions,
              f"ars.top_b must lie in [1, ars.directions={a.directions}], got {a.top_b}")
+        c = config.abs
+        need(c.recent_fraction + c.center_return_fraction <= 1,
+             "abs.recent_fraction and abs.center_return_fraction must sum to at most 1, got "
+             f"{c.recent_fraction} and {c.center_return_fraction}")
+        need(c.minibatch_indices == "torch" or c.recent_fraction == c.center_return_fraction == 0,
+             "abs.recent_fraction and abs.center_return_fraction need "
+             "--abs.minibatch-indices torch (the numpy path keeps the old numbers)")
         need(not requires.differentiable_squash or self.policy.squash == "tanh",
              f"{self.method} needs policy.squash=tanh (got {self.policy.squash!r}): its critics "
              "differentiate through the policy, and a clipped action has no gradient where it "
