@@ -99,7 +99,11 @@ def _abs_adapt(overrides: dict[str, Any],
                protocol: bool = False) -> Callable[[Config, TaskPreset], Config]:
     def adapt(config: Config, preset: TaskPreset) -> Config:
         config = paper_protocol(config) if protocol else config
-        return config.replace(abs=dataclasses.replace(config.abs, step_lr=preset.abs_lr, **overrides))
+        # every query is re-evaluated: ABS's test R² (the paper's Fig. 2) is computed on them all,
+        # and in the background it costs ABS next to nothing (its critics take longer)
+        run = dataclasses.replace(config.run, eval_candidates="all")
+        return config.replace(abs=dataclasses.replace(config.abs, step_lr=preset.abs_lr, **overrides),
+                              run=run)
 
     return adapt
 
