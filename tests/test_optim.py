@@ -84,3 +84,18 @@ def test_pruning_lets_the_best_starts_go_on_exactly_as_alone():
             assert ours.values[i] == full[i].fun
         else:
             assert np.isinf(ours.values[i])
+
+
+def test_without_the_private_driver_every_start_runs_through_minimize(monkeypatch):
+    """The fallback for a SciPy whose private L-BFGS-B changed gives the lockstep's results."""
+    import bps.optim as optim
+
+    assert optim.lockstep_available()  # the pinned SciPy passes the probe
+    rng = np.random.default_rng(2)
+    lower, upper = np.full(4, -1.5), np.full(4, 2.0)
+    starts = rng.uniform(-2.0, 2.0, (5, 4))
+    lockstep = minimize_multistart(one_at_a_time(rosenbrock), starts, lower, upper, ftol=1e-6)
+    monkeypatch.setattr(optim, "lockstep_available", lambda: False)
+    fallback = minimize_multistart(one_at_a_time(rosenbrock), starts, lower, upper, ftol=1e-6)
+    np.testing.assert_array_equal(fallback.values, lockstep.values)
+    np.testing.assert_array_equal(fallback.x, lockstep.x)

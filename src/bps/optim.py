@@ -11,21 +11,39 @@ iterates are those of `minimize`, bit for bit (tested).
 Objectives take a batch of points (`q x p`) and return values (`q`) and gradients (`q x p`)
 in numpy; a NaN value marks a point where the objective failed numerically, and its start is
 dropped. `one_at_a_time` turns a single-point objective into a batch objective.
+
+`setulb` is SciPy's private interface. The lockstep driver is used only with the SciPy
+releases it was tested on (`TESTED_SCIPY`) and after a probe matches `minimize` on a small
+problem; otherwise every start runs through the public `scipy.optimize.minimize`, with the
+same results at the old per-call cost (and without pruning), and a warning says so.
 """
 
 from __future__ import annotations
 
+import functools
+import logging
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.optimize import _lbfgsb  # the reverse-communication core of SciPy's L-BFGS-B
+import scipy
+from scipy.optimize import minimize
 from threadpoolctl import threadpool_limits
+
+try:  # the reverse-communication core of SciPy's L-BFGS-B (private)
+    from scipy.optimize import _lbfgsb
+except ImportError:  # pragma: no cover - a SciPy that moved it
+    _lbfgsb = None
 
 from bps.errors import NumericalError
 
 Objective = Callable[[np.ndarray], tuple[float, np.ndarray]]
 BatchObjective = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+log = logging.getLogger(__name__)
+
+TESTED_SCIPY = ("1.17.",)
+"""SciPy releases whose private `setulb` the lockstep driver was written and tested against."""
 
 SCIPY_FTOL = 2.2204460492503131e-09
 """SciPy's default relative tolerance on f for L-BFGS-B."""
@@ -75,8 +93,16 @@ def minimize_multistart(f: BatchObjective, starts: np.ndarray, lower: np.ndarray
     BLAS runs single-threaded here: at these sizes (n ≤ 75, d ≤ 216) threads cost up to 30×
     (measured in BENCHMARKS.md).
     """
+    if not lockstep_available():
+        return _one_start_at_a_time(f, starts, lower, upper, max_iter, ftol)
+    return _lockstep(f, starts, lower, upper, max_iter, SCIPY_FTOL if ftol is None else ftol,
+                     pruning)
+
+
+def _lockstep(f: BatchObjective, starts: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+              max_iter: int, ftol: float, pruning: Pruning | None) -> MultistartResult:
     with threadpool_limits(limits=1, user_api="blas"):
-        runs = [_Run(x0, lower, upper, max_iter, SCIPY_FTOL if ftol is None else ftol)
+        runs = [_Run(x0, lower, upper, max_iter, ftol)
                 for x0 in np.clip(starts, lower, upper)]
         active, rounds = runs, 0
         while active:
@@ -95,6 +121,64 @@ def minimize_multistart(f: BatchObjective, starts: np.ndarray, lower: np.ndarray
         raise NumericalError(f"All {len(starts)} starts of L-BFGS-B failed numerically.")
     best = len(values) - 1 - int(np.argmin(values[::-1]))  # the last of equal bests, as before
     return MultistartResult(runs[best].x.copy(), float(values[best]), values)
+
+
+@functools.cache
+def lockstep_available() -> bool:
+    """The lockstep driver runs on this SciPy: a tested release, and a probe agrees with
+    `minimize` bit for bit."""
+    if _lbfgsb is None or not scipy.__version__.startswith(TESTED_SCIPY):
+        log.warning("SciPy %s is not one the lockstep L-BFGS-B was tested on; using "
+                    "scipy.optimize.minimize start by start (same results, slower)",
+                    scipy.__version__)
+        return False
+    try:
+        def quadratic(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return ((P - 0.3) ** 4).sum(1), 4 * (P - 0.3) ** 3
+
+        start = np.array([[0.9, -0.4]])
+        bounds = np.full(2, -1.0), np.full(2, 0.5)
+        ours = _lockstep(quadratic, start, *bounds, 200, SCIPY_FTOL, None)
+        theirs = minimize(lambda x: tuple(a[0] for a in quadratic(x[None])), start[0], jac=True,
+                          method="L-BFGS-B", bounds=list(zip(*bounds, strict=True)))
+        agree = bool(np.array_equal(ours.x, theirs.x))
+    except Exception:  # any change of the private interface
+        agree = False
+    if not agree:
+        log.warning("SciPy's private L-BFGS-B interface changed; using scipy.optimize.minimize "
+                    "start by start (same results, slower)")
+    return agree
+
+
+def _one_start_at_a_time(f: BatchObjective, starts: np.ndarray, lower: np.ndarray,
+                         upper: np.ndarray, max_iter: int,
+                         ftol: float | None) -> MultistartResult:
+    """The fallback: each start through the public `minimize` (no pruning)."""
+    def single(x: np.ndarray) -> tuple[float, np.ndarray]:
+        values, grads = f(x[None, :])
+        if np.isnan(values[0]):
+            raise NumericalError("the objective failed")
+        return float(values[0]), grads[0]
+
+    bounds = [(None if np.isinf(lo) else lo, None if np.isinf(hi) else hi)
+              for lo, hi in zip(lower, upper, strict=True)]
+    options: dict[str, Any] = {"maxiter": max_iter, "ftol": SCIPY_FTOL if ftol is None else ftol}
+    values, xs = [], []
+    with threadpool_limits(limits=1, user_api="blas"):
+        for x0 in np.clip(starts, lower, upper):
+            try:
+                result = minimize(single, x0, jac=True, method="L-BFGS-B", bounds=bounds,
+                                  options=options)
+                values.append(float(result.fun) if np.isfinite(result.fun) else np.inf)
+                xs.append(result.x)
+            except NumericalError:
+                values.append(np.inf)
+                xs.append(x0)
+    out = np.array(values)
+    if not np.isfinite(out).any():
+        raise NumericalError(f"All {len(starts)} starts of L-BFGS-B failed numerically.")
+    best = len(out) - 1 - int(np.argmin(out[::-1]))
+    return MultistartResult(np.array(xs[best]), float(out[best]), out)
 
 
 class _Run:
