@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from bps.cli import main
@@ -38,12 +39,20 @@ def test_every_method_runs_through_the_cli(tmp_path, method):
     assert "final" in ev.stdout and "best" in ev.stdout
 
 
-def test_plot_writes_a_png(tmp_path):
+def test_plot_draws_the_mean_of_the_seeds(tmp_path, monkeypatch):
+    from bps.run.records import read_metrics
+    from tests.report.test_figures import saved_axes
+
     for seed in (0, 1):
         assert main(["run", "ars", "inverted-pendulum", *TINY, "--seed", str(seed),
                      "--out", str(tmp_path / f"runs/ars-{seed}")]) == 0
+    axes = saved_axes(monkeypatch)
     assert main(["plot", str(tmp_path / "runs"), "--out", str(tmp_path / "c.png")]) == 0
     assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
+    finals = [read_metrics(tmp_path / f"runs/ars-{seed}")[-1] for seed in (0, 1)]
+    for ax, key in zip(axes, ("best_objective", "best_return"), strict=True):
+        (line,) = ax.get_lines()  # one method, its mean over the 2 seeds
+        assert line.get_ydata()[-1] == pytest.approx(np.mean([f[key] for f in finals]))
 
 
 def test_list_names_methods_and_tasks(capsys):
