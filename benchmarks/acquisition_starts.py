@@ -12,16 +12,15 @@ from __future__ import annotations
 
 import argparse
 import pickle
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-import bps
 import bps.methods.local_bo as local_bo
 from bps.acquisition.optimize import maximize_in_box
 from bps.optim import Pruning
+from recording import record_calls
 
 # (name, starts, ftol, pruning): nested random starts, SciPy's default ftol when None
 STRATEGIES: list[tuple[str, int, float | None, Pruning | None]] = [
@@ -33,17 +32,10 @@ STRATEGIES: list[tuple[str, int, float | None, Pruning | None]] = [
 
 
 def record_problems(method: str, task: str, episodes: int) -> list[tuple]:
-    problems = []
-
-    def spy(acquisition, theta, box, sigma, restarts, rng):  # type: ignore[no-untyped-def]
-        problems.append((acquisition, theta.copy(), box, sigma))
-        return maximize_in_box(acquisition, theta, box, sigma, restarts, rng)
-
-    local_bo.maximize_in_box = spy  # type: ignore[assignment]
-    with tempfile.TemporaryDirectory() as out:
-        bps.run(bps.make_config(method, task, episodes=episodes, workers=1, out=Path(out) / "run"))
-    local_bo.maximize_in_box = maximize_in_box  # type: ignore[assignment]
-    return problems
+    """Every acquisition problem of a run: (acquisition, θ, box, σ)."""
+    return record_calls(local_bo, "maximize_in_box",
+                        lambda acquisition, theta, box, sigma, *_, **__:
+                        (acquisition, theta.copy(), box, sigma), method, task, episodes)
 
 
 def main() -> None:

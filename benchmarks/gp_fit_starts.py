@@ -11,18 +11,16 @@ the best negative log marginal likelihood to the 32-start fit.
 from __future__ import annotations
 
 import argparse
-import tempfile
 import time
 from functools import partial
-from pathlib import Path
 
 import numpy as np
 
-import bps
 import bps.gp.model as gp_model
-from bps.gp.fit import FIT_FTOL, fit_hyperparameters
+from bps.gp.fit import FIT_FTOL
 from bps.gp.fit import negative_log_likelihood_batch as nll_of
 from bps.optim import Pruning, minimize_multistart
+from recording import record_calls
 
 STRATEGIES = [("32 random (paper)", 32, False, None), ("16 + warm", 15, True, None),
               ("8 + warm", 7, True, None), ("4 + warm", 3, True, None),
@@ -33,17 +31,10 @@ STRATEGIES = [("32 random (paper)", 32, False, None), ("16 + warm", 15, True, No
 
 
 def record_windows(method: str, task: str, episodes: int) -> list[tuple]:
-    windows = []
-
-    def spy(X, residual, bounds, restarts, rng, warm_start=None):  # type: ignore[no-untyped-def]
-        windows.append((X.copy(), residual.copy(), bounds))
-        return fit_hyperparameters(X, residual, bounds, restarts, rng, warm_start)
-
-    gp_model.fit_hyperparameters = spy  # type: ignore[assignment]
-    with tempfile.TemporaryDirectory() as out:
-        bps.run(bps.make_config(method, task, episodes=episodes, workers=1, out=Path(out) / "run"))
-    gp_model.fit_hyperparameters = fit_hyperparameters  # type: ignore[assignment]
-    return windows
+    """Every GP fit's (X, y − m(X), box) of a run."""
+    return record_calls(gp_model, "fit_hyperparameters",
+                        lambda X, residual, bounds, *_, **__: (X.copy(), residual.copy(), bounds),
+                        method, task, episodes)
 
 
 def main() -> None:
