@@ -13,3 +13,20 @@ def test_a_checkpoint_from_before_a_section_existed_gets_its_defaults():
     restored = pickle.loads(pickle.dumps(old))
     assert restored.policy == PolicyConfig() and restored.run.seed == 3
     assert isinstance(restored, Config) and restored == config
+
+
+def test_a_checkpoint_from_before_a_new_option_unpickles_with_its_default():
+    """Pickles store a frozen section's fields by name; fields added since get their defaults."""
+    import dataclasses
+
+    from bps.config import ABSConfig, BOConfig, EnvConfig, RunConfig
+
+    for section in (EnvConfig(gamma=0.9), BOConfig(queries=3), ABSConfig(critics=2),
+                    RunConfig(seed=4)):
+        newest = dataclasses.fields(section)[-1].name
+        blob = pickle.dumps(section)
+        old = pickle.loads(blob)
+        del old.__dict__[newest]  # as if written before the field existed
+        restored = pickle.loads(pickle.dumps(old))
+        assert getattr(restored, newest) == getattr(type(section)(), newest)
+        assert restored == section

@@ -37,7 +37,7 @@ class FillsNewFields:
 
 
 @dataclass(frozen=True)
-class EnvConfig:
+class EnvConfig(FillsNewFields):
     """The task: which environment, and the score that learning maximizes on it."""
 
     env_id: str = "InvertedPendulum-v5"
@@ -104,7 +104,7 @@ class BOConfig(FillsNewFields):
 
 
 @dataclass(frozen=True)
-class PolicyConfig:
+class PolicyConfig(FillsNewFields):
     """The policy: a squashed linear function of the observation, stretched to the action range."""
 
     squash: Squash = "tanh"
@@ -112,7 +112,7 @@ class PolicyConfig:
 
 
 @dataclass(frozen=True)
-class ARSConfig:
+class ARSConfig(FillsNewFields):
     """Augmented Random Search: tries opposite random changes and steps towards the better ones."""
 
     variant: Literal["v1", "v2", "v1-t", "v2-t"] = "v1-t"
@@ -128,7 +128,7 @@ class ARSConfig:
 
 
 @dataclass(frozen=True)
-class ABSConfig:
+class ABSConfig(FillsNewFields):
     """ABS: learned value estimates (critics) that give the model its prior guess of the score.
     Sized for a CPU (BENCHMARKS.md); the method abs-paper-budget has the paper's sizes."""
 
