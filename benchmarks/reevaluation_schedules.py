@@ -32,20 +32,17 @@ class Recording(Runner):
     """Keeps, per iteration, the queries' learning estimates and every candidate's fresh means."""
 
     log: list[tuple[list[Estimate], list[Estimate]]]
+    waiting: list[list[Estimate]]  # the learning estimates of the iteration in flight
 
     def _close_iteration(self, evaluator, writer, iteration, metrics, start):  # type: ignore[no-untyped-def]
         estimates = list(self.state.estimates)
         super()._close_iteration(evaluator, writer, iteration, metrics, start)
-        assert self._closing is not None
-        self._closing.record["_estimates"] = estimates
+        self.waiting.append(estimates)
 
     def _finish_closing(self, writer):  # type: ignore[no-untyped-def]
-        closing = self._closing
-        if closing is not None:
-            fresh = [Estimate(float(np.mean([e.ret for e in g])),
-                              float(np.mean([e.objective for e in g])))
-                     for g in closing.pending.result()]
-            self.log.append((closing.record.pop("_estimates"), fresh))
+        if self._closing is not None:
+            fresh = [Estimate.of(g) for g in self._closing.pending.result()]
+            self.log.append((self.waiting.pop(0), fresh))
         super()._finish_closing(writer)
 
 
@@ -79,7 +76,7 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as out:
             run = dataclasses.replace(config.run, out=Path(out) / "run", eval_candidates="all")
             runner = Recording(config.replace(run=run))
-            runner.log = []
+            runner.log, runner.waiting = [], []
             runner.run()
         ref_r, ref_o, ref_played = replay(runner.log, "all", 0.0)
         for name, schedule, margin in SCHEDULES:

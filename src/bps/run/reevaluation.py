@@ -13,6 +13,8 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
+from bps.envs.rollout import Episode
+
 Schedule = Literal["all", "promising", "centers"]
 
 
@@ -21,6 +23,11 @@ class Estimate(NamedTuple):
 
     ret: float
     objective: float
+
+    @classmethod
+    def of(cls, episodes: list[Episode]) -> Estimate:
+        return cls(float(np.mean([e.ret for e in episodes])),
+                   float(np.mean([e.objective for e in episodes])))
 
 
 def select_candidates(schedule: Schedule, estimates: list[Estimate], best_return: float,

@@ -87,7 +87,10 @@ class RunState(FillsNewFields):
 class _Closing:
     """An iteration whose re-evaluation is still being played: its record waits for it."""
 
-    record: Record
+    head: Record
+    """iteration, episodes, eval_episodes: what goes before the best-so-far."""
+    metrics: Record
+    times: Record
     candidates: list[LinearPolicy]
     pending: Pending
     score: Callable[[list[float]], Metrics]
@@ -319,8 +322,7 @@ class Runner:
         s.policies_asked += len(request.policies)
         if not request.plays_center:
             s.candidates.extend(request.policies)
-            s.estimates.extend(Estimate(float(np.mean([e.ret for e in g])),
-                                        float(np.mean([e.objective for e in g]))) for g in results)
+            s.estimates.extend(Estimate.of(g) for g in results)
         metrics = method.tell(results)
         self._add_time("time/loop", time.perf_counter() - start)
         if request.ends_iteration:
@@ -357,11 +359,11 @@ class Runner:
             self._add_time("time/loop", time.perf_counter() - start)
         times = self._split_times(metrics)
         s.elapsed += times["time/total"]
-        record = {"iteration": iteration, "episodes": s.episodes, "eval_episodes": s.eval_episodes,
-                  **{k: v for k, v in metrics.items() if not k.startswith("time/")},
-                  "eval/candidates": float(len(candidates)),
-                  **times, "time/elapsed": s.elapsed}
-        self._closing = _Closing(record, candidates, pending, score)
+        head = {"iteration": iteration, "episodes": s.episodes, "eval_episodes": s.eval_episodes}
+        rest = {**{k: v for k, v in metrics.items() if not k.startswith("time/")},
+                "eval/candidates": float(len(candidates))}
+        self._closing = _Closing(head, rest, {**times, "time/elapsed": s.elapsed}, candidates,
+                                 pending, score)
         s.center, s.candidates, s.estimates, s.policies_asked, s.times = None, [], [], 0, {}
 
     def _finish_closing(self, writer: MetricsWriter) -> None:
@@ -369,22 +371,17 @@ class Runner:
         closing, s = self._closing, self.state
         if closing is None:
             return
-        results = closing.pending.result()
+        fresh = [Estimate.of(g) for g in closing.pending.result()]
         self._closing = None
-        returns = [float(np.mean([e.ret for e in g])) for g in results]
-        objectives = [float(np.mean([e.objective for e in g])) for g in results]
-        best = int(np.argmax(returns))
-        if returns[best] > s.best_return:
-            s.best_return, s.best_policy = returns[best], closing.candidates[best]
+        best = int(np.argmax([f.ret for f in fresh]))
+        if fresh[best].ret > s.best_return:
+            s.best_return, s.best_policy = fresh[best].ret, closing.candidates[best]
+        objectives = [f.objective for f in fresh]
         s.best_objective = max(s.best_objective, max(objectives))
-        times = {k: v for k, v in closing.record.items() if k.startswith("time/")}
-        rest = {k: v for k, v in closing.record.items() if not k.startswith("time/")}
-        record = {**{k: rest[k] for k in ("iteration", "episodes", "eval_episodes")},
-                  "best_return": s.best_return, "best_objective": s.best_objective,
-                  "center_return": returns[0], "center_objective": objectives[0],
-                  **{k: v for k, v in rest.items() if k not in ("iteration", "episodes",
-                                                                 "eval_episodes")},
-                  **closing.score(objectives), **times}
+        record = {**closing.head, "best_return": s.best_return,
+                  "best_objective": s.best_objective, "center_return": fresh[0].ret,
+                  "center_objective": fresh[0].objective, **closing.metrics,
+                  **closing.score(objectives), **closing.times}
         writer.write(record)
         s.records += 1
         if self.on_record is not None:
