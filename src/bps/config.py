@@ -20,6 +20,8 @@ Aggregation = Literal["softmax", "mean", "max", "single"]
 """How ABS weights its critics (ALGORITHM §6)."""
 TwinTarget = Literal["min", "mean"]
 """How a TD target combines a critic's twin target networks."""
+EvalSchedule = Literal["all", "promising", "centers"]
+"""Which candidates the runner re-evaluates for the best-so-far curve (`bps.run.reevaluation`)."""
 Squash = Literal["tanh", "clip"]
 """What maps a linear policy's W ŝ into (−1, 1) before the rescaling to the action box."""
 
@@ -211,7 +213,7 @@ class RunConfig(FillsNewFields):
     """Processes that play episodes; 0: one per core, 1: all in this process."""
     eval_episodes: int = 5
     """Fresh episodes measuring each policy tried, for the best-so-far curve (not in the budget)."""
-    eval_candidates: Literal["all", "promising", "centers"] = "promising"
+    eval_candidates: EvalSchedule = "promising"
     """Which policies tried get fresh episodes for the best-so-far curve: every one (the paper),
     the current one and the tried ones whose learning score came near the best so far
     (promising: the same curve on the runs measured in BENCHMARKS.md at a third of the

@@ -9,13 +9,14 @@ learning estimate lies more than a margin below the best so far, in return and i
 
 from __future__ import annotations
 
-from typing import Literal, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
+from bps.config import EvalSchedule
 from bps.envs.rollout import Episode
 
-Schedule = Literal["all", "promising", "centers"]
+Schedule = EvalSchedule
 
 
 class Estimate(NamedTuple):
