@@ -99,8 +99,7 @@ class LocalBO(Method):
         if request_role == "center" and self.iteration == 0:
             self.phase = "design"  # no GP on θ₀ alone: the design comes first
             return {}
-        self.gp = self._fit_gp(multistart=request_role != "query"
-                               or self.config.bo.gp_query_fit == "multistart")
+        self.gp = self._fit_gp(after_query=request_role == "query")
         if request_role == "center":
             self.phase = "query"
             return {}
@@ -111,16 +110,17 @@ class LocalBO(Method):
         return self._end_iteration()
 
     # --- internals ---------------------------------------------------------------------
-    def _fit_gp(self, multistart: bool) -> GradientGP:
+    def _fit_gp(self, after_query: bool) -> GradientGP:
         """Fit the GP on the window: from `gp_restarts` random starts (plus the previous optimum
-        with `gp_warm_start`), or with `multistart=False` by one run from the previous optimum."""
+        with `gp_warm_start`), or, after a query with `gp_query_fit = "warm"`, by one run from
+        the previous optimum."""
         bo = self.config.bo
         start = time.perf_counter()
         X = np.stack(self.X[-bo.window:])
         y = np.array(self.y[-bo.window:])
         noises = [s for s in self.center_noise[-bo.window:] if s is not None]
         noise_std = float(np.mean(noises)) if noises else bo.noise_floor
-        multistart = multistart or self.gp is None
+        multistart = self.gp is None or not after_query or bo.gp_query_fit == "multistart"
         warm = (self.gp.hypers if self.gp is not None and (bo.gp_warm_start or not multistart)
                 else None)
         gp = GradientGP.fit(X, y, self.mean_function(),
