@@ -162,10 +162,13 @@ class ABSConfig(FillsNewFields):
     their mean (no underestimation; the policy is fixed, so nothing overestimates)."""
     td_steps_first: int = 200
     """Training steps of the first fit (the paper: 1,000)."""
-    td_steps_center: int = 200
-    """Training steps after each new current policy (the paper: 10,000)."""
-    td_steps_query: int = 20
-    """Training steps after each policy tried (the paper: 5,000)."""
+    td_steps_center: int = 500
+    """Training steps after each new current policy (the paper: 10,000; abs-cpu-v1: 200)."""
+    td_steps_query: int = 0
+    """Training steps after each policy tried (the paper: 5,000; abs-cpu-v1: 20). At 0 the
+    critics learn from an iteration's queries at the next center, and within the iteration
+    each policy's predictions are computed once, not again after every datum; the weights
+    still follow every new datum's R²."""
     max_states: int = 256
     """States per episode used to compare policies with the critics (0: all)."""
     replay_capacity: int = 1_000_000
@@ -194,9 +197,10 @@ class ABSConfig(FillsNewFields):
     """A critic re-initialized at a center is not judged by the reset rule at the next
     `reset_grace` centers, so a fresh critic gets a fair trial (the worst of the others is reset
     instead). The paper: 0 (the worst critic is judged, and reset if R² < 0, at every center)."""
-    validation_states: int = 0
+    validation_states: int = 64
     """States per window policy used for the R² validation (a sub-sample of the max_states kept,
-    ∝ γ^t, unbiased); 0: all of them (the paper: every state)."""
+    ∝ γ^t, unbiased); 0: all of them (the paper: every state; the paper-protocol presets). 64
+    scores the critics 4× cheaper than 256 with R² unchanged within noise (BENCHMARKS.md)."""
 
 
 @dataclass(frozen=True)

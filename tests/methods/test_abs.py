@@ -51,12 +51,15 @@ def test_a_run_logs_critic_metrics_and_weighs_critics_by_its_rule(tmp_path, meth
     from bps.run import Runner
     from bps.run.records import read_metrics
 
-    Runner(tiny_config(method, tmp_path / "r", episodes=40)).run()
+    config = tiny_config(method, tmp_path / "r", episodes=40)
+    Runner(config).run()
     rows = read_metrics(tmp_path / "r")
     for key in ("critics/r2_0", "critics/weight_4", "critics/loss", "critics/td_steps",
                 "time/critic_training", "critics/test_r2"):
         assert key in rows[1], key
-    assert rows[1]["critics/td_steps"] == 20 + 2 * 5  # a new center, then N = 2 queries
+    query_steps = {"abs": 0, "abs-released": 5}[method]  # abs: the queries wait for the center
+    assert config.abs.td_steps_query == query_steps
+    assert rows[1]["critics/td_steps"] == 20 + 2 * query_steps  # a new center, N = 2 queries
     for row in rows:
         r2 = np.array([row[f"critics/r2_{k}"] for k in range(5)])
         weights = np.array([row[f"critics/weight_{k}"] for k in range(5)])
@@ -173,7 +176,15 @@ def test_critic_v2_variant_changes_only_its_critic_options():
     base, variant = make_config("abs", "swimmer"), make_config("abs-critic-v2", "swimmer")
     changed = {f.name for f in dataclasses.fields(base.abs)
                if getattr(base.abs, f.name) != getattr(variant.abs, f.name)}
-    assert changed == {"twin_target", "tau", "target_every", "critic_lr", "validation_states"}
+    assert changed == {"twin_target", "tau", "target_every", "critic_lr"}
+
+
+@pytest.mark.parametrize("method", ["abs-paper", "abs-paper-budget", "abs-released"])
+def test_paper_protocol_variants_score_the_critics_on_every_kept_state(method):
+    from bps.configure import make_config
+
+    assert make_config("abs", "hopper").abs.validation_states == 64
+    assert make_config(method, "hopper").abs.validation_states == 0
 
 
 def test_a_checkpoint_with_centre_returns_loads_through_the_allow_list(tmp_path):
@@ -184,4 +195,58 @@ def test_a_checkpoint_with_centre_returns_loads_through_the_allow_list(tmp_path)
     options = {"minibatch_indices": "torch", "center_return_fraction": 0.25}
     Runner(config.replace(abs=dataclasses.replace(config.abs, **options))).run()
     method = load_checkpoint(tmp_path / "r").method
-    assert method.center_returns is not None and method.mean.policy.squash == "tanh"
+    assert method.center_returns is not None and method.mean.advantages.policy.squash == "tanh"
+
+
+def _advance(m, tells):
+    """Play `tells` requests of method `m` with real episodes (serially, in this process)."""
+    from bps.envs.evaluator import EvalJob, Evaluator
+
+    with Evaluator(m.config.env, 1) as evaluator:
+        for t in range(tells):
+            request = m.ask()
+            m.tell(evaluator([EvalJob(p, tuple(range(t * 10, t * 10 + request.episodes)))
+                              for p in request.policies]))
+
+
+def test_within_an_iteration_whose_queries_do_not_train_the_critics_each_policy_is_scored_once(
+        monkeypatch):
+    """td_steps_query = 0: the remembered predictions equal fresh ones, and after a query
+    only the new policy goes through the critics for m_θ(X) (and θ once, for the acquisition's
+    ∇m_θ(θ), which needs autograd); the R² scores only the new datum."""
+    import bps.critics.advantage_mean as am
+    import bps.methods.abs as abs_module
+    from bps.critics.advantage_mean import AdvantageMean
+    from bps.critics.validation import predict_returns, r_squared
+
+    m = build("abs")
+    assert m.config.abs.td_steps_query == 0
+    _advance(m, 3)  # center, design, new center: the critics were trained, then one query
+    scored = []
+    original = am.advantages
+    monkeypatch.setattr(am, "advantages", lambda e, p, thetas, *rest: (
+        scored.append(len(thetas)), original(e, p, thetas, *rest))[1])
+    validated, predict = [], abs_module.predict_advantages
+    monkeypatch.setattr(abs_module, "predict_advantages", lambda e, thetas, *rest: (
+        validated.append(len(thetas)), predict(e, thetas, *rest))[1])
+    version = m.ensemble.version
+    _advance(m, 1)  # a query: its datum, the GP fit on the window, the next acquisition
+    assert m.ensemble.version == version and scored == [1, 1] and validated == [1]
+    window = m.config.bo.window
+    X, y = np.stack(m.X[-window:]), np.array(m.y[-window:])
+    fresh = predict_returns(m.ensemble, X, m.validation_samples[-window:], m.theta,
+                            m.center_return, m.policy_form())
+    np.testing.assert_allclose(m.r2, r_squared(y, fresh), rtol=1e-5, atol=1e-6)
+    anew = AdvantageMean(m.ensemble, m.weights, m.theta, m.center_return, m.center_sample,
+                         m.policy_form())
+    np.testing.assert_allclose(m.mean(X), anew(X), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(m.mean.gradient(m.theta), anew.gradient(m.theta), rtol=1e-5)
+
+
+def test_critics_trained_after_a_query_are_scored_afresh():
+    m = build("abs-paper")
+    assert m.config.abs.td_steps_query > 0
+    _advance(m, 3)
+    before = m.ensemble.version
+    _advance(m, 1)
+    assert m.ensemble.version == before + 1 and m.computed_for == (before + 1, m.iteration)

@@ -1,5 +1,6 @@
 """The runner: budgets, determinism, and resume equals uninterrupted."""
 
+import dataclasses
 import os
 import signal
 
@@ -97,3 +98,34 @@ def test_a_second_signal_stops_at_once(tmp_path):
     runner._request_stop(signal.SIGTERM, None)  # the first asks for a checkpoint at the next step
     with pytest.raises(KeyboardInterrupt):
         runner._request_stop(signal.SIGINT, None)
+
+
+@pytest.mark.parametrize("method", ["mpd", "abs"])
+def test_a_checkpoint_holds_the_iteration_being_re_evaluated_and_a_resume_replays_it(
+        tmp_path, monkeypatch, method):
+    """Checkpoints do not wait for the background re-evaluation: a crash right after one loses
+    nothing, because the resumed run plays the held iteration's episodes again (same seeds)."""
+    from bps.run.checkpoint import load_checkpoint
+    from bps.run.runner import RunState
+
+    full = Runner(tiny_config(method, tmp_path / "full", workers=2)).run()
+    config = tiny_config(method, tmp_path / "cut", workers=2)
+    runner = Runner(config.replace(run=dataclasses.replace(config.run, checkpoint_every=1)))
+    saved, original = [], Runner._save
+
+    def save(self):
+        original(self)
+        if self.state.closing is not None:
+            saved.append(self.state.closing.head["iteration"])
+            raise RuntimeError("the machine went down")
+
+    monkeypatch.setattr(Runner, "_save", save)
+    with pytest.raises(RuntimeError, match="went down"):
+        runner.run()
+    monkeypatch.undo()
+    held = load_checkpoint(tmp_path / "cut", RunState)  # through the allow-list
+    assert held.closing is not None and held.closing.head["iteration"] == saved[0]
+    assert held.records == saved[0]  # its record is not written yet
+    resumed = Runner(tiny_config(method, tmp_path / "cut", workers=2), resume=True).run()
+    assert strip_times(read_metrics(tmp_path / "cut")) == strip_times(read_metrics(tmp_path / "full"))
+    assert resumed.best_return == full.best_return and resumed.closing is None

@@ -12,7 +12,8 @@ def tiny_config(method: str, out, seed: int = 0, episodes: int = 40, workers: in
         bo=dataclasses.replace(config.bo, queries=2, window=6, center_rollouts=2, gp_restarts=4,
                                acquisition_restarts=4),
         abs=dataclasses.replace(config.abs, hidden=16, td_steps_first=20, td_steps_center=20,
-                                td_steps_query=5, batch_size=32, max_states=32),
+                                td_steps_query=min(config.abs.td_steps_query, 5), batch_size=32,
+                                max_states=32),
         run=dataclasses.replace(config.run, seed=seed, episodes=episodes, out=out, workers=workers,
                                 eval_episodes=2, checkpoint_every=2))
 

@@ -1,13 +1,18 @@
 """The advantage mean function of ABS (ALGORITHM §6), a GP mean module like any other.
 
-    m_θ(x) = Ĵ(θ) + Σ_k w_k Σ_j ω_j [Q̄_k(s_j, π_x(s_j)) − Q̄_k(s_j, π_θ(s_j))]
+    m_θ(x) = Ĵ(θ) + Σ_k w_k A_k(x),   A_k(x) = Σ_j ω_j [Q̄_k(s_j, π_x(s_j)) − Q̄_k(s_j, π_θ(s_j))]
 
 over the center's own visited states s_j with weights ω_j (γ^t / E, or an unbiased sample of
 them), so m_θ(θ) = Ĵ(θ) and ∇m_θ(θ) is the deterministic policy gradient of the critics.
-Critics run in float32; values and gradients cross into the float64 GP here.
+The per-critic advantages A_k(x) are the costly part; `CenterAdvantages` computes them once per
+policy for as long as the critics, the center and the normalizer stay as they are, so the new
+weights after each datum cost nothing. Critics run in float32; values and gradients cross into
+the float64 GP here.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 import torch
@@ -26,40 +31,78 @@ def advantages(ensemble: CriticEnsemble, policy: PolicyForm, thetas: Tensor, q_c
     return ((q_x - q_center.unsqueeze(1)) * weights).sum(-1)
 
 
-class AdvantageMean:
-    """m_θ for the center θ (`d`) with measured return Ĵ(θ), its state sample, and critic
-    weights `w` (`K`); `policy` is the policies' form (squash, normalizer). Evaluates policies
-    in chunks of `chunk` to bound memory."""
+class CenterAdvantages:
+    """A_k(x) for the center θ (`d`) and its state sample, per critic (`K`), remembered per
+    policy x. Valid while the critics, θ and the normalizer in `policy` are unchanged: whoever
+    trains the critics makes a new one. Evaluates policies in chunks of `chunk`."""
 
-    learns_constant = False
-
-    def __init__(self, ensemble: CriticEnsemble, weights: np.ndarray, center: np.ndarray,
-                 center_return: float, sample: StateSample, policy: PolicyForm,
-                 chunk: int = 16) -> None:
-        self.ensemble, self.policy = ensemble, policy
-        self.center_return, self.chunk = center_return, chunk
+    def __init__(self, ensemble: CriticEnsemble, center: np.ndarray, sample: StateSample,
+                 policy: PolicyForm, chunk: int = 16) -> None:
+        self.ensemble, self.policy, self.chunk = ensemble, policy, chunk
         dtype = ensemble.dtype
-        self.w = torch.as_tensor(weights, dtype=dtype)
         self.center = torch.as_tensor(center, dtype=dtype)
         self.obs = policy.normalize(sample.states)
         self.omega = torch.as_tensor(sample.weights, dtype=dtype)
         with torch.no_grad():
             self.q_center = ensemble.q_mean(self.obs,
                                             policy.actions_each(self.center[None], self.obs)[0])
+        self.known: dict[bytes, Tensor] = {}  # x's bytes (float64) → A(x), `K`
 
-    def __call__(self, X: np.ndarray) -> np.ndarray:
-        out = []
+    def __call__(self, X: np.ndarray) -> Tensor:
+        """`K x q` for the policies `X` (`q x d`), in the critics' dtype."""
+        X = np.asarray(X, dtype=np.float64)
+        keys = [x.tobytes() for x in X]
+        new = [k for k in dict.fromkeys(keys) if k not in self.known]
         with torch.no_grad():
-            for i in range(0, len(X), self.chunk):
-                thetas = torch.as_tensor(X[i : i + self.chunk], dtype=self.ensemble.dtype)
+            for i in range(0, len(new), self.chunk):
+                part = new[i : i + self.chunk]
+                thetas = torch.as_tensor(np.stack([np.frombuffer(k) for k in part]),
+                                         dtype=self.ensemble.dtype)
                 adv = advantages(self.ensemble, self.policy, thetas, self.q_center, self.obs,
                                  self.omega)
-                out.append((self.w @ adv).double().numpy())
-        return self.center_return + np.concatenate(out) if out else np.zeros(0)
+                self.known.update(zip(part, adv.T, strict=True))
+        if not keys:
+            return torch.zeros(self.ensemble.critics, 0, dtype=self.ensemble.dtype)
+        return torch.stack([self.known[k] for k in keys], 1)
 
-    def gradient(self, x: np.ndarray) -> np.ndarray:
+    def gradient(self, x: np.ndarray, w: Tensor) -> np.ndarray:
+        """∇_x Σ_k w_k A_k(x)."""
         theta = torch.as_tensor(x, dtype=self.ensemble.dtype).requires_grad_(True)
         adv = advantages(self.ensemble, self.policy, theta[None], self.q_center, self.obs,
                          self.omega)
-        (grad,) = torch.autograd.grad(self.w @ adv[:, 0], theta)
+        (grad,) = torch.autograd.grad(w @ adv[:, 0], theta)
         return grad.double().numpy()
+
+
+class AdvantageMean:
+    """m_θ for the center θ (`d`) with measured return Ĵ(θ), its state sample, and critic
+    weights `w` (`K`); `policy` is the policies' form (squash, normalizer). Pass the
+    `advantages` of the same critics and center to share what they have computed."""
+
+    learns_constant = False
+
+    def __init__(self, ensemble: CriticEnsemble, weights: np.ndarray, center: np.ndarray,
+                 center_return: float, sample: StateSample, policy: PolicyForm,
+                 chunk: int = 16, advantages: CenterAdvantages | None = None) -> None:
+        self.center_return = center_return
+        self.w = torch.as_tensor(weights, dtype=ensemble.dtype)
+        self.advantages = advantages or CenterAdvantages(ensemble, center, sample, policy, chunk)
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Checkpoints from before CenterAdvantages hold its fields on the mean itself."""
+        if "advantages" not in state:
+            shared = CenterAdvantages.__new__(CenterAdvantages)
+            shared.__dict__.update({k: state.pop(k) for k in ("ensemble", "policy", "chunk",
+                                                               "center", "obs", "omega",
+                                                               "q_center")})
+            shared.known = {}
+            state["advantages"] = shared
+        self.__dict__.update(state)
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        if not len(X):
+            return np.zeros(0)
+        return self.center_return + (self.w @ self.advantages(X)).double().numpy()
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        return self.advantages.gradient(x, self.w)

@@ -36,6 +36,9 @@ class CriticEnsemble:
         self.optimizer = torch.optim.Adam(self.online.parameters(), lr=lr, fused=True)
         self.dtype = dtype
         self.steps = 0
+        self.version = 0
+        """Counts the changes to the critics' values (training, re-initialization): what was
+        computed from them is valid while it stays the same."""
 
     # --- state that pickles (torch generators do not) ---------------------------------------
     def __getstate__(self) -> dict[str, Any]:
@@ -51,6 +54,7 @@ class CriticEnsemble:
         if "sampler" in state:  # checkpoints from before the torch sampling path lack it
             sampler.set_state(state["sampler"])
         optimizer_state = state["optimizer"]
+        state.setdefault("version", 0)
         self.__dict__.update(state)
         self.generator, self.sampler = generator, sampler
         self.optimizer = torch.optim.Adam(self.online.parameters(), lr=self.lr, fused=True)
@@ -82,6 +86,7 @@ class CriticEnsemble:
         """
         if steps <= 0 or buffer.size == 0:
             return float("nan")
+        self.version += 1
         self.online.train()
         K, B, total = self.critics, settings.batch_size, 0.0
         theta = torch.as_tensor(problem.theta, dtype=self.dtype)
@@ -149,6 +154,7 @@ class CriticEnsemble:
 
     def reinitialize(self, critic: int) -> None:
         """Fresh online and target weights for both twin heads of critic `critic`."""
+        self.version += 1
         for head in (2 * critic, 2 * critic + 1):
             self.online.reinitialize(head, self.generator)
         with torch.no_grad():

@@ -23,6 +23,13 @@ def predict_returns(ensemble: CriticEnsemble, thetas: np.ndarray, samples: list[
     """Each critic's prediction of J(x_i) on x_i's **own** visited states (performance-
     difference lemma with Q ≈ Q^{π_θ}): Ĵ(θ) + Σ_j ω_ij [Q̄_k(s, π_{x_i}(s)) − Q̄_k(s, π_θ(s))].
     Returns `K x n`."""
+    return center_return + predict_advantages(ensemble, thetas, samples, center,
+                                              policy).double().numpy()
+
+
+def predict_advantages(ensemble: CriticEnsemble, thetas: np.ndarray, samples: list[StateSample],
+                       center: np.ndarray, policy: PolicyForm) -> torch.Tensor:
+    """The advantage part of `predict_returns`, `K x n` in the critics' dtype."""
     dtype = ensemble.dtype
     obs = policy.normalize(np.concatenate([s.states for s in samples]))
     omega = torch.as_tensor(np.concatenate([s.weights for s in samples]), dtype=dtype)
@@ -31,8 +38,7 @@ def predict_returns(ensemble: CriticEnsemble, thetas: np.ndarray, samples: list[
         u_own = policy.actions_own(torch.as_tensor(thetas, dtype=dtype)[owner], obs)
         u_center = policy.actions(torch.as_tensor(center, dtype=dtype), obs)
         diff = (ensemble.q_mean(obs, u_own) - ensemble.q_mean(obs, u_center)) * omega  # K x b
-        adv = torch.zeros(ensemble.critics, len(samples), dtype=dtype).index_add_(1, owner, diff)
-    return center_return + adv.double().numpy()
+        return torch.zeros(ensemble.critics, len(samples), dtype=dtype).index_add_(1, owner, diff)
 
 
 def aggregation_weights(r2: np.ndarray, rule: Aggregation) -> np.ndarray:

@@ -18,17 +18,17 @@ import torch
 
 from bps.acquisition.gradient_information import GradientInformation, MPDAcquisition
 from bps.config import Config
-from bps.critics.advantage_mean import AdvantageMean
+from bps.critics.advantage_mean import AdvantageMean, CenterAdvantages
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.replay import ReplayBuffer
 from bps.critics.state_sample import StateSample
 from bps.critics.targets import CenterReturns, TDProblem
-from bps.critics.validation import aggregation_weights, predict_returns, r_squared
+from bps.critics.validation import aggregation_weights, predict_advantages, r_squared
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.gp.means import MeanFunction
 from bps.gp.model import GradientGP
-from bps.methods.base import Metrics, Request, mean_objective
+from bps.methods.base import Metrics, NoScores, Request, mean_objective
 from bps.methods.local_bo import LocalBO
 from bps.policies.linear import LinearPolicy
 from bps.policies.torch_form import PolicyForm
@@ -73,6 +73,13 @@ class ABS(LocalBO):
         self.weights = aggregation_weights(self.r2, self.aggregation)
         self.mean: AdvantageMean | None = None
         self.iteration_mean: AdvantageMean | None = None  # m_θ of the last finished iteration
+        # What the critics computed, kept while they, the center and the normalizer stay the
+        # same (within an iteration whose queries do not train them: td_steps_query = 0):
+        self.serials: list[int] = []  # aligned with self.samples: each datum's number
+        self.next_serial = 0
+        self.computed_for: tuple[int, int] | None = None  # (critics' version, iteration)
+        self.window_advantages: dict[int, torch.Tensor] = {}  # datum number → A_k on own states
+        self.advantages: CenterAdvantages | None = None  # A_k(x) on the center's states
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         """Checkpoints from before the critic options lack their state: give it its start."""
@@ -80,6 +87,10 @@ class ABS(LocalBO):
         state.setdefault("validation_samples", [])
         state.setdefault("center_returns", None)
         state.setdefault("reset_age", np.full(critics, NEVER_RESET))
+        if "serials" not in state:
+            state.update(serials=list(range(len(state["samples"]))),
+                         next_serial=len(state["samples"]), computed_for=None,
+                         window_advantages={}, advantages=None)
         self.__dict__.update(state)
 
     def ask(self) -> Request:
@@ -123,8 +134,10 @@ class ABS(LocalBO):
             if a.validation_states > 0:
                 self.validation_samples.append(
                     StateSample.from_episodes(group, a.validation_states, self.rng))
-        del self.samples[: -self.config.bo.window]
-        del self.validation_samples[: -self.config.bo.window]
+            self.serials.append(self.next_serial)
+            self.next_serial += 1
+        for history in (self.samples, self.validation_samples, self.serials):
+            del history[: -self.config.bo.window]
         if role == "center":
             self.center_sample, self.center_return = self.samples[-1], mean_objective(episodes[0])
             if a.center_return_fraction > 0:
@@ -162,6 +175,8 @@ class ABS(LocalBO):
             self.metrics["critics/reinitialized"] = self.metrics.get("critics/reinitialized", 0) + 1
 
     def _train(self, steps: int) -> None:
+        if steps <= 0:  # e.g. after a query with td_steps_query = 0: the last loss stands
+            return
         env = self.config.env
         start = time.perf_counter()
         problem = TDProblem(self.theta, self.policy_form(), env.gamma, env.reward_scale)
@@ -178,14 +193,26 @@ class ABS(LocalBO):
         window = self.config.bo.window
         X, y = np.stack(self.X[-window:]), np.array(self.y[-window:])
         samples = self.validation_samples if self.config.abs.validation_states > 0 else self.samples
+        samples, serials = samples[-window:], self.serials[-window:]
         policy = self.policy_form()
-        predictions = predict_returns(self.ensemble, X, samples[-window:], self.theta,
-                                      self.center_return, policy)
+        assert self.center_sample is not None
+        if self.computed_for != (self.ensemble.version, self.iteration):
+            self.computed_for = (self.ensemble.version, self.iteration)
+            self.window_advantages = {}
+            self.advantages = CenterAdvantages(self.ensemble, self.theta, self.center_sample,
+                                               policy)
+        new = [i for i, serial in enumerate(serials) if serial not in self.window_advantages]
+        if new:
+            adv = predict_advantages(self.ensemble, X[new], [samples[i] for i in new],
+                                     self.theta, policy)
+            self.window_advantages.update(zip([serials[i] for i in new], adv.T, strict=True))
+        self.window_advantages = {s: self.window_advantages[s] for s in serials}
+        predictions = self.center_return + torch.stack(
+            [self.window_advantages[s] for s in serials], 1).double().numpy()
         self.r2 = r_squared(y, predictions)
         self.weights = aggregation_weights(self.r2, self.aggregation)
-        assert self.center_sample is not None
         self.mean = AdvantageMean(self.ensemble, self.weights, self.theta, self.center_return,
-                                  self.center_sample, policy)
+                                  self.center_sample, policy, advantages=self.advantages)
         for k, (r2, w) in enumerate(zip(self.r2, self.weights, strict=True)):
             self.metrics[f"critics/r2_{k}"] = float(r2)
             self.metrics[f"critics/weight_{k}"] = float(w)
@@ -198,10 +225,19 @@ class ABS(LocalBO):
         re-evaluations (done by the runner; not counted in the budget)."""
         queries = [c.theta for c in candidates[1:]]
         if self.iteration_mean is None or len(queries) < 2:
-            return lambda objectives: {}
-        predicted = self.iteration_mean(np.stack(queries))  # now: the method moves on
+            return NoScores()
+        return TestR2(self.iteration_mean(np.stack(queries)))  # now: the method moves on
 
-        def score(objectives: list[float]) -> Metrics:
-            return {"critics/test_r2": float(r_squared(np.array(objectives[1:]), predicted[None])[0])}
 
-        return score
+class TestR2:
+    """critics/test_r2 of m_θ's `predicted` returns of the queries (the candidates after the
+    center) against their fresh objectives."""
+
+    __test__ = False  # not a pytest class
+
+    def __init__(self, predicted: np.ndarray) -> None:
+        self.predicted = predicted
+
+    def __call__(self, objectives: list[float]) -> Metrics:
+        return {"critics/test_r2": float(r_squared(np.array(objectives[1:]),
+                                                   self.predicted[None])[0])}

@@ -76,8 +76,16 @@ class Method(ABC):
     def evaluation_scorer(self, candidates: list[LinearPolicy]) -> Callable[[list[float]], Metrics]:
         """Called at the end of an iteration with the candidates the runner re-evaluates (the
         center first); the returned function turns their fresh objectives into metrics. It is
-        called later, when the re-evaluation is done, so it must not read the method's state."""
-        return lambda objectives: {}
+        called later, when the re-evaluation is done, so it must not read the method's state,
+        and it pickles (a checkpoint may hold it until then)."""
+        return NoScores()
+
+
+class NoScores:
+    """The evaluation scorer of methods that score nothing on fresh re-evaluations."""
+
+    def __call__(self, objectives: list[float]) -> Metrics:
+        return {}
 
 
 def mean_objective(episodes: list[Episode]) -> float:

@@ -86,6 +86,13 @@ random starts for every GP fit after every datum, every acquisition start run to
 every candidate re-evaluated for the best-so-far curve."""
 
 
+ABS_PAPER_PROTOCOL: dict[str, Any] = {"validation_states": 0, "td_steps_center": 200,
+                                      "td_steps_query": 20}
+"""ABS's part of the protocol: the critics are trained after every datum (at the CPU budget of
+the sessions 1–7 preset, 200 TD steps per center and 20 per query) and scored on every kept
+state of each policy."""
+
+
 def paper_protocol(config: Config) -> Config:
     return config.replace(**{section: dataclasses.replace(getattr(config, section), **changes)
                              for section, changes in PAPER_PROTOCOL.items()})
@@ -102,7 +109,8 @@ def _abs_adapt(overrides: dict[str, Any],
         # every query is re-evaluated: ABS's test R² (the paper's Fig. 2) is computed on them all,
         # and in the background it costs ABS next to nothing (its critics take longer)
         run = dataclasses.replace(config.run, eval_candidates="all")
-        return config.replace(abs=dataclasses.replace(config.abs, step_lr=preset.abs_lr, **overrides),
+        changes = {**(ABS_PAPER_PROTOCOL if protocol else {}), **overrides}
+        return config.replace(abs=dataclasses.replace(config.abs, step_lr=preset.abs_lr, **changes),
                               run=run)
 
     return adapt
@@ -159,8 +167,10 @@ _SPECS = [
     _abs_variant("abs-mean-target", "ABS, CPU budget, TD targets from the twin mean of fast targets "
                  "(τ 0.05 every step; see BENCHMARKS.md)",
                  {"twin_target": "mean", "tau": 0.05, "target_every": 1}),
-    _abs_variant("abs-paper", "ABS, CPU critic budget, the paper's GP protocol", {},
-                 paper_protocol=True),
+    _abs_variant("abs-paper", "ABS, CPU critic budget trained after every datum, the paper's GP "
+                 "protocol", {}, paper_protocol=True),
+    _abs_variant("abs-cpu-v1", "`abs` as it was until session 7 (same numbers as abs-paper), "
+                 "kept so that old results stay reproducible", {}, paper_protocol=True),
     _abs_variant("abs-paper-budget", "ABS with the paper's critic budget (256 wide; 10k/5k TD "
                  "steps) and GP protocol", PAPER_TD_BUDGET, paper_protocol=True),
     _abs_variant("abs-released", "ABS as the released code behaves (B1, B2, B4), the paper's GP "
@@ -174,9 +184,8 @@ _SPECS = [
     _abs_variant("abs-average-reset", "Fig. 4 ablation: uniform average with reset",
                  {"aggregation": "mean"}, ablation_of="abs"),
     _abs_variant("abs-critic-v2", "ABS, CPU budget, twin-mean targets (τ 0.05 every step), Adam "
-                 "1e-3, R² on 64 states per policy (BENCHMARKS.md, critic quality)",
-                 {"twin_target": "mean", "tau": 0.05, "target_every": 1, "critic_lr": 1e-3,
-                  "validation_states": 64}),
+                 "1e-3 (BENCHMARKS.md, critic quality)",
+                 {"twin_target": "mean", "tau": 0.05, "target_every": 1, "critic_lr": 1e-3}),
 ]
 
 METHODS: dict[str, MethodSpec] = {spec.name: spec for spec in _SPECS}

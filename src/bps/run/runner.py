@@ -7,7 +7,9 @@ object per iteration.
 
 The re-evaluation is a measurement: nothing in learning depends on it. So it runs in the
 background (`Evaluator.submit`) while the next iteration learns, and its record is written
-when it is done; checkpoints wait for it, so a checkpoint never holds half an iteration.
+when it is done. A checkpoint does not wait for it: it keeps the iteration that is still being
+re-evaluated (`Closing`, with its episodes' seeds), and a resumed run plays those episodes again,
+with the same numbers. Only the end of the run waits.
 """
 
 from __future__ import annotations
@@ -81,18 +83,21 @@ class RunState(FillsNewFields):
     times: dict[str, float] = field(default_factory=dict)
     elapsed: float = 0.0
     finished: bool = False
+    closing: Closing | None = None
+    """The iteration whose re-evaluation is being played (its record is not written yet)."""
 
 
 @dataclass
-class _Closing:
-    """An iteration whose re-evaluation is still being played: its record waits for it."""
+class Closing:
+    """An iteration whose re-evaluation is still being played: its record waits for it. It
+    pickles (the jobs carry their seeds), so a checkpoint can hold it and a resume replay it."""
 
     head: Record
     """iteration, episodes, eval_episodes: what goes before the best-so-far."""
     metrics: Record
     times: Record
     candidates: list[LinearPolicy]
-    pending: Pending
+    jobs: list[EvalJob]
     score: Callable[[list[float]], Metrics]
 
 
@@ -210,7 +215,7 @@ class Runner:
         self.config = config
         self.on_record = on_record
         self._stop: str | None = None
-        self._closing: _Closing | None = None
+        self._pending: Pending | None = None  # the episodes of state.closing, being played
         self._saved = (self.state.records, self.state.episodes) if resume else None
         """(records, episodes) of the checkpoint now in the folder."""
         self._started = False
@@ -266,10 +271,12 @@ class Runner:
         try:
             with Evaluator(self.config.env, self.config.run.workers) as evaluator, \
                     threadpool_limits(limits=1, user_api="blas"):  # small GP algebra: see optim
+                if self.state.closing is not None:  # resumed while it was being re-evaluated
+                    self._pending = evaluator.submit(self.state.closing.jobs)
                 while not self.state.finished:
                     self._step(evaluator, writer)
                     if self._stop:
-                        self._checkpoint(writer)
+                        self._save()  # what is being re-evaluated is kept and played again
                         raise RunInterrupted(self._interrupted_message(self._stop))
         finally:
             for s, handler in previous.items():
@@ -310,7 +317,8 @@ class Runner:
                 self._close_iteration(evaluator, writer, iteration,
                                       {"partial": 1.0, **method.time_so_far()}, start)
             s.finished = True
-            self._checkpoint(writer)
+            self._finish_closing(writer, last=True)
+            self._save()
             return
         jobs = [EvalJob(p, tuple(episode_seed(run.seed, LEARN, iteration, s.policies_asked + i, e)
                                  for e in range(request.episodes)))
@@ -328,14 +336,7 @@ class Runner:
         if request.ends_iteration:
             self._close_iteration(evaluator, writer, iteration, metrics, None)
             if method.iteration % run.checkpoint_every == 0:
-                self._checkpoint(writer)
-
-    def _checkpoint(self, writer: MetricsWriter) -> None:
-        """Write the checkpoint once the re-evaluation in flight has given its record."""
-        wait = time.perf_counter()
-        self._finish_closing(writer)
-        self._add_time("time/evaluation", time.perf_counter() - wait)  # the next iteration's
-        self._save()
+                self._save()  # with the iteration being re-evaluated, if any: no waiting
 
     def _close_iteration(self, evaluator: Evaluator, writer: MetricsWriter, iteration: int,
                          metrics: Record, start: float | None) -> None:
@@ -351,7 +352,7 @@ class Runner:
         jobs = [EvalJob(p, tuple(episode_seed(run.seed, EVALUATE, iteration, i, e)
                                  for e in range(run.eval_episodes)), record=False)
                 for i, p in zip([0, *[i + 1 for i in chosen]], candidates, strict=True)]
-        pending = evaluator.submit(jobs)
+        self._pending = evaluator.submit(jobs)
         score = s.method.evaluation_scorer(candidates)
         s.eval_episodes += len(jobs) * run.eval_episodes
         self._add_time("time/evaluation", time.perf_counter() - eval_start)
@@ -362,17 +363,28 @@ class Runner:
         head = {"iteration": iteration, "episodes": s.episodes, "eval_episodes": s.eval_episodes}
         rest = {**{k: v for k, v in metrics.items() if not k.startswith("time/")},
                 "eval/candidates": float(len(candidates))}
-        self._closing = _Closing(head, rest, {**times, "time/elapsed": s.elapsed}, candidates,
-                                 pending, score)
+        s.closing = Closing(head, rest, {**times, "time/elapsed": s.elapsed}, candidates, jobs,
+                            score)
         s.center, s.candidates, s.estimates, s.policies_asked, s.times = None, [], [], 0, {}
 
-    def _finish_closing(self, writer: MetricsWriter) -> None:
-        """Wait for the re-evaluation in flight, update the best so far and write its record."""
-        closing, s = self._closing, self.state
+    def _finish_closing(self, writer: MetricsWriter, last: bool = False) -> None:
+        """Wait for the re-evaluation in flight, update the best so far and write its record.
+        The `last` wait, at the end of the run, counts in that record's own evaluation time
+        (other waits count in the iteration under way)."""
+        s = self.state
+        closing, pending = s.closing, self._pending
         if closing is None:
             return
-        fresh = [Estimate.of(g) for g in closing.pending.result()]
-        self._closing = None
+        assert pending is not None, "a closing iteration's episodes are submitted with it"
+        wait = time.perf_counter()
+        fresh = [Estimate.of(g) for g in pending.result()]
+        if last:
+            waited = time.perf_counter() - wait
+            s.elapsed += waited
+            for key in ("time/evaluation", "time/total"):
+                closing.times[key] = closing.times.get(key, 0.0) + waited
+            closing.times["time/elapsed"] = s.elapsed
+        s.closing, self._pending = None, None
         best = int(np.argmax([f.ret for f in fresh]))
         if fresh[best].ret > s.best_return:
             s.best_return, s.best_policy = fresh[best].ret, closing.candidates[best]

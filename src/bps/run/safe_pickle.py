@@ -24,6 +24,7 @@ BPS_CLASSES: frozenset[tuple[str, str]] = frozenset({
     ("bps.config", "BOConfig"), ("bps.config", "ARSConfig"), ("bps.config", "ABSConfig"),
     ("bps.config", "RunConfig"),
     ("bps.critics.advantage_mean", "AdvantageMean"),
+    ("bps.critics.advantage_mean", "CenterAdvantages"),
     ("bps.critics.ensemble", "CriticEnsemble"),
     ("bps.critics.networks", "EnsembleMLP"),
     ("bps.critics.replay", "Batch"), ("bps.critics.replay", "ReplayBuffer"),
@@ -38,6 +39,8 @@ BPS_CLASSES: frozenset[tuple[str, str]] = frozenset({
     ("bps.policies.linear", "LinearPolicy"),
     ("bps.policies.normalizer", "Normalizer"), ("bps.policies.torch_form", "PolicyForm"),
     ("bps.run.reevaluation", "Estimate"), ("bps.run.runner", "RunState"),
+    ("bps.run.runner", "Closing"), ("bps.envs.evaluator", "EvalJob"),
+    ("bps.methods.base", "NoScores"), ("bps.methods.abs", "TestR2"),
 })
 """Every BPS class found in a checkpoint. Their constructors and __setstate__ only store
 values, so building one from hostile input gives a wrong object at worst, never a call."""
