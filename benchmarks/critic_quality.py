@@ -38,7 +38,13 @@ from bps.config import ABSConfig
 from bps.critics.advantage_mean import AdvantageMean
 from bps.critics.state_sample import StateSample
 from bps.critics.targets import CenterReturns, TDProblem
-from bps.critics.validation import aggregation_weights, predict_returns, r_squared
+from bps.critics.validation import (
+    aggregated,
+    critic_weights,
+    held_out_r_squared,
+    predict_returns,
+    r_squared,
+)
 from bps.envs.evaluator import EvalJob, Evaluator
 from bps.policies.linear import LinearPolicy
 from bps.policies.torch_form import PolicyForm
@@ -69,6 +75,14 @@ CANDIDATES: dict[str, dict[str, Any]] = {
                            "validation_states": 64},
     "mean-target-lr-1e-3-val-64": {"twin_target": "mean", "tau": 0.05, "target_every": 1,
                                    "critic_lr": 1e-3, "validation_states": 64},
+    "stacked": {"aggregation": "stacked"},
+    "mean-target-stacked": {"twin_target": "mean", "tau": 0.05, "target_every": 1,
+                            "aggregation": "stacked"},
+    "mean-target-lr-1e-3-stacked": {"twin_target": "mean", "tau": 0.05, "target_every": 1,
+                                    "critic_lr": 1e-3, "aggregation": "stacked"},
+    "mc-25-stacked": {"minibatch_indices": "torch", "center_return_fraction": 0.25,
+                      "twin_target": "mean", "tau": 0.05, "target_every": 1,
+                      "aggregation": "stacked"},
     "mc-25-val-64": {"minibatch_indices": "torch", "center_return_fraction": 0.25,
                      "twin_target": "mean", "tau": 0.05, "target_every": 1,
                      "validation_states": 64},
@@ -117,11 +131,14 @@ def measure(m: Any, settings: ABSConfig, seed: int, center: np.ndarray, center_r
     start = time.perf_counter()
     pred = predict_returns(ens, X, samples, center, center_return, policy)
     r2 = r_squared(y, pred)
-    w = aggregation_weights(r2, settings.aggregation)
+    rule = settings.aggregation
+    w = critic_weights(y, pred, center_return, rule)
     mean = AdvantageMean(ens, w, center, fresh_center, m.center_sample, policy)
     validate_s = time.perf_counter() - start
     out = {"r2_critics": np.round(r2, 3).tolist(),
-           "r2_aggregate": float(r_squared(y, (w @ pred)[None])[0]),
+           "r2_aggregate": float(r_squared(y, aggregated(w, pred, center_return, rule)[None])[0]),
+           "r2_held_out": held_out_r_squared(y, pred, center_return, rule),
+           "weight_sum": float(w.sum()),
            "test_r2": float(r_squared(query_J, mean(queries)[None])[0]),
            "train_s": train_s, "validate_s": validate_s,
            "critic_s_per_iteration": train_s + (N + 1) * validate_s}
@@ -188,6 +205,7 @@ def main() -> None:
                        "candidate": name, "seed": seed, **r}
                 rows.append(row)
                 print(f"  {name:18s} seed {seed}: R² agg {r['r2_aggregate']:7.3f} "
+                      f"held out {r['r2_held_out']:7.3f} Σw {r['weight_sum']:.2f} "
                       f"critics {r['r2_critics']} test {r['test_r2']:7.3f} "
                       f"cos {r.get('grad_cos', float('nan')):6.3f} "
                       f"{r['critic_s_per_iteration']:.2f} s (train {r['train_s']:.2f})", flush=True)
@@ -200,9 +218,9 @@ def main() -> None:
 
 
 def summary(rows: list[dict[str, Any]]) -> None:
-    print("\n| task | candidate | median R² aggregate | median critic R² | median test R² "
+    print("\n| task | candidate | median R² aggregate | held out | median critic R² | median test R² "
           "| median cos(∇m, ∇J) | critic s / iteration | n |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for task in sorted({r["task"] for r in rows}):
         for name in dict.fromkeys(r["candidate"] for r in rows):
             sel = [r for r in rows if r["task"] == task and r["candidate"] == name]
@@ -210,7 +228,8 @@ def summary(rows: list[dict[str, Any]]) -> None:
                 continue
             med = lambda key, sel=sel: float(np.median([r[key] for r in sel if key in r]))  # noqa: E731
             critics = float(np.median([x for r in sel for x in r["r2_critics"]]))
-            print(f"| {task} | {name} | {med('r2_aggregate'):.3f} | {critics:.3f} | "
+            print(f"| {task} | {name} | {med('r2_aggregate'):.3f} | {med('r2_held_out'):.3f} | "
+                  f"{critics:.3f} | "
                   f"{med('test_r2'):.3f} | {med('grad_cos') if 'grad_cos' in sel[0] else float('nan'):.3f} "
                   f"| {med('critic_s_per_iteration'):.2f} | {len(sel)} |")
 

@@ -16,7 +16,7 @@ import tyro
 from bps.errors import ConfigError
 from bps.option_ranges import check_fields
 
-Aggregation = Literal["softmax", "mean", "max", "single"]
+Aggregation = Literal["softmax", "mean", "max", "single", "stacked"]
 """How ABS weights its critics (ALGORITHM §6)."""
 TwinTarget = Literal["min", "mean"]
 """How a TD target combines a critic's twin target networks."""
@@ -138,8 +138,10 @@ class ABSConfig(FillsNewFields):
     """paper: as the paper describes it; released: as the authors' code behaves (docs/method.md).
     released overrides --abs.aggregation and --abs.reset-worst."""
     aggregation: Aggregation = "softmax"
-    """Combine the critics weighted by how well each predicts measured scores (softmax of R²),
-    equally, or take the best one or only the first."""
+    """Combine the critics weighted by how well each predicts measured scores (softmax of R²,
+    the paper), equally, or take the best one or only the first; or stacked (not the paper):
+    the non-negative weights that best predict the window's scores by least squares, which
+    shrink critics whose predicted differences are too large (down to a flat prior mean)."""
     reset_worst: bool = True
     """At each new current policy, restart the worst critic if it is worse than a constant."""
     critics: int = 5

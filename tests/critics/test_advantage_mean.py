@@ -101,3 +101,34 @@ def test_state_sample_is_exact_or_unbiased():
         s = StateSample.from_episodes(eps, 20, rng)
         estimates.append((s.weights * s.states[:, 0] ** 2).sum())
     assert np.mean(estimates) == pytest.approx(total, rel=4 * np.std(estimates) / np.sqrt(300) / total)
+
+
+def test_stacked_weights_are_the_non_negative_least_squares_fit_of_the_advantages():
+    from bps.critics.validation import aggregated, critic_weights, held_out_r_squared
+
+    rng = np.random.default_rng(3)
+    J, n = 0.4, 30
+    adv = rng.standard_normal((3, n))
+    y = J + 0.5 * adv[0] + 0.2 * adv[2] + 0.01 * rng.standard_normal(n)
+    predictions = J + adv
+    predictions[1] = J - 3 * adv[0]  # anti-correlated: must get weight 0, not a negative one
+    w = critic_weights(y, predictions, J, "stacked")
+    assert w[1] == 0.0 and np.all(w >= 0)
+    np.testing.assert_allclose(w, [0.5, 0.0, 0.2], atol=0.01)
+    # brute force: no non-negative w on a grid fits better
+    residual = ((aggregated(w, predictions, J, "stacked") - y) ** 2).sum()
+    grid = np.linspace(0, 1, 21)
+    best = min(((J + np.einsum("k,kn->n", np.array([a, b, c]), predictions - J) - y) ** 2).sum()
+               for a in grid for b in grid for c in grid)
+    assert residual <= best + 1e-12
+    # critics that predict only noise get w ≈ 0: the flat mean m = Ĵ(θ)
+    noise = J + 5 * rng.standard_normal((2, n))
+    flat = critic_weights(y, noise, J, "stacked")
+    assert flat.sum() < 0.05
+    # held out, a good fit keeps its R²; the softmax rule's held-out R² equals its in-sample one
+    # up to the held-out point's effect on the weights
+    assert held_out_r_squared(y, predictions, J, "stacked") > 0.9
+    soft = held_out_r_squared(y, predictions, J, "softmax")
+    w_soft = critic_weights(y, predictions, J, "softmax")
+    in_sample = r_squared(y, aggregated(w_soft, predictions, J, "softmax")[None])[0]
+    assert abs(soft - in_sample) < 0.1

@@ -148,6 +148,7 @@ def test_center_returns_are_the_discounted_returns_to_go_bootstrapped_only_if_tr
 @pytest.mark.parametrize("options", [
     {"minibatch_indices": "torch", "center_return_fraction": 0.25, "recent_fraction": 0.25},
     {"validation_states": 8, "reset_grace": 1, "tau": 1.0, "target_every": 5},
+    {"aggregation": "stacked"},
 ])
 def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
     from bps.run import Runner
@@ -161,6 +162,9 @@ def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
         rows.append(strip_times(read_metrics(tmp_path / name)))
     assert rows[0] == rows[1]
     assert np.isfinite(rows[0][1]["critics/r2_aggregate"])
+    if options.get("aggregation") == "stacked":
+        weights = np.array([rows[0][1][f"critics/weight_{k}"] for k in range(5)])
+        assert np.all(weights >= 0) and "critics/r2_aggregate_held_out" in rows[0][1]
 
 
 def test_options_that_need_torch_sampling_are_refused_on_the_numpy_path():

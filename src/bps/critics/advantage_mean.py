@@ -89,12 +89,13 @@ class AdvantageMean:
         self.advantages = advantages or CenterAdvantages(ensemble, center, sample, policy, chunk)
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        """Checkpoints from before CenterAdvantages hold its fields on the mean itself."""
+        """Checkpoints from before CenterAdvantages hold its fields on the mean itself (the
+        oldest lack `policy`: their mean is only read, never evaluated)."""
         if "advantages" not in state:
             shared = CenterAdvantages.__new__(CenterAdvantages)
-            shared.__dict__.update({k: state.pop(k) for k in ("ensemble", "policy", "chunk",
-                                                               "center", "obs", "omega",
-                                                               "q_center")})
+            shared.__dict__.update({k: state.pop(k, None) for k in ("ensemble", "policy",
+                                                                     "chunk", "center", "obs",
+                                                                     "omega", "q_center")})
             shared.known = {}
             state["advantages"] = shared
         self.__dict__.update(state)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import scipy.optimize
 import torch
 
 from bps.config import Aggregation
@@ -39,6 +40,44 @@ def predict_advantages(ensemble: CriticEnsemble, thetas: np.ndarray, samples: li
         u_center = policy.actions(torch.as_tensor(center, dtype=dtype), obs)
         diff = (ensemble.q_mean(obs, u_own) - ensemble.q_mean(obs, u_center)) * omega  # K x b
         return torch.zeros(ensemble.critics, len(samples), dtype=dtype).index_add_(1, owner, diff)
+
+
+def critic_weights(y: np.ndarray, predictions: np.ndarray, center_return: float,
+                   rule: Aggregation) -> np.ndarray:
+    """w over the K critics from their window predictions (`K x n`) of the scores `y` (`n`).
+
+    "stacked" (not the paper) fits y − Ĵ(θ) ≈ Σ_k w_k (ŷ_k − Ĵ(θ)) by non-negative least
+    squares: the weights need not sum to 1, so critics whose advantages are too large are
+    shrunk, and w = 0 (a flat prior mean m_θ = Ĵ(θ)) is what useless critics get. The other
+    rules weigh the critics by their R² (`aggregation_weights`)."""
+    if rule != "stacked":
+        return aggregation_weights(r_squared(y, predictions), rule)
+    w, _ = scipy.optimize.nnls((predictions - center_return).T, y - center_return)
+    return np.asarray(w)
+
+
+def held_out_r_squared(y: np.ndarray, predictions: np.ndarray, center_return: float,
+                       rule: Aggregation) -> float:
+    """R² of the aggregated prediction of each window point with the weights fitted on the
+    others (leave-one-out): the weights' own score, not inflated by fitting them."""
+    n = len(y)
+    if n < 3:
+        return float("nan")
+    held = np.empty(n)
+    for i in range(n):
+        keep = np.arange(n) != i
+        w = critic_weights(y[keep], predictions[:, keep], center_return, rule)
+        held[i] = aggregated(w, predictions[:, i : i + 1], center_return, rule)[0]
+    return float(r_squared(y, held[None])[0])
+
+
+def aggregated(weights: np.ndarray, predictions: np.ndarray, center_return: float,
+               rule: Aggregation) -> np.ndarray:
+    """Ĵ(θ) + Σ_k w_k (ŷ_k − Ĵ(θ)), the prediction m_θ makes with weights `w` (`n`); for the
+    rules whose weights sum to 1 that is Σ_k w_k ŷ_k, computed so."""
+    if rule != "stacked":
+        return weights @ predictions
+    return center_return + weights @ (predictions - center_return)
 
 
 def aggregation_weights(r2: np.ndarray, rule: Aggregation) -> np.ndarray:

@@ -23,7 +23,14 @@ from bps.critics.ensemble import CriticEnsemble
 from bps.critics.replay import ReplayBuffer
 from bps.critics.state_sample import StateSample
 from bps.critics.targets import CenterReturns, TDProblem
-from bps.critics.validation import aggregation_weights, predict_advantages, r_squared
+from bps.critics.validation import (
+    aggregated,
+    aggregation_weights,
+    critic_weights,
+    held_out_r_squared,
+    predict_advantages,
+    r_squared,
+)
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.gp.means import MeanFunction
@@ -70,7 +77,8 @@ class ABS(LocalBO):
         self.center_sample: StateSample | None = None
         self.center_return = 0.0
         self.r2 = np.zeros(a.critics)
-        self.weights = aggregation_weights(self.r2, self.aggregation)
+        self.weights = aggregation_weights(self.r2, "mean" if self.aggregation == "stacked"
+                                           else self.aggregation)  # before any datum
         self.mean: AdvantageMean | None = None
         self.iteration_mean: AdvantageMean | None = None  # m_θ of the last finished iteration
         # What the critics computed, kept while they, the center and the normalizer stay the
@@ -210,14 +218,18 @@ class ABS(LocalBO):
         predictions = self.center_return + torch.stack(
             [self.window_advantages[s] for s in serials], 1).double().numpy()
         self.r2 = r_squared(y, predictions)
-        self.weights = aggregation_weights(self.r2, self.aggregation)
+        self.weights = critic_weights(y, predictions, self.center_return, self.aggregation)
         self.mean = AdvantageMean(self.ensemble, self.weights, self.theta, self.center_return,
                                   self.center_sample, policy, advantages=self.advantages)
         for k, (r2, w) in enumerate(zip(self.r2, self.weights, strict=True)):
             self.metrics[f"critics/r2_{k}"] = float(r2)
             self.metrics[f"critics/weight_{k}"] = float(w)
         self.metrics["critics/r2_median"] = float(np.median(self.r2))
-        self.metrics["critics/r2_aggregate"] = float(r_squared(y, (self.weights @ predictions)[None])[0])
+        fitted = aggregated(self.weights, predictions, self.center_return, self.aggregation)
+        self.metrics["critics/r2_aggregate"] = float(r_squared(y, fitted[None])[0])
+        if self.aggregation == "stacked":  # its weights are fitted to the window: score them held out
+            self.metrics["critics/r2_aggregate_held_out"] = held_out_r_squared(
+                y, predictions, self.center_return, self.aggregation)
         self._add_time("time/critic_validation", start)
 
     def evaluation_scorer(self, candidates: list[LinearPolicy]) -> Callable[[list[float]], Metrics]:
