@@ -164,13 +164,17 @@ class ABSConfig(FillsNewFields):
     their mean (no underestimation; the policy is fixed, so nothing overestimates)."""
     td_steps_first: int = 200
     """Training steps of the first fit (the paper: 1,000)."""
-    td_steps_center: int = 500
-    """Training steps after each new current policy (the paper: 10,000; abs-cpu-v1: 200)."""
-    td_steps_query: int = 0
-    """Training steps after each policy tried (the paper: 5,000; abs-cpu-v1: 20). At 0 the
-    critics learn from an iteration's queries at the next center, and within the iteration
-    each policy's predictions are computed once, not again after every datum; the weights
-    still follow every new datum's R²."""
+    td_steps_center: int = 200
+    """Training steps after each new current policy (the paper: 10,000)."""
+    td_steps_query: int = 20
+    """Training steps for each policy tried (the paper: 5,000), spent when query_training
+    says."""
+    query_training: Literal["next-center", "each-query"] = "next-center"
+    """When the critics take the training steps of an iteration's queries: all at the next
+    center (with its own steps), or after each query (the paper). At the next center, the
+    critics stay fixed within an iteration, so each policy's predictions are computed once,
+    not again after every datum; the weights still follow every new datum's R². The same TD
+    steps either way."""
     max_states: int = 256
     """States per episode used to compare policies with the critics (0: all)."""
     replay_capacity: int = 1_000_000

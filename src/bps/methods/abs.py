@@ -82,9 +82,10 @@ class ABS(LocalBO):
         self.mean: AdvantageMean | None = None
         self.iteration_mean: AdvantageMean | None = None  # m_θ of the last finished iteration
         # What the critics computed, kept while they, the center and the normalizer stay the
-        # same (within an iteration whose queries do not train them: td_steps_query = 0):
+        # same (within an iteration whose queries do not train them: query_training):
         self.serials: list[int] = []  # aligned with self.samples: each datum's number
         self.next_serial = 0
+        self.deferred_steps = 0  # the queries' TD steps, waiting for the next center
         self.computed_for: tuple[int, int] | None = None  # (critics' version, iteration)
         self.window_advantages: dict[int, torch.Tensor] = {}  # datum number → A_k on own states
         self.advantages: CenterAdvantages | None = None  # A_k(x) on the center's states
@@ -99,6 +100,7 @@ class ABS(LocalBO):
             state.update(serials=list(range(len(state["samples"]))),
                          next_serial=len(state["samples"]), computed_for=None,
                          window_advantages={}, advantages=None)
+        state.setdefault("deferred_steps", 0)
         self.__dict__.update(state)
 
     def ask(self) -> Request:
@@ -156,10 +158,14 @@ class ABS(LocalBO):
             if self.iteration > 0:
                 self._reset()
             steps = a.td_steps_first if self.iteration == 0 else a.td_steps_center
+            steps += self.deferred_steps  # the last iteration's queries' (next-center)
+            self.deferred_steps = 0
         elif role == "design":
             steps = a.td_steps_center
         else:
             steps = a.td_steps_query
+            if a.query_training == "next-center":
+                self.deferred_steps, steps = self.deferred_steps + steps, 0
         self._train(steps)
         self._validate()
 
@@ -183,7 +189,7 @@ class ABS(LocalBO):
             self.metrics["critics/reinitialized"] = self.metrics.get("critics/reinitialized", 0) + 1
 
     def _train(self, steps: int) -> None:
-        if steps <= 0:  # e.g. after a query with td_steps_query = 0: the last loss stands
+        if steps <= 0:  # e.g. after a query whose steps wait for the next center
             return
         env = self.config.env
         start = time.perf_counter()

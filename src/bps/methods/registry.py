@@ -86,11 +86,9 @@ random starts for every GP fit after every datum, every acquisition start run to
 every candidate re-evaluated for the best-so-far curve."""
 
 
-ABS_PAPER_PROTOCOL: dict[str, Any] = {"validation_states": 0, "td_steps_center": 200,
-                                      "td_steps_query": 20}
-"""ABS's part of the protocol: the critics are trained after every datum (at the CPU budget of
-the sessions 1–7 preset, 200 TD steps per center and 20 per query) and scored on every kept
-state of each policy."""
+ABS_PAPER_PROTOCOL: dict[str, Any] = {"validation_states": 0, "query_training": "each-query"}
+"""ABS's part of the protocol: the critics are trained after every datum and scored on every
+kept state of each policy."""
 
 
 def paper_protocol(config: Config) -> Config:
