@@ -1,0 +1,79 @@
+"""The learning guard: did a change that is not bit-identical keep the learning? (issue 15)
+
+    python benchmarks/guard.py --new benchmarks/out/guard/abs-hopper-s* \
+        --old benchmarks/out/guard-paper-abs/abs-paper-hopper-s*
+    python benchmarks/guard.py --new benchmarks/out/guard/abs-swimmer-s* \
+        --old-values 0.433 0.447 0.986 0.464 0.445     # per-seed values of a campaign not on disk
+
+For each group of run folders: the per-seed best discounted objective (`best_objective`) and
+best return of the last record, whether the run finished (only finished runs are compared),
+and for ABS the median aggregated validation R² over iterations ≥ 3; then mean ± standard
+error, and Welch's t and two-sided p between the groups' best discounted objectives.
+"Within the band" means the new mean lies inside the old mean ± 2 standard errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from bps.run.records import FINAL_POLICY
+
+
+def seed_row(run: Path) -> dict[str, float]:
+    rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    config = json.loads((run / "config.json").read_text())["config"]
+    r2 = [r["critics/r2_aggregate"] for r in rows
+          if "critics/r2_aggregate" in r and r["iteration"] >= 3]
+    return {"objective": rows[-1]["best_objective"], "return": rows[-1]["best_return"],
+            "episodes": rows[-1]["episodes"], "budget": config["run"]["episodes"],
+            "finished": (run / FINAL_POLICY).exists(),
+            "r2": float(np.median(r2)) if r2 else float("nan")}
+
+
+def describe(name: str, values: np.ndarray) -> str:
+    sem = values.std(ddof=1) / np.sqrt(len(values)) if len(values) > 1 else 0.0
+    return f"{name}: {values.mean():.3f} ± {sem:.3f} (n = {len(values)})"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--new", type=Path, nargs="+", required=True)
+    p.add_argument("--old", type=Path, nargs="*", default=[])
+    p.add_argument("--old-values", type=float, nargs="*", default=[],
+                   help="the old group's per-seed best discounted objectives, if not on disk")
+    args = p.parse_args()
+    groups = {"new": args.new, "old": args.old}
+    values: dict[str, np.ndarray] = {}
+    for name, runs in groups.items():
+        if not runs:
+            continue
+        print(f"| {name} run | best discounted | best return | episodes / budget | finished "
+              "| median R² (it ≥ 3) |")
+        print("|---|---|---|---|---|---|")
+        rows = [seed_row(r) for r in sorted(runs)]
+        for run, row in zip(sorted(runs), rows, strict=True):
+            print(f"| {run.name} | {row['objective']:.3f} | {row['return']:.1f} | "
+                  f"{row['episodes']} / {row['budget']} | {'yes' if row['finished'] else 'no'} "
+                  f"| {row['r2']:.2f} |")
+        values[name] = np.array([r["objective"] for r in rows if r["finished"]])
+        print()
+    if args.old_values:
+        values["old"] = np.array(args.old_values)
+    for name, v in values.items():
+        print(describe(name, v))
+    if "old" in values and len(values["old"]) > 1 and len(values["new"]) > 1:
+        t, pval = stats.ttest_ind(values["new"], values["old"], equal_var=False)
+        old = values["old"]
+        band = 2 * old.std(ddof=1) / np.sqrt(len(old))
+        inside = abs(values["new"].mean() - old.mean()) <= band
+        print(f"Welch's t = {t:.2f}, p = {pval:.2f}; new mean {'inside' if inside else 'OUTSIDE'} "
+              f"the old mean ± 2 SE ({old.mean() - band:.3f} … {old.mean() + band:.3f})")
+
+
+if __name__ == "__main__":
+    main()
