@@ -169,12 +169,12 @@ class ABSConfig(FillsNewFields):
     td_steps_query: int = 20
     """Training steps for each policy tried (the paper: 5,000), spent when query_training
     says."""
-    query_training: Literal["next-center", "each-query"] = "next-center"
-    """When the critics take the training steps of an iteration's queries: all at the next
-    center (with its own steps), or after each query (the paper). At the next center, the
-    critics stay fixed within an iteration, so each policy's predictions are computed once,
-    not again after every datum; the weights still follow every new datum's R². The same TD
-    steps either way."""
+    query_training: Literal["last-query", "each-query"] = "last-query"
+    """When the critics take the training steps of an iteration's queries: all after the last
+    query, before the step, or after each query (the paper). With last-query the critics stay
+    fixed between the queries, so each policy's predictions are computed once, not again after
+    every datum (the weights still follow every new datum's R²), and the step still sees
+    critics trained on the iteration's queries. The same TD steps either way."""
     max_states: int = 256
     """States per episode used to compare policies with the critics (0: all)."""
     replay_capacity: int = 1_000_000

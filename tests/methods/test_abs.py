@@ -57,12 +57,9 @@ def test_a_run_logs_critic_metrics_and_weighs_critics_by_its_rule(tmp_path, meth
     for key in ("critics/r2_0", "critics/weight_4", "critics/loss", "critics/td_steps",
                 "time/critic_training", "critics/test_r2"):
         assert key in rows[1], key
-    # iteration 1: a new center, then N = 2 queries, trained after each (abs-released) or at
-    # the next center (abs), the same steps either way
-    if method == "abs":
-        assert rows[1]["critics/td_steps"] == 20 and rows[2]["critics/td_steps"] == 20 + 2 * 5
-    else:
-        assert rows[1]["critics/td_steps"] == 20 + 2 * 5
+    # iteration 1: a new center, then N = 2 queries, trained after each (abs-released) or all
+    # after the last (abs), the same steps either way
+    assert rows[1]["critics/td_steps"] == 20 + 2 * 5
     for row in rows:
         r2 = np.array([row[f"critics/r2_{k}"] for k in range(5)])
         weights = np.array([row[f"critics/weight_{k}"] for k in range(5)])
@@ -218,7 +215,7 @@ def _advance(m, tells):
 
 def test_within_an_iteration_whose_queries_do_not_train_the_critics_each_policy_is_scored_once(
         monkeypatch):
-    """query_training = next-center: the remembered predictions equal fresh ones, and after a query
+    """query_training = last-query: the remembered predictions equal fresh ones, and after a query
     only the new policy goes through the critics for m_θ(X) (and θ once, for the acquisition's
     ∇m_θ(θ), which needs autograd); the R² scores only the new datum."""
     import bps.critics.advantage_mean as am
@@ -227,7 +224,7 @@ def test_within_an_iteration_whose_queries_do_not_train_the_critics_each_policy_
     from bps.critics.validation import predict_returns, r_squared
 
     m = build("abs")
-    assert m.config.abs.query_training == "next-center" and m.config.abs.td_steps_query > 0
+    assert m.config.abs.query_training == "last-query" and m.config.abs.td_steps_query > 0
     _advance(m, 3)  # center, design, new center: the critics were trained, then one query
     scored = []
     original = am.advantages
@@ -259,14 +256,16 @@ def test_critics_trained_after_a_query_are_scored_afresh():
     assert m.ensemble.version == before + 1 and m.computed_for == (before + 1, m.iteration)
 
 
-def test_the_queries_training_steps_are_spent_at_the_next_center():
+def test_the_queries_training_steps_are_spent_after_the_last_query_before_the_step():
     m = build("abs")
-    a = m.config.abs
+    a, queries = m.config.abs, m.config.bo.queries
     _advance(m, 3)  # iteration 0 (center, design), then iteration 1's center
     steps = m.ensemble.steps
-    _advance(m, m.config.bo.queries)  # iteration 1's queries: nothing trained yet
-    assert m.ensemble.steps == steps
-    assert m.deferred_steps == m.config.bo.queries * a.td_steps_query
-    _advance(m, 1)  # iteration 1's center: its own steps and the queries'
-    assert m.ensemble.steps == steps + a.td_steps_center + m.config.bo.queries * a.td_steps_query
-    assert m.deferred_steps == 0
+    _advance(m, queries - 1)  # all but the last query: nothing trained
+    assert m.ensemble.steps == steps and m.deferred_steps == (queries - 1) * a.td_steps_query
+    step_sees = []
+    original = type(m).step
+    m.step = lambda gp, theta: (step_sees.append(m.ensemble.steps), original(m, gp, theta))[1]
+    _advance(m, 1)  # the last query: all its iteration's query steps, then the step
+    assert m.ensemble.steps == steps + queries * a.td_steps_query == step_sees[0]
+    assert m.deferred_steps == 0 and m.iteration == 2

@@ -82,10 +82,10 @@ class ABS(LocalBO):
         self.mean: AdvantageMean | None = None
         self.iteration_mean: AdvantageMean | None = None  # m_θ of the last finished iteration
         # What the critics computed, kept while they, the center and the normalizer stay the
-        # same (within an iteration whose queries do not train them: query_training):
+        # same (between an iteration's queries, with query_training = last-query):
         self.serials: list[int] = []  # aligned with self.samples: each datum's number
         self.next_serial = 0
-        self.deferred_steps = 0  # the queries' TD steps, waiting for the next center
+        self.deferred_steps = 0  # the queries' TD steps, waiting for the last query
         self.computed_for: tuple[int, int] | None = None  # (critics' version, iteration)
         self.window_advantages: dict[int, torch.Tensor] = {}  # datum number → A_k on own states
         self.advantages: CenterAdvantages | None = None  # A_k(x) on the center's states
@@ -158,14 +158,17 @@ class ABS(LocalBO):
             if self.iteration > 0:
                 self._reset()
             steps = a.td_steps_first if self.iteration == 0 else a.td_steps_center
-            steps += self.deferred_steps  # the last iteration's queries' (next-center)
-            self.deferred_steps = 0
         elif role == "design":
             steps = a.td_steps_center
         else:
             steps = a.td_steps_query
-            if a.query_training == "next-center":
-                self.deferred_steps, steps = self.deferred_steps + steps, 0
+            if a.query_training == "last-query":  # all the queries' steps after the last one
+                last = self.queries_done + 1 == self.config.bo.queries
+                self.deferred_steps += steps
+                if last:
+                    steps, self.deferred_steps = self.deferred_steps, 0
+                else:
+                    steps = 0
         self._train(steps)
         self._validate()
 
@@ -189,7 +192,7 @@ class ABS(LocalBO):
             self.metrics["critics/reinitialized"] = self.metrics.get("critics/reinitialized", 0) + 1
 
     def _train(self, steps: int) -> None:
-        if steps <= 0:  # e.g. after a query whose steps wait for the next center
+        if steps <= 0:  # e.g. after a query whose steps wait for the last one
             return
         env = self.config.env
         start = time.perf_counter()
