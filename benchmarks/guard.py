@@ -24,8 +24,12 @@ from scipy import stats
 from bps.run.records import FINAL_POLICY
 
 
-def seed_row(run: Path) -> dict[str, float]:
-    rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+def seed_row(run: Path) -> dict[str, float] | None:
+    """None for a run that has logged nothing yet."""
+    path = run / "metrics.jsonl"
+    rows = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+    if not rows:
+        return None
     config = json.loads((run / "config.json").read_text())["config"]
     r2 = [r["critics/r2_aggregate"] for r in rows
           if "critics/r2_aggregate" in r and r["iteration"] >= 3]
@@ -55,8 +59,9 @@ def main() -> None:
         print(f"| {name} run | best discounted | best return | episodes / budget | finished "
               "| median R² (it ≥ 3) |")
         print("|---|---|---|---|---|---|")
-        rows = [seed_row(r) for r in sorted(runs)]
-        for run, row in zip(sorted(runs), rows, strict=True):
+        logged = [(run, row) for run in sorted(runs) if (row := seed_row(run)) is not None]
+        rows = [row for _, row in logged]
+        for run, row in logged:
             print(f"| {run.name} | {row['objective']:.3f} | {row['return']:.1f} | "
                   f"{row['episodes']} / {row['budget']} | {'yes' if row['finished'] else 'no'} "
                   f"| {row['r2']:.2f} |")
