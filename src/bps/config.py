@@ -169,12 +169,13 @@ class ABSConfig(FillsNewFields):
     td_steps_query: int = 20
     """Training steps for each policy tried (the paper: 5,000), spent when query_training
     says."""
-    query_training: Literal["last-query", "each-query"] = "last-query"
-    """When the critics take the training steps of an iteration's queries: all after the last
-    query, before the step, or after each query (the paper). With last-query the critics stay
+    query_training: Literal["each-query", "last-query"] = "each-query"
+    """When the critics take the training steps of an iteration's queries: after each query
+    (the paper), or all after the last query, before the step. With last-query the critics stay
     fixed between the queries, so each policy's predictions are computed once, not again after
     every datum (the weights still follow every new datum's R²), and the step still sees
-    critics trained on the iteration's queries. The same TD steps either way."""
+    critics trained on the iteration's queries: the same TD steps, ~30% less time per Hopper
+    iteration, but in the learning guard it learned less (`abs-fast`, BENCHMARKS.md)."""
     max_states: int = 256
     """States per episode used to compare policies with the critics (0: all)."""
     replay_capacity: int = 1_000_000
@@ -203,10 +204,10 @@ class ABSConfig(FillsNewFields):
     """A critic re-initialized at a center is not judged by the reset rule at the next
     `reset_grace` centers, so a fresh critic gets a fair trial (the worst of the others is reset
     instead). The paper: 0 (the worst critic is judged, and reset if R² < 0, at every center)."""
-    validation_states: int = 64
+    validation_states: int = 0
     """States per window policy used for the R² validation (a sub-sample of the max_states kept,
-    ∝ γ^t, unbiased); 0: all of them (the paper: every state; the paper-protocol presets). 64
-    scores the critics 4× cheaper than 256 with R² unchanged within noise (BENCHMARKS.md)."""
+    ∝ γ^t, unbiased); 0: all of them (the paper: every state). 64 scores the critics 4× cheaper
+    than 256 with R² unchanged within noise on saved checkpoints (BENCHMARKS.md)."""
 
 
 @dataclass(frozen=True)

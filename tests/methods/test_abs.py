@@ -180,15 +180,15 @@ def test_critic_v2_variant_changes_only_its_critic_options():
     base, variant = make_config("abs", "swimmer"), make_config("abs-critic-v2", "swimmer")
     changed = {f.name for f in dataclasses.fields(base.abs)
                if getattr(base.abs, f.name) != getattr(variant.abs, f.name)}
-    assert changed == {"twin_target", "tau", "target_every", "critic_lr"}
+    assert changed == {"twin_target", "tau", "target_every", "critic_lr", "validation_states"}
 
 
 @pytest.mark.parametrize("method", ["abs-paper", "abs-paper-budget", "abs-released"])
-def test_paper_protocol_variants_score_the_critics_on_every_kept_state(method):
+def test_paper_protocol_variants_train_after_each_query_and_score_every_kept_state(method):
     from bps.configure import make_config
 
-    assert make_config("abs", "hopper").abs.validation_states == 64
-    assert make_config(method, "hopper").abs.validation_states == 0
+    paper = make_config(method, "hopper").abs
+    assert paper.validation_states == 0 and paper.query_training == "each-query"
 
 
 def test_a_checkpoint_with_centre_returns_loads_through_the_allow_list(tmp_path):
@@ -223,8 +223,8 @@ def test_within_an_iteration_whose_queries_do_not_train_the_critics_each_policy_
     from bps.critics.advantage_mean import AdvantageMean
     from bps.critics.validation import predict_returns, r_squared
 
-    m = build("abs")
-    assert m.config.abs.query_training == "last-query" and m.config.abs.td_steps_query > 0
+    m = build_with(query_training="last-query", validation_states=16)  # as abs-fast
+    assert m.config.abs.td_steps_query > 0
     _advance(m, 3)  # center, design, new center: the critics were trained, then one query
     scored = []
     original = am.advantages
@@ -257,7 +257,7 @@ def test_critics_trained_after_a_query_are_scored_afresh():
 
 
 def test_the_queries_training_steps_are_spent_after_the_last_query_before_the_step():
-    m = build("abs")
+    m = build_with(query_training="last-query")
     a, queries = m.config.abs, m.config.bo.queries
     _advance(m, 3)  # iteration 0 (center, design), then iteration 1's center
     steps = m.ensemble.steps

@@ -167,8 +167,9 @@ _SPECS = [
                  {"twin_target": "mean", "tau": 0.05, "target_every": 1}),
     _abs_variant("abs-paper", "ABS, CPU critic budget trained after every datum, the paper's GP "
                  "protocol", {}, paper_protocol=True),
-    _abs_variant("abs-cpu-v1", "`abs` as it was until session 7 (same numbers as abs-paper), "
-                 "kept so that old results stay reproducible", {}, paper_protocol=True),
+    _abs_variant("abs-cpu-v1", "`abs` of sessions 1–6, before the cheaper GP protocol (same "
+                 "numbers as abs-paper), kept so that old results stay reproducible", {},
+                 paper_protocol=True),
     _abs_variant("abs-paper-budget", "ABS with the paper's critic budget (256 wide; 10k/5k TD "
                  "steps) and GP protocol", PAPER_TD_BUDGET, paper_protocol=True),
     _abs_variant("abs-released", "ABS as the released code behaves (B1, B2, B4), the paper's GP "
@@ -182,8 +183,13 @@ _SPECS = [
     _abs_variant("abs-average-reset", "Fig. 4 ablation: uniform average with reset",
                  {"aggregation": "mean"}, ablation_of="abs"),
     _abs_variant("abs-critic-v2", "ABS, CPU budget, twin-mean targets (τ 0.05 every step), Adam "
-                 "1e-3 (BENCHMARKS.md, critic quality)",
-                 {"twin_target": "mean", "tau": 0.05, "target_every": 1, "critic_lr": 1e-3}),
+                 "1e-3, R² on 64 states per policy (BENCHMARKS.md, critic quality)",
+                 {"twin_target": "mean", "tau": 0.05, "target_every": 1, "critic_lr": 1e-3,
+                  "validation_states": 64}),
+    _abs_variant("abs-fast", "ABS with the critics fixed between an iteration's queries (their "
+                 "TD steps after the last one) and R² on 64 states: 7–9× its simulation on "
+                 "Hopper, but below abs-paper on 3 of 3 guard seeds (BENCHMARKS.md)",
+                 {"query_training": "last-query", "validation_states": 64}),
 ]
 
 METHODS: dict[str, MethodSpec] = {spec.name: spec for spec in _SPECS}
