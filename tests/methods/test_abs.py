@@ -269,3 +269,14 @@ def test_the_queries_training_steps_are_spent_after_the_last_query_before_the_st
     _advance(m, 1)  # the last query: all its iteration's query steps, then the step
     assert m.ensemble.steps == steps + queries * a.td_steps_query == step_sees[0]
     assert m.deferred_steps == 0 and m.iteration == 2
+
+
+def test_abs_fast_changes_only_the_critic_schedule_and_the_validation_states():
+    from bps.configure import make_config
+
+    base, fast = make_config("abs", "hopper"), make_config("abs-fast", "hopper")
+    changed = {f.name for f in dataclasses.fields(base.abs)
+               if getattr(base.abs, f.name) != getattr(fast.abs, f.name)}
+    assert changed == {"query_training", "validation_states"}
+    assert (fast.abs.query_training, fast.abs.validation_states) == ("last-query", 64)
+    assert fast.replace(abs=base.abs) == base.replace(method="abs-fast")
