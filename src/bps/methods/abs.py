@@ -163,9 +163,9 @@ class ABS(LocalBO):
         else:
             steps = a.td_steps_query
             if a.query_training == "last-query":  # all the queries' steps after the last one
-                last = self.queries_done + 1 == self.config.bo.queries
+                assert self.pending is not None, "observe() answers the pending request"
                 self.deferred_steps += steps
-                if last:
+                if self.pending.ends_iteration:
                     steps, self.deferred_steps = self.deferred_steps, 0
                 else:
                     steps = 0
