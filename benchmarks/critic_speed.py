@@ -8,6 +8,9 @@
    batch sizes (transitions per second per critic).
 2. Validation of one datum: R² predictions of a window of policies on their own states plus the
    advantage mean's setup, with every kept state and with a `--validation-states` sub-sample.
+3. `q_mean` on one datum's validation rows (window x states, own and center actions) in blocks
+   of `EVAL_ROWS` rows (what the code does) against one pass over all rows (before session 9),
+   and whether the values are bit for bit the same.
 Ratios are old / new time on the same machine and process (1 torch thread).
 """
 
@@ -23,6 +26,7 @@ import torch
 
 from bps.config import ABSConfig
 from bps.critics.advantage_mean import AdvantageMean
+from bps.critics import ensemble as ensemble_module
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.replay import ReplayBuffer
 from bps.critics.state_sample import StateSample
@@ -126,6 +130,24 @@ def main() -> None:
     print(f"\nvalidation of one datum, window {args.window}: {args.states} states per policy "
           f"{t_full * 1e3:.1f} ms, {args.validation_states} states {t_part * 1e3:.1f} ms "
           f"({t_full / t_part:.2f}×)")
+
+    rows = 2 * args.window * args.states
+    x = torch.randn(rows, o + a, generator=torch.Generator().manual_seed(0))
+    obs, actions = x[:, :o], x[:, o:]
+
+    def one_pass() -> torch.Tensor:
+        with torch.no_grad():
+            q = ens.target(x[None].expand(2 * args.critics, -1, -1))
+            return q.reshape(args.critics, 2, rows).mean(1)
+
+    def blocks() -> torch.Tensor:
+        with torch.no_grad():
+            return ens.q_mean(obs, actions)
+
+    t_one, t_blocks = seconds(one_pass, 10), seconds(blocks, 10)
+    same = "bit for bit the same" if torch.equal(one_pass(), blocks()) else "DIFFERENT values"
+    print(f"\nq_mean on {rows} rows: one pass {t_one * 1e3:.1f} ms, blocks of "
+          f"{ensemble_module.EVAL_ROWS} {t_blocks * 1e3:.1f} ms ({t_one / t_blocks:.2f}×), {same}")
 
 
 if __name__ == "__main__":

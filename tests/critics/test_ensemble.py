@@ -257,3 +257,23 @@ def test_center_returns_alone_fit_the_monte_carlo_returns_of_a_terminated_episod
     with torch.no_grad():
         q = ens.online(x.expand(2, -1, -1)).numpy()
     np.testing.assert_allclose(q, np.stack([G, G]), atol=0.02)
+
+
+def test_q_mean_in_row_blocks_equals_one_pass_over_all_rows():
+    """q_mean evaluates EVAL_ROWS rows at a time (cache-sized); a row's value must not depend on
+    its block, bit for bit (so the change keeps every run's numbers), for shared and per-policy
+    actions, and for fewer rows than one block."""
+    from bps.critics import ensemble as module
+
+    ens = CriticEnsemble(5, 11, 3, 64, 0.01, 3e-4, seed=4)
+    rng = np.random.default_rng(5)
+    for q, b in ((None, 3 * module.EVAL_ROWS + 17), (7, 101), (None, 5)):
+        obs = torch.as_tensor(rng.standard_normal((b, 11)), dtype=torch.float32)
+        shape = (b, 3) if q is None else (q, b, 3)
+        actions = torch.as_tensor(np.tanh(rng.standard_normal(shape)), dtype=torch.float32)
+        wide = obs if q is None else obs.expand(q, b, 11)
+        x = torch.cat([wide, actions], -1)
+        with torch.no_grad():
+            one_pass = ens.target(x.reshape(1, -1, 14).expand(10, -1, -1))
+            expected = one_pass.reshape(5, 2, *x.shape[:-1]).mean(1)
+            assert torch.equal(ens.q_mean(obs, actions), expected)

@@ -24,6 +24,13 @@ from bps.critics.targets import CenterReturns, TDBatch, TDProblem
 from bps.policies.torch_form import PolicyForm
 
 
+EVAL_ROWS = 256
+"""`q_mean` runs its rows through the networks in blocks of this many: each block's hidden
+layers (2K x 256 x h) stay in the CPU's cache, which made the evaluation 2–3× faster than one
+pass over all rows (BENCHMARKS.md, "Critic evaluation in blocks"). A row's value does not depend
+on the block it is in, so the numbers are the same."""
+
+
 class CriticEnsemble:
     def __init__(self, critics: int, obs_dim: int, act_dim: int, hidden: int, dropout: float,
                  lr: float, seed: int, dtype: torch.dtype = torch.float32) -> None:
@@ -70,9 +77,11 @@ class CriticEnsemble:
         if actions.dim() == 3:
             obs = obs.expand(actions.shape[0], *obs.shape)
         x = torch.cat([obs, actions], -1)
-        flat = x.reshape(1, -1, x.shape[-1]).expand(2 * self.critics, -1, -1)
-        q = self.target(flat).reshape(self.critics, 2, *x.shape[:-1])
-        return q.mean(1)
+        rows = x.reshape(-1, x.shape[-1])
+        blocks = [self.target(rows[i : i + EVAL_ROWS].expand(2 * self.critics, -1, -1))
+                  for i in range(0, len(rows), EVAL_ROWS)]
+        q = (torch.cat(blocks, -1) if blocks else rows.new_zeros(2 * self.critics, 0))
+        return q.reshape(self.critics, 2, *x.shape[:-1]).mean(1)
 
     # --- training --------------------------------------------------------------------------------
     def train(self, steps: int, buffer: ReplayBuffer, problem: TDProblem, settings: ABSConfig,
