@@ -208,6 +208,12 @@ class ABSConfig(FillsNewFields):
     """States per window policy used for the R² validation (a sub-sample of the max_states kept,
     ∝ γ^t, unbiased); 0: all of them (the paper: every state). 64 scores the critics 4× cheaper
     than 256 with R² unchanged within noise on saved checkpoints (BENCHMARKS.md)."""
+    window_normalizer: Literal["current", "measured"] = "current"
+    """Which observation normalizer turns a window policy's θ into the controller whose return
+    the critics predict for R²: today's (as the GP sees every θ), or the one it was played
+    under (measured; not the paper). On tasks with normalization (Hopper) the window's older
+    returns were measured under earlier normalizers, so with `current` even exact critics are
+    scored against returns of other controllers (BENCHMARKS.md, "How high can R² be")."""
 
 
 @dataclass(frozen=True)

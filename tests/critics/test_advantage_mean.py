@@ -132,3 +132,24 @@ def test_stacked_weights_are_the_non_negative_least_squares_fit_of_the_advantage
     w_soft = critic_weights(y, predictions, J, "softmax")
     in_sample = r_squared(y, aggregated(w_soft, predictions, J, "softmax")[None])[0]
     assert abs(soft - in_sample) < 0.1
+
+
+def test_window_policies_act_under_the_normalizer_they_were_played_under():
+    """x under an older normalizer N_old (same mean, other scale) is the controller
+    W·diag(σ/σ_old) under today's: predicting x with `normalizers=[N_old]` must equal predicting
+    that rescaled θ with today's normalizer; and today's normalizer given explicitly changes
+    nothing, bit for bit."""
+    from bps.critics.validation import predict_advantages
+
+    ens, _, theta, sample, norm, _ = setup(2)
+    old = norm._replace(m2=norm.m2 * np.array([0.25, 4.0, 1.7]))  # σ_old = σ·(0.5, 2, √1.7)
+    x = theta + 0.2 * np.random.default_rng(4).standard_normal(theta.shape)
+    W = x.reshape(ACT, OBS)
+    rescaled = (W * (norm.std / old.std)).reshape(-1)
+    policy = form(norm)
+    as_played = predict_advantages(ens, x[None], [sample], theta, policy, [old])
+    equivalent = predict_advantages(ens, rescaled[None], [sample], theta, policy)
+    torch.testing.assert_close(as_played, equivalent, rtol=1e-10, atol=1e-12)
+    assert not torch.allclose(as_played, predict_advantages(ens, x[None], [sample], theta, policy))
+    assert torch.equal(predict_advantages(ens, x[None], [sample], theta, policy, [norm]),
+                       predict_advantages(ens, x[None], [sample], theta, policy))

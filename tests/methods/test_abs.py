@@ -280,3 +280,31 @@ def test_abs_fast_changes_only_the_critic_schedule_and_the_validation_states():
     assert changed == {"query_training", "validation_states"}
     assert (fast.abs.query_training, fast.abs.validation_states) == ("last-query", 64)
     assert fast.replace(abs=base.abs) == base.replace(method="abs-fast")
+
+
+def test_window_normalizer_measured_scores_each_datum_under_the_normalizer_it_was_played_under(
+        tmp_path):
+    """Each datum keeps the normalizer of its iteration; without normalization `measured` gives
+    the same numbers as `current`, and with it the scores differ once the normalizer moved."""
+    from bps.run import Runner
+    from bps.run.checkpoint import load_checkpoint
+    from bps.run.records import read_metrics
+    from tests.run.tiny import strip_times
+
+    rows = {}
+    for normalize in (False, True):
+        for rule in ("current", "measured"):
+            config = tiny_config("abs", tmp_path / f"{normalize}-{rule}", episodes=30)
+            config = config.replace(
+                env=dataclasses.replace(config.env, normalize_observations=normalize),
+                abs=dataclasses.replace(config.abs, window_normalizer=rule))
+            Runner(config).run()
+            rows[normalize, rule] = strip_times(read_metrics(config.run.out))
+    assert rows[False, "current"] == rows[False, "measured"]
+    r2 = [[r.get("critics/r2_aggregate") for r in rows[True, rule]]
+          for rule in ("current", "measured")]
+    assert r2[0] != r2[1]
+    m = load_checkpoint(tmp_path / "True-measured").method
+    assert len(m.measured_normalizers) == len(m.samples) == len(m.serials)
+    assert m.measured_normalizers[0].n < m.normalizer.n  # played before the last update
+    assert len({n.n for n in m.measured_normalizers}) > 1  # the window spans updates

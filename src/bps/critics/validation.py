@@ -9,6 +9,7 @@ import torch
 from bps.config import Aggregation
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.state_sample import StateSample
+from bps.policies.normalizer import Normalizer
 from bps.policies.torch_form import PolicyForm
 
 
@@ -29,14 +30,22 @@ def predict_returns(ensemble: CriticEnsemble, thetas: np.ndarray, samples: list[
 
 
 def predict_advantages(ensemble: CriticEnsemble, thetas: np.ndarray, samples: list[StateSample],
-                       center: np.ndarray, policy: PolicyForm) -> torch.Tensor:
-    """The advantage part of `predict_returns`, `K x n` in the critics' dtype."""
+                       center: np.ndarray, policy: PolicyForm,
+                       normalizers: list[Normalizer] | None = None) -> torch.Tensor:
+    """The advantage part of `predict_returns`, `K x n` in the critics' dtype. With
+    `normalizers` (one per policy), x_i acts on its states as normalized by its own (the one it
+    was played under) instead of `policy`'s; the critics always see `policy`'s."""
     dtype = ensemble.dtype
-    obs = policy.normalize(np.concatenate([s.states for s in samples]))
+    states = np.concatenate([s.states for s in samples])
+    obs = policy.normalize(states)
+    own_obs = obs
+    if normalizers is not None:
+        own_obs = torch.as_tensor(np.concatenate(
+            [n(s.states) for n, s in zip(normalizers, samples, strict=True)]), dtype=dtype)
     omega = torch.as_tensor(np.concatenate([s.weights for s in samples]), dtype=dtype)
     owner = torch.as_tensor(np.repeat(np.arange(len(samples)), [len(s.weights) for s in samples]))
     with torch.no_grad():
-        u_own = policy.actions_own(torch.as_tensor(thetas, dtype=dtype)[owner], obs)
+        u_own = policy.actions_own(torch.as_tensor(thetas, dtype=dtype)[owner], own_obs)
         u_center = policy.actions(torch.as_tensor(center, dtype=dtype), obs)
         diff = (ensemble.q_mean(obs, u_own) - ensemble.q_mean(obs, u_center)) * omega  # K x b
         return torch.zeros(ensemble.critics, len(samples), dtype=dtype).index_add_(1, owner, diff)

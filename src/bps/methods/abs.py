@@ -38,6 +38,7 @@ from bps.gp.model import GradientGP
 from bps.methods.base import Metrics, NoScores, Request, mean_objective
 from bps.methods.local_bo import LocalBO
 from bps.policies.linear import LinearPolicy
+from bps.policies.normalizer import Normalizer
 from bps.policies.torch_form import PolicyForm
 
 
@@ -72,6 +73,7 @@ class ABS(LocalBO):
         self.buffer = ReplayBuffer(spec.obs_dim, spec.act_dim, a.replay_capacity)
         self.samples: list[StateSample] = []  # aligned with self.X: each point's own states
         self.validation_samples: list[StateSample] = []  # the same, for R² (validation_states)
+        self.measured_normalizers: list[Normalizer] = []  # aligned: each was played under
         self.center_returns: CenterReturns | None = None
         self.reset_age = np.full(a.critics, NEVER_RESET)  # centers since each was re-initialized
         self.center_sample: StateSample | None = None
@@ -101,6 +103,8 @@ class ABS(LocalBO):
                          next_serial=len(state["samples"]), computed_for=None,
                          window_advantages={}, advantages=None)
         state.setdefault("deferred_steps", 0)
+        if "measured_normalizers" not in state:  # older checkpoints: today's is all they know
+            state["measured_normalizers"] = [state["normalizer"]] * len(state["samples"])
         self.__dict__.update(state)
 
     def ask(self) -> Request:
@@ -145,8 +149,10 @@ class ABS(LocalBO):
                 self.validation_samples.append(
                     StateSample.from_episodes(group, a.validation_states, self.rng))
             self.serials.append(self.next_serial)
+            self.measured_normalizers.append(self.normalizer)
             self.next_serial += 1
-        for history in (self.samples, self.validation_samples, self.serials):
+        for history in (self.samples, self.validation_samples, self.serials,
+                        self.measured_normalizers):
             del history[: -self.config.bo.window]
         if role == "center":
             self.center_sample, self.center_return = self.samples[-1], mean_objective(episodes[0])
@@ -220,8 +226,12 @@ class ABS(LocalBO):
                                                policy)
         new = [i for i, serial in enumerate(serials) if serial not in self.window_advantages]
         if new:
+            normalizers = None
+            if self.config.abs.window_normalizer == "measured":
+                measured = self.measured_normalizers[-window:]
+                normalizers = [measured[i] for i in new]
             adv = predict_advantages(self.ensemble, X[new], [samples[i] for i in new],
-                                     self.theta, policy)
+                                     self.theta, policy, normalizers)
             self.window_advantages.update(zip([serials[i] for i in new], adv.T, strict=True))
         self.window_advantages = {s: self.window_advantages[s] for s in serials}
         predictions = self.center_return + torch.stack(
