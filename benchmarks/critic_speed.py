@@ -25,8 +25,8 @@ import numpy as np
 import torch
 
 from bps.config import ABSConfig
-from bps.critics.advantage_mean import AdvantageMean
 from bps.critics import ensemble as ensemble_module
+from bps.critics.advantage_mean import AdvantageMean
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.replay import ReplayBuffer
 from bps.critics.state_sample import StateSample

@@ -23,7 +23,6 @@ from bps.critics.replay import ReplayBuffer
 from bps.critics.targets import CenterReturns, TDBatch, TDProblem
 from bps.policies.torch_form import PolicyForm
 
-
 EVAL_ROWS = 256
 """`q_mean` runs its rows through the networks in blocks of this many: each block's hidden
 layers (2K x 256 x h) stay in the CPU's cache, which made the evaluation 2–3× faster than one
