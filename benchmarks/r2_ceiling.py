@@ -9,12 +9,22 @@ window policy under today's. This script measures that ceiling on saved ABS chec
 - fresh J(x_i): the mean of `--episodes` fresh episodes of each window policy under the
   checkpoint's (current) normalizer;
 - "J known": R² of y against the fresh J(x_i) (a predictor that knows the true returns, up to
-  the fresh mean's own noise);
+  the fresh mean's own noise); "corrected": with that noise (s_i²/F) taken out of the residual,
+  an estimate of the R² of the exact J;
 - "perfect Q": R² of y against Ĵ(θ) + J(x_i) − J(θ), which is what the advantage mean
-  predicts with exact Q^{π_θ} (it is anchored at the window's measured center return Ĵ(θ));
+  predicts with exact Q^{π_θ} (it is anchored at the window's measured center return Ĵ(θ)),
+  also corrected for the fresh means' noise;
 - "noise only": 1 − mean_i(s_i² / n_i) / var(y), with s_i the spread of x_i's fresh episodes
   and n_i the episodes behind y_i (the center's rollouts or 1): the R² left once only the
-  return noise is unexplained (no normalizer change, no error in Ĵ(θ)).
+  return noise is unexplained (no normalizer change, no error in Ĵ(θ));
+- where the window spans normalizer updates and the checkpoint keeps each datum's normalizer
+  (`ABS.measured_normalizers`, from session 9): "J known, as played", the same with each x_i
+  played under its own normalizer, and the critics' R² under `measured` (below);
+- the checkpoint's own critics, unchanged: their aggregated R² as ABS scores them (softmax of
+  R², by default) under `--abs.window-normalizer current` (and `measured`), and how far off
+  in scale they are (`calibration`).
+
+Every median printed at the end is over the checkpoints at iteration 3 or later.
 
     python benchmarks/r2_ceiling.py CKPT.pkl ... [--episodes 10] [--out results/r2-ceiling.json]
 """
@@ -29,7 +39,13 @@ from typing import Any
 
 import numpy as np
 
-from bps.critics.validation import r_squared
+from bps.critics.validation import (
+    aggregated,
+    critic_weights,
+    held_out_r_squared,
+    predict_advantages,
+    r_squared,
+)
 from bps.envs.evaluator import EvalJob, Evaluator
 from bps.policies.linear import LinearPolicy
 
@@ -39,6 +55,57 @@ def load(path: Path) -> Any:
         return pickle.load(f)["state"].method
 
 
+def fresh_returns(m: Any, X: np.ndarray, normalizers: list, episodes: int,
+                  rng: np.random.Generator, workers: int) -> np.ndarray:
+    """`episodes` fresh returns of each x_i under normalizer i: `window x episodes`."""
+    jobs = [EvalJob(LinearPolicy(x, n, m.spec.action_low, m.spec.action_high),
+                    tuple(int(s) for s in rng.integers(2**31, size=episodes)), False)
+            for x, n in zip(X, normalizers, strict=True)]
+    with Evaluator(m.config.env, workers=workers) as ev:
+        return np.array([[e.objective for e in g] for g in ev(jobs)])
+
+
+def critic_r2(m: Any, X: np.ndarray, y: np.ndarray, normalizers: list | None) -> float:
+    """The aggregated R² of the checkpoint's critics on its window (as ABS._validate)."""
+    predictions = window_predictions(m, X, len(y), normalizers)
+    w = critic_weights(y, predictions, m.center_return, m.aggregation)
+    return float(r_squared(y, aggregated(w, predictions, m.center_return, m.aggregation)[None])[0])
+
+
+def window_predictions(m: Any, X: np.ndarray, window: int, normalizers: list | None) -> np.ndarray:
+    samples = m.validation_samples if m.config.abs.validation_states > 0 else m.samples
+    adv = predict_advantages(m.ensemble, X, samples[-window:], m.theta, m.policy_form(),
+                             normalizers)
+    return m.center_return + adv.double().numpy()
+
+
+def calibration(m: Any, X: np.ndarray, y: np.ndarray) -> dict[str, float]:
+    """How far the checkpoint's softmax-aggregated critics are off in scale: the factor c ≥ 0
+    that best fits y − Ĵ(θ) ≈ c·(ŷ − Ĵ(θ)) on the window, the R² with it (in sample, and with
+    c and the weights fitted without the point predicted), the correlation of ŷ with y, the
+    flat mean's R² (c = 0) and the stacked weights' held-out R²."""
+    P, c0, n = window_predictions(m, X, len(y), None), m.center_return, len(y)
+
+    def fit(y: np.ndarray, P: np.ndarray) -> tuple[float, np.ndarray]:
+        agg = aggregated(critic_weights(y, P, c0, "softmax"), P, c0, "softmax")
+        d = agg - c0
+        return max(0.0, float(d @ (y - c0)) / max(float(d @ d), 1e-300)), agg
+
+    c, agg = fit(y, P)
+    held = np.empty(n)
+    for i in range(n):
+        keep = np.arange(n) != i
+        ci, _ = fit(y[keep], P[:, keep])
+        wi = critic_weights(y[keep], P[:, keep], c0, "softmax")
+        held[i] = c0 + ci * (aggregated(wi, P[:, i : i + 1], c0, "softmax")[0] - c0)
+    return {"critic_scale": c,
+            "r2_scaled": float(r_squared(y, (c0 + c * (agg - c0))[None])[0]),
+            "r2_scaled_held_out": float(r_squared(y, held[None])[0]),
+            "r2_stacked_held_out": held_out_r_squared(y, P, c0, "stacked"),
+            "r2_flat": float(r_squared(y, np.full((1, n), c0))[0]),
+            "correlation": float(np.corrcoef(agg, y)[0, 1])}
+
+
 def ceiling(m: Any, episodes: int, seed: int, workers: int) -> dict[str, Any]:
     window = m.config.bo.window
     X, y = np.stack(m.X[-window:]), np.array(m.y[-window:])
@@ -46,21 +113,29 @@ def ceiling(m: Any, episodes: int, seed: int, workers: int) -> dict[str, Any]:
     n = np.where(is_center, m.config.bo.center_rollouts, 1)
     center = int(np.flatnonzero(is_center)[-1])
     rng = np.random.default_rng(seed)
-    jobs = [EvalJob(LinearPolicy(x, m.normalizer, m.spec.action_low, m.spec.action_high),
-                    tuple(int(s) for s in rng.integers(2**31, size=episodes)), False) for x in X]
-    with Evaluator(m.config.env, workers=workers) as ev:
-        groups = ev(jobs)
-    returns = np.array([[e.objective for e in g] for g in groups])  # window x episodes
+    returns = fresh_returns(m, X, [m.normalizer] * len(X), episodes, rng, workers)
     J, spread = returns.mean(1), returns.std(1, ddof=1)
     perfect_q = y[center] + J - J[center]
     noise_only = 1.0 - float(np.mean(spread**2 / n)) / float(y.var())
-    return {"task": m.config.task, "iteration": m.iteration, "window": len(y),
-            "normalized": bool(m.config.env.normalize_observations),
-            "r2_J_known": float(r_squared(y, J[None])[0]),
-            "r2_perfect_q": float(r_squared(y, perfect_q[None])[0]),
-            "r2_noise_only": noise_only,
-            "y_std": float(y.std()), "noise_std_median": float(np.median(spread)),
-            "center_offset": float(y[center] - J[center])}
+    row = {"task": m.config.task, "iteration": m.iteration, "window": len(y),
+           "normalized": bool(m.config.env.normalize_observations),
+           "r2_J_known": float(r_squared(y, J[None])[0]),
+           # the fresh mean's own noise (s²/F per policy) removed from its residual:
+           "r2_J_known_corrected": float(r_squared(y, J[None])[0])
+           + float(np.mean(spread**2) / episodes / y.var()),
+           "r2_perfect_q": float(r_squared(y, perfect_q[None])[0]),
+           "r2_perfect_q_corrected": float(r_squared(y, perfect_q[None])[0])
+           + float((np.mean(spread**2) + spread[center] ** 2) / episodes / y.var()),
+           "r2_noise_only": noise_only,
+           "y_std": float(y.std()), "noise_std_median": float(np.median(spread)),
+           "center_offset": float(y[center] - J[center]),
+           "r2_critics_current": critic_r2(m, X, y, None), **calibration(m, X, y)}
+    measured = getattr(m, "measured_normalizers", [])[-window:]
+    if len(measured) == len(y) and any(n.n != m.normalizer.n for n in measured):
+        row["r2_critics_measured"] = critic_r2(m, X, y, measured)
+        played = fresh_returns(m, X, measured, episodes, rng, workers).mean(1)
+        row["r2_J_known_as_played"] = float(r_squared(y, played[None])[0])
+    return row
 
 
 def main() -> None:
@@ -72,17 +147,26 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args()
     rows = []
-    print("| checkpoint | task | iteration | J known | perfect Q | noise only | std(y) "
-          "| median episode spread | Ĵ(θ) − J(θ) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| checkpoint | task | iteration | J known | corrected | perfect Q | J known, as played "
+          "| noise only | std(y) | median episode spread | critics: current | critics: measured |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for path in args.checkpoints:
         r = {"checkpoint": str(path), **ceiling(load(path), args.episodes, args.seed,
                                                 args.workers)}
         rows.append(r)
+        f = lambda key, r=r: f"{r[key]:.3f}" if key in r else "–"  # noqa: E731
         print(f"| {path.parent.name}/{path.name} | {r['task']} | {r['iteration']} | "
-              f"{r['r2_J_known']:.3f} | {r['r2_perfect_q']:.3f} | {r['r2_noise_only']:.3f} | "
-              f"{r['y_std']:.4f} | {r['noise_std_median']:.4f} | {r['center_offset']:+.4f} |",
-              flush=True)
+              f"{f('r2_J_known')} | {f('r2_J_known_corrected')} | {f('r2_perfect_q')} | "
+              f"{f('r2_J_known_as_played')} | "
+              f"{f('r2_noise_only')} | {r['y_std']:.4f} | {r['noise_std_median']:.4f} | "
+              f"{f('r2_critics_current')} | {f('r2_critics_measured')} |", flush=True)
+    for key in ("r2_J_known", "r2_J_known_corrected", "r2_perfect_q", "r2_perfect_q_corrected",
+                "r2_J_known_as_played",
+                "r2_noise_only", "r2_critics_current", "r2_critics_measured", "critic_scale",
+                "r2_scaled", "r2_scaled_held_out", "r2_stacked_held_out", "r2_flat", "correlation"):
+        values = [r[key] for r in rows if key in r and r["iteration"] >= 3]
+        if values:
+            print(f"median {key} over iterations ≥ 3: {np.median(values):.3f} ({len(values)})")
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(rows, indent=1))
