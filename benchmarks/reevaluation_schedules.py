@@ -20,20 +20,18 @@ import numpy as np
 import tyro
 
 from bps.configure import make_config
-from bps.run.reevaluation import Estimate, Schedule, noise_level, select_candidates, spread
-from bps.run.runner import SPREADS_KEPT, Runner
+from bps.run.reevaluation import Estimate, Schedule, select_candidates
+from bps.run.runner import Runner
 
-SCHEDULES: list[tuple[str, Schedule, float, float]] = [  # name, schedule, margin, noise margin
-    ("promising 0.10", "promising", 0.10, 0.0), ("promising 0.25", "promising", 0.25, 0.0),
-    ("promising 0.50", "promising", 0.50, 0.0), ("noise 2", "noise", 0.10, 2.0),
-    ("noise 3", "noise", 0.10, 3.0), ("centers", "centers", 0.0, 0.0)]
+SCHEDULES: list[tuple[str, Schedule, float]] = [
+    ("promising 0.10", "promising", 0.10), ("promising 0.25", "promising", 0.25),
+    ("promising 0.50", "promising", 0.50), ("centers", "centers", 0.0)]
 
 
 class Recording(Runner):
-    """Keeps, per iteration, the queries' learning estimates and every candidate's fresh means
-    and spreads."""
+    """Keeps, per iteration, the queries' learning estimates and every candidate's fresh means."""
 
-    log: list[tuple[list[Estimate], list[Estimate], list[Estimate]]]
+    log: list[tuple[list[Estimate], list[Estimate]]]
     waiting: list[list[Estimate]]  # the learning estimates of the iteration in flight
 
     def _close_iteration(self, evaluator, writer, iteration, metrics, start):  # type: ignore[no-untyped-def]
@@ -44,23 +42,18 @@ class Recording(Runner):
     def _finish_closing(self, writer, last=False):  # type: ignore[no-untyped-def]
         if self.state.closing is not None:
             assert self._pending is not None
-            groups = self._pending.result()  # memoized: the runner reads the same episodes
-            self.log.append((self.waiting.pop(0), [Estimate.of(g) for g in groups],
-                             [spread(g) for g in groups]))
+            fresh = [Estimate.of(g) for g in self._pending.result()]  # memoized for the runner
+            self.log.append((self.waiting.pop(0), fresh))
         super()._finish_closing(writer, last)
 
 
-def replay(log: list, schedule: Schedule, margin: float,
-           noise_margin: float = 0.0) -> tuple[np.ndarray, np.ndarray, int]:
+def replay(log: list, schedule: Schedule, margin: float) -> tuple[np.ndarray, np.ndarray, int]:
     """Best-so-far return and objective per iteration under `schedule`, and episodes played."""
     best_r = best_o = -np.inf
     curve_r, curve_o, played = [], [], 0
-    spreads: list[Estimate] = []
-    for estimates, fresh, spread_of in log:
+    for estimates, fresh in log:
         chosen = [0] + [i + 1 for i in select_candidates(schedule, estimates, best_r, best_o,
-                                                         margin, noise_level(spreads),
-                                                         noise_margin)]
-        spreads = [*spreads, *(spread_of[i] for i in chosen)][-SPREADS_KEPT:]
+                                                         margin)]
         best_r = max(best_r, max(fresh[i].ret for i in chosen))
         best_o = max(best_o, max(fresh[i].objective for i in chosen))
         curve_r.append(best_r)
@@ -87,8 +80,8 @@ def main() -> None:
             runner.log, runner.waiting = [], []
             runner.run()
         ref_r, ref_o, ref_played = replay(runner.log, "all", 0.0)
-        for name, schedule, margin, noise_margin in SCHEDULES:
-            r, o, played = replay(runner.log, schedule, margin, noise_margin)
+        for name, schedule, margin in SCHEDULES:
+            r, o, played = replay(runner.log, schedule, margin)
             rows.append((name, seed, np.mean(r != ref_r), np.max(np.abs(r - ref_r) / np.abs(ref_r)),
                          np.mean(o != ref_o), np.max(np.abs(o - ref_o) / np.abs(ref_o)),
                          r[-1] == ref_r[-1] and o[-1] == ref_o[-1], played / ref_played))

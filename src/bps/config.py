@@ -20,7 +20,7 @@ Aggregation = Literal["softmax", "mean", "max", "single", "stacked"]
 """How ABS weights its critics (ALGORITHM §6)."""
 TwinTarget = Literal["min", "mean"]
 """How a TD target combines a critic's twin target networks."""
-EvalSchedule = Literal["all", "promising", "noise", "centers"]
+EvalSchedule = Literal["all", "promising", "centers"]
 """Which candidates the runner re-evaluates for the best-so-far curve (`bps.run.reevaluation`)."""
 Squash = Literal["tanh", "clip"]
 """What maps a linear policy's W ŝ into (−1, 1) before the rescaling to the action box."""
@@ -234,14 +234,9 @@ class RunConfig(FillsNewFields):
     """Which policies tried get fresh episodes for the best-so-far curve: every one (the paper),
     the current one and the tried ones whose learning score came near the best so far
     (promising: the same curve on the runs measured in BENCHMARKS.md at a third of the
-    episodes), the same with the margin in units of the return noise (noise: eval_noise_margin),
-    or the current ones only (not the paper's metric)."""
+    episodes), or the current ones only (not the paper's metric)."""
     eval_margin: float = 0.1
     """promising: measure a tried policy whose learning score is at least (1 − margin)·best."""
-    eval_noise_margin: float = 3.0
-    """noise: measure a tried policy whose learning score is at most this many standard
-    deviations of one episode below the best (the deviation: the median spread of the fresh
-    episodes so far). For tasks whose scores all lie near one level, such as Ant."""
     checkpoint_every: int = 5
     """Write a checkpoint every this many iterations (and on SIGTERM / Ctrl-C)."""
     tensorboard: bool = False

@@ -4,11 +4,10 @@ import dataclasses
 import math
 
 import numpy as np
-import pytest
 
 from bps.run import Runner
 from bps.run.records import read_metrics
-from bps.run.reevaluation import Estimate, noise_level, select_candidates, spread
+from bps.run.reevaluation import Estimate, select_candidates
 from tests.run.tiny import tiny_config
 
 ESTIMATES = [Estimate(100.0, 0.50), Estimate(80.0, 0.30), Estimate(60.0, 0.58), Estimate(74.0, 0.1)]
@@ -30,36 +29,12 @@ def test_promising_keeps_what_is_within_the_margin_of_either_best():
     assert select_candidates("promising", ESTIMATES, -math.inf, -math.inf, 0.25) == [0, 1, 2]
 
 
-def test_noise_keeps_what_is_within_k_deviations_of_one_episode_of_either_best():
-    noise = Estimate(5.0, 0.02)  # floors 100 − 3·5 = 85 and 0.6 − 3·0.02 = 0.54
-    assert select_candidates("noise", ESTIMATES, 100.0, 0.6, 0.25, noise, 3.0) == [0, 2]
-    assert select_candidates("noise", ESTIMATES, 100.0, 0.6, 0.25, noise, 5.0) == [0, 1, 2]
-    # before any re-evaluation there is no noise level: the promising margin stands in
-    assert (select_candidates("noise", ESTIMATES, 100.0, 0.6, 0.25, None)
-            == select_candidates("promising", ESTIMATES, 100.0, 0.6, 0.25))
-
-
-def test_the_noise_level_is_the_median_spread_of_one_fresh_episode():
-    from bps.envs.rollout import Episode
-
-    def episodes(returns):
-        return [Episode(r / 100, r, 10, None, None) for r in returns]
-
-    s = spread(episodes([1.0, 3.0, 5.0]))
-    assert s.ret == pytest.approx(2.0) and s.objective == pytest.approx(0.02)  # sample std
-    assert spread(episodes([7.0])) == Estimate(0.0, 0.0)
-    level = noise_level([Estimate(1.0, 0.1), Estimate(9.0, 0.3), Estimate(2.0, 0.2)])
-    assert level == Estimate(2.0, 0.2)
-    assert noise_level([]) is None
-
-
-@pytest.mark.parametrize("schedule", ["promising", "noise"])
-def test_a_cheaper_schedule_changes_no_learning(tmp_path, schedule):
+def test_a_cheaper_schedule_changes_no_learning(tmp_path):
     base = tiny_config("mpd", tmp_path / "all", workers=2)
     base = base.replace(run=dataclasses.replace(base.run, eval_candidates="all"))
     all_ = Runner(base).run()
     cheap = Runner(base.replace(run=dataclasses.replace(base.run, out=tmp_path / "p",
-                                                        eval_candidates=schedule))).run()
+                                                        eval_candidates="promising"))).run()
     np.testing.assert_array_equal(all_.method.theta, cheap.method.theta)
     a, p = read_metrics(tmp_path / "all"), read_metrics(tmp_path / "p")
     learning = ("gp/lengthscale_mean", "gp/noise", "ascent/probability", "episodes")

@@ -5,10 +5,6 @@ on fresh episodes (ALGORITHM §9). The center is always re-evaluated (its return
 deploys). Re-evaluating a query can only change the curve if its fresh return beats the best so
 far, and its learning episodes already estimate that return: "promising" skips the queries whose
 learning estimate lies more than a margin below the best so far, in return and in objective.
-"noise" measures that margin in units of the return noise instead: k standard deviations of
-one fresh episode, as the re-evaluations so far have spread. A query that truly beats the best
-so far falls k deviations below it only by chance (Φ(−3) = 0.13% for Gaussian noise), on
-tasks whose returns all lie near one level (Ant) as on the others.
 """
 
 from __future__ import annotations
@@ -35,32 +31,14 @@ class Estimate(NamedTuple):
                    float(np.mean([e.objective for e in episodes])))
 
 
-def spread(episodes: list[Episode]) -> Estimate:
-    """The standard deviation of one episode's return and objective among `episodes`."""
-    ddof = 1 if len(episodes) > 1 else 0
-    return Estimate(float(np.std([e.ret for e in episodes], ddof=ddof)),
-                    float(np.std([e.objective for e in episodes], ddof=ddof)))
-
-
-def noise_level(spreads: list[Estimate]) -> Estimate | None:
-    """One episode's noise: the median of the re-evaluated candidates' spreads (None: none yet)."""
-    if not spreads:
-        return None
-    return Estimate(float(np.median([s.ret for s in spreads])),
-                    float(np.median([s.objective for s in spreads])))
-
-
 def select_candidates(schedule: Schedule, estimates: list[Estimate], best_return: float,
-                      best_objective: float, margin: float, noise: Estimate | None = None,
-                      noise_margin: float = 3.0) -> list[int]:
+                      best_objective: float, margin: float) -> list[int]:
     """Indices of the queries to re-evaluate (besides the center).
 
     "promising" keeps a query whose learning return is within `margin`·|best return| of the best
     return so far, or whose learning objective is within `margin`·|best objective| of the best
-    objective. "noise" keeps it within `noise_margin` times one episode's `noise` (the
-    `noise_level` of the re-evaluations so far), and acts as "promising" while there is none.
-    Before anything was measured (iteration 0's design), the best of this iteration's own
-    learning estimates takes the place of the best so far.
+    objective. Before anything was measured (iteration 0's design), the best of this
+    iteration's own learning estimates takes the place of the best so far.
     """
     if schedule == "all":
         return list(range(len(estimates)))
@@ -70,11 +48,7 @@ def select_candidates(schedule: Schedule, estimates: list[Estimate], best_return
         best_return = max(e.ret for e in estimates)
     if not np.isfinite(best_objective):
         best_objective = max(e.objective for e in estimates)
-    if schedule == "noise" and noise is not None:
-        ret_floor = best_return - noise_margin * noise.ret
-        objective_floor = best_objective - noise_margin * noise.objective
-    else:
-        ret_floor = best_return - margin * abs(best_return)
-        objective_floor = best_objective - margin * abs(best_objective)
+    ret_floor = best_return - margin * abs(best_return)
+    objective_floor = best_objective - margin * abs(best_objective)
     return [i for i, e in enumerate(estimates)
             if e.ret >= ret_floor or e.objective >= objective_floor]

@@ -50,7 +50,7 @@ from bps.run.records import (
     resume_command,
     write_config,
 )
-from bps.run.reevaluation import Estimate, noise_level, select_candidates, spread
+from bps.run.reevaluation import Estimate, select_candidates
 
 log = logging.getLogger(__name__)
 
@@ -85,13 +85,6 @@ class RunState(FillsNewFields):
     finished: bool = False
     closing: Closing | None = None
     """The iteration whose re-evaluation is being played (its record is not written yet)."""
-    spreads: list[Estimate] = field(default_factory=list)
-    """One fresh episode's spread of return and objective, for the latest SPREADS_KEPT
-    candidates re-evaluated (the noise level of the "noise" schedule)."""
-
-
-SPREADS_KEPT = 256
-"""How many of the latest re-evaluated candidates' spreads estimate the return noise."""
 
 
 @dataclass
@@ -354,8 +347,7 @@ class Runner:
         self._finish_closing(writer)  # its best-so-far decides which candidates are worth playing
         assert s.center is not None
         chosen = select_candidates(run.eval_candidates, s.estimates, s.best_return,
-                                   s.best_objective, run.eval_margin, noise_level(s.spreads),
-                                   run.eval_noise_margin)
+                                   s.best_objective, run.eval_margin)
         candidates = [s.center] + [s.candidates[i] for i in chosen]
         jobs = [EvalJob(p, tuple(episode_seed(run.seed, EVALUATE, iteration, i, e)
                                  for e in range(run.eval_episodes)), record=False)
@@ -385,9 +377,7 @@ class Runner:
             return
         assert pending is not None, "a closing iteration's episodes are submitted with it"
         wait = time.perf_counter()
-        groups = pending.result()
-        fresh = [Estimate.of(g) for g in groups]
-        s.spreads = [*s.spreads, *(spread(g) for g in groups)][-SPREADS_KEPT:]
+        fresh = [Estimate.of(g) for g in pending.result()]
         if last:
             waited = time.perf_counter() - wait
             s.elapsed += waited
