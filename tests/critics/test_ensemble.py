@@ -262,18 +262,24 @@ def test_center_returns_alone_fit_the_monte_carlo_returns_of_a_terminated_episod
 def test_q_mean_in_row_blocks_equals_one_pass_over_all_rows():
     """q_mean evaluates EVAL_ROWS rows at a time (cache-sized); a row's value must not depend on
     its block, bit for bit (so the change keeps every run's numbers), for shared and per-policy
-    actions, and for fewer rows than one block."""
+    actions, for fewer rows than one block, and for remainders of a few rows (which torch would
+    multiply without BLAS, rounding differently: the last block takes them)."""
     from bps.critics import ensemble as module
 
-    ens = CriticEnsemble(5, 11, 3, 64, 0.01, 3e-4, seed=4)
-    rng = np.random.default_rng(5)
-    for q, b in ((None, 3 * module.EVAL_ROWS + 17), (7, 101), (None, 5)):
-        obs = torch.as_tensor(rng.standard_normal((b, 11)), dtype=torch.float32)
-        shape = (b, 3) if q is None else (q, b, 3)
-        actions = torch.as_tensor(np.tanh(rng.standard_normal(shape)), dtype=torch.float32)
-        wide = obs if q is None else obs.expand(q, b, 11)
-        x = torch.cat([wide, actions], -1)
-        with torch.no_grad():
-            one_pass = ens.target(x.reshape(1, -1, 14).expand(10, -1, -1))
-            expected = one_pass.reshape(5, 2, *x.shape[:-1]).mean(1)
-            assert torch.equal(ens.q_mean(obs, actions), expected)
+    block = module.EVAL_ROWS
+    for obs_dim, act_dim in ((11, 3), (4, 1)):
+        ens = CriticEnsemble(5, obs_dim, act_dim, 64, 0.01, 3e-4, seed=4)
+        rng = np.random.default_rng(5)
+        for q, b in ((None, 3 * block + 17), (7, 101), (None, 5), (None, block + 1),
+                     (None, 2 * block + 6), (3, block // 3 + 1), (None, block + 64)):
+            obs = torch.as_tensor(rng.standard_normal((b, obs_dim)), dtype=torch.float32)
+            shape = (b, act_dim) if q is None else (q, b, act_dim)
+            actions = torch.as_tensor(np.tanh(rng.standard_normal(shape)), dtype=torch.float32)
+            wide = obs if q is None else obs.expand(q, b, obs_dim)
+            x = torch.cat([wide, actions], -1)
+            with torch.no_grad():
+                one_pass = ens.target(x.reshape(1, -1, x.shape[-1]).expand(10, -1, -1))
+                expected = one_pass.reshape(5, 2, *x.shape[:-1]).mean(1)
+                assert torch.equal(ens.q_mean(obs, actions), expected), (obs_dim, q, b)
+    assert module.block_bounds(2 * block + 6) == [(0, block), (block, 2 * block + 6)]
+    assert module.block_bounds(block + 64) == [(0, block), (block, block + 64)]

@@ -28,6 +28,19 @@ EVAL_ROWS = 256
 layers (2K x 256 x h) stay in the CPU's cache, which made the evaluation 2–3× faster than one
 pass over all rows (BENCHMARKS.md, "Critic evaluation in blocks"). A row's value does not depend
 on the block it is in, so the numbers are the same."""
+MIN_BLOCK_ROWS = 64
+"""No block is smaller than this (unless all the rows are): torch multiplies very small matrices
+(m·k·n < 400) with its own loop instead of BLAS, which rounds differently, so a short last
+block (e.g. 1 row into the 64 → 1 output layer) would change the values."""
+
+
+def block_bounds(n: int) -> list[tuple[int, int]]:
+    """[start, end) of `q_mean`'s blocks of `n` rows: EVAL_ROWS each, the last one taking a
+    remainder shorter than MIN_BLOCK_ROWS."""
+    starts = list(range(0, n, EVAL_ROWS))
+    if len(starts) > 1 and n - starts[-1] < MIN_BLOCK_ROWS:
+        starts.pop()
+    return list(zip(starts, [*starts[1:], n], strict=True)) if n else []
 
 
 class CriticEnsemble:
@@ -77,8 +90,8 @@ class CriticEnsemble:
             obs = obs.expand(actions.shape[0], *obs.shape)
         x = torch.cat([obs, actions], -1)
         rows = x.reshape(-1, x.shape[-1])
-        blocks = [self.target(rows[i : i + EVAL_ROWS].expand(2 * self.critics, -1, -1))
-                  for i in range(0, len(rows), EVAL_ROWS)]
+        blocks = [self.target(rows[i:j].expand(2 * self.critics, -1, -1))
+                  for i, j in block_bounds(len(rows))]
         q = (torch.cat(blocks, -1) if blocks else rows.new_zeros(2 * self.critics, 0))
         return q.reshape(self.critics, 2, *x.shape[:-1]).mean(1)
 
