@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import pickle
 from pathlib import Path
 from typing import Any
 
@@ -48,11 +47,7 @@ from bps.critics.validation import (
 )
 from bps.envs.evaluator import EvalJob, Evaluator
 from bps.policies.linear import LinearPolicy
-
-
-def load(path: Path) -> Any:
-    with path.open("rb") as f:
-        return pickle.load(f)["state"].method
+from critic_quality import load  # the ABS method of a checkpoint
 
 
 def fresh_returns(m: Any, X: np.ndarray, normalizers: list, episodes: int,
@@ -65,38 +60,39 @@ def fresh_returns(m: Any, X: np.ndarray, normalizers: list, episodes: int,
         return np.array([[e.objective for e in g] for g in ev(jobs)])
 
 
-def critic_r2(m: Any, X: np.ndarray, y: np.ndarray, normalizers: list | None) -> float:
-    """The aggregated R² of the checkpoint's critics on its window (as ABS._validate)."""
-    predictions = window_predictions(m, X, len(y), normalizers)
-    w = critic_weights(y, predictions, m.center_return, m.aggregation)
-    return float(r_squared(y, aggregated(w, predictions, m.center_return, m.aggregation)[None])[0])
-
-
 def window_predictions(m: Any, X: np.ndarray, window: int, normalizers: list | None) -> np.ndarray:
+    """Each critic's prediction of the window's returns (`K x n`), as ABS._validate makes it."""
     samples = m.validation_samples if m.config.abs.validation_states > 0 else m.samples
     adv = predict_advantages(m.ensemble, X, samples[-window:], m.theta, m.policy_form(),
                              normalizers)
     return m.center_return + adv.double().numpy()
 
 
-def calibration(m: Any, X: np.ndarray, y: np.ndarray) -> dict[str, float]:
-    """How far the checkpoint's softmax-aggregated critics are off in scale: the factor c ≥ 0
-    that best fits y − Ĵ(θ) ≈ c·(ŷ − Ĵ(θ)) on the window, the R² with it (in sample, and with
-    c and the weights fitted without the point predicted), the correlation of ŷ with y, the
-    flat mean's R² (c = 0) and the stacked weights' held-out R²."""
-    P, c0, n = window_predictions(m, X, len(y), None), m.center_return, len(y)
+def critic_r2(m: Any, y: np.ndarray, predictions: np.ndarray) -> float:
+    """The aggregated R² of the checkpoint's critics on its window (as ABS._validate)."""
+    w = critic_weights(y, predictions, m.center_return, m.aggregation)
+    return float(r_squared(y, aggregated(w, predictions, m.center_return, m.aggregation)[None])[0])
+
+
+def calibration(m: Any, y: np.ndarray, P: np.ndarray) -> dict[str, float]:
+    """How far the checkpoint's softmax-aggregated critics (predictions `P`) are off in scale:
+    the factor c ≥ 0 that best fits y − Ĵ(θ) ≈ c·(ŷ − Ĵ(θ)) on the window, the R² with it (in
+    sample, and with c and the weights fitted without the point predicted), the correlation of
+    ŷ with y, the flat mean's R² (c = 0) and the stacked weights' held-out R²."""
+    c0, n = m.center_return, len(y)
 
     def fit(y: np.ndarray, P: np.ndarray) -> tuple[float, np.ndarray]:
-        agg = aggregated(critic_weights(y, P, c0, "softmax"), P, c0, "softmax")
-        d = agg - c0
-        return max(0.0, float(d @ (y - c0)) / max(float(d @ d), 1e-300)), agg
+        """(c, the softmax weights) fitted on the scores `y` and predictions `P`."""
+        w = critic_weights(y, P, c0, "softmax")
+        d = aggregated(w, P, c0, "softmax") - c0
+        return max(0.0, float(d @ (y - c0)) / max(float(d @ d), 1e-300)), w
 
-    c, agg = fit(y, P)
+    c, w = fit(y, P)
+    agg = aggregated(w, P, c0, "softmax")
     held = np.empty(n)
     for i in range(n):
         keep = np.arange(n) != i
-        ci, _ = fit(y[keep], P[:, keep])
-        wi = critic_weights(y[keep], P[:, keep], c0, "softmax")
+        ci, wi = fit(y[keep], P[:, keep])
         held[i] = c0 + ci * (aggregated(wi, P[:, i : i + 1], c0, "softmax")[0] - c0)
     return {"critic_scale": c,
             "r2_scaled": float(r_squared(y, (c0 + c * (agg - c0))[None])[0]),
@@ -116,6 +112,7 @@ def ceiling(m: Any, episodes: int, seed: int, workers: int) -> dict[str, Any]:
     returns = fresh_returns(m, X, [m.normalizer] * len(X), episodes, rng, workers)
     J, spread = returns.mean(1), returns.std(1, ddof=1)
     perfect_q = y[center] + J - J[center]
+    predictions = window_predictions(m, X, len(y), None)
     noise_only = 1.0 - float(np.mean(spread**2 / n)) / float(y.var())
     row = {"task": m.config.task, "iteration": m.iteration, "window": len(y),
            "normalized": bool(m.config.env.normalize_observations),
@@ -129,10 +126,10 @@ def ceiling(m: Any, episodes: int, seed: int, workers: int) -> dict[str, Any]:
            "r2_noise_only": noise_only,
            "y_std": float(y.std()), "noise_std_median": float(np.median(spread)),
            "center_offset": float(y[center] - J[center]),
-           "r2_critics_current": critic_r2(m, X, y, None), **calibration(m, X, y)}
+           "r2_critics_current": critic_r2(m, y, predictions), **calibration(m, y, predictions)}
     measured = getattr(m, "measured_normalizers", [])[-window:]
     if len(measured) == len(y) and any(n.n != m.normalizer.n for n in measured):
-        row["r2_critics_measured"] = critic_r2(m, X, y, measured)
+        row["r2_critics_measured"] = critic_r2(m, y, window_predictions(m, X, len(y), measured))
         played = fresh_returns(m, X, measured, episodes, rng, workers).mean(1)
         row["r2_J_known_as_played"] = float(r_squared(y, played[None])[0])
     return row
