@@ -124,16 +124,24 @@ def test_report_says_what_is_missing(tmp_path):
     assert (tmp_path / "out/landscape.png").exists()
 
 
-def test_sigterm_to_the_sweep_stops_its_workers_with_checkpoints(tmp_path):
+@pytest.mark.parametrize("stop", ["sigterm-to-the-sweep", "ctrl-c-to-the-process-group"])
+def test_a_stopped_sweep_stops_its_workers_with_checkpoints(tmp_path, stop):
     command = bps_sweep(tmp_path)
     command[command.index("30")] = "3000"  # runs that would take minutes
     command[command.index("--checkpoint-every") + 1] = "1000"  # only the stop writes one
+    # ABS iterations of seconds: a worker must checkpoint even if its stop outlasts a step
+    command[command.index("mpd"):command.index("--tasks")] = ["abs"]
+    command[command.index("--seeds") + 1] = "3"  # one run queued behind the two in flight
+    command[command.index("--abs.td-steps-query") + 1] = "1000"
     # a session of its own: every worker the sweep starts can be found by its session id
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     wait_for(lambda: some_run_logged(tmp_path, 2), 300, "a run to log 2 iterations")
     assert len(processes_in_session(proc.pid)) >= 4  # the sweep, its forkserver, 2 workers
-    proc.send_signal(signal.SIGTERM)  # the sweep process only, not its process group
+    if stop == "sigterm-to-the-sweep":
+        proc.send_signal(signal.SIGTERM)  # the sweep process only, not its process group
+    else:  # what a terminal does: every process of the foreground group gets SIGINT
+        os.killpg(proc.pid, signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Rerun the same command" in stderr
     # the sweep has exited; its workers (and their forkserver) must follow, none orphaned

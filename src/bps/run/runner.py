@@ -266,8 +266,11 @@ class Runner:
         writer = MetricsWriter(self.folder, keep=self.state.records)
         previous = {}
         if threading.current_thread() is threading.main_thread():
+            # a signal this process was told to ignore stays ignored (a sweep's workers leave
+            # the terminal's Ctrl-C to the sweep, which then stops each of them once)
             previous = {s: signal.signal(s, self._request_stop)
-                        for s in (signal.SIGINT, signal.SIGTERM)}
+                        for s in (signal.SIGINT, signal.SIGTERM)
+                        if signal.getsignal(s) is not signal.SIG_IGN}
         try:
             with Evaluator(self.config.env, self.config.run.workers) as evaluator, \
                     threadpool_limits(limits=1, user_api="blas"):  # small GP algebra: see optim

@@ -70,8 +70,12 @@ def _execute_catching(run: SweepRun, options: list[str]) -> str | None:
         execute(run, options)
         return None
     except Exception as e:  # any failure of one run must not stop the sweep
-        detail = str(e) if isinstance(e, BPSError) else traceback.format_exc(limit=5)
-        return f"{type(e).__name__}: {detail}"
+        return _error_text(e)
+
+
+def _error_text(e: BaseException) -> str:
+    detail = str(e) if isinstance(e, BPSError) else traceback.format_exc(limit=5)
+    return f"{type(e).__name__}: {detail}"
 
 
 def episodes_done(runs: list[SweepRun]) -> int:
@@ -176,10 +180,48 @@ class _Backend:
         return 0
 
 
+class _Worker:
+    """What a pool worker process knows of the sweep's stop."""
+
+    stopping = False  # the sweep has told this worker to stop: it starts no further run
+    running = False  # a run is being executed (its Runner may have its own signal handlers)
+
+
 def _announce_worker(pids: Any) -> None:
     """Pool initializer: tell the sweep this worker's pid, so that it can stop its own workers
-    without reaching into the executor."""
+    without reaching into the executor. Ctrl-C in a terminal reaches the sweep and all its
+    workers; the workers ignore it and wait for the sweep's single SIGTERM, since a second
+    signal would make a Runner stop without writing its checkpoint."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _stop_worker)
     pids.put(os.getpid())
+
+
+def _stop_worker(signum: int, frame: object) -> None:
+    """SIGTERM to a worker outside a Runner's own handler (before or between runs)."""
+    _Worker.stopping = True
+    if _Worker.running:
+        raise KeyboardInterrupt(f"worker stopped by {signal.Signals(signum).name}")
+
+
+def _execute_in_pool(run: SweepRun, options: list[str]) -> str | None:
+    """`_execute_catching` in a pool worker: once stopped, a worker lets the runs still queued
+    to it go unstarted (the sweep resumes them when it is rerun)."""
+    from bps.run.runner import RunInterrupted
+
+    if _Worker.stopping:
+        return "not started: the sweep is stopping"
+    _Worker.running = True
+    try:
+        execute(run, options)
+        return None
+    except (RunInterrupted, KeyboardInterrupt) as e:
+        _Worker.stopping = True
+        return _error_text(e)
+    except Exception as e:  # any failure of one run must not stop the sweep
+        return _error_text(e)
+    finally:
+        _Worker.running = False
 
 
 def _signal(pid: int, signum: int) -> bool:
@@ -206,7 +248,7 @@ class _PoolBackend(_Backend):
                                         initializer=_announce_worker, initargs=(self.announced,))
 
     def submit(self, run: SweepRun, options: list[str]) -> Any:
-        future = self.pool.submit(_execute_catching, run, options)
+        future = self.pool.submit(_execute_in_pool, run, options)
         self.pool_of[future] = self.pool
         return future
 
@@ -235,13 +277,18 @@ class _PoolBackend(_Backend):
         if not interrupted:
             self.pool.shutdown(wait=True, cancel_futures=True)
             return 0
-        # SIGTERM makes a worker's Runner checkpoint and stop; a worker may then take a run
-        # already queued to it, so repeat until all have exited (SIGKILL after a minute).
+        # SIGTERM makes a worker's Runner checkpoint and stop, and the worker start no run
+        # still queued to it. Each worker gets it once (a second one would make its Runner
+        # stop without a checkpoint), workers that start late too; SIGKILL after a minute.
         self.pool.shutdown(wait=False, cancel_futures=True)
+        signalled: set[int] = set()
         deadline = time.monotonic() + 60.0
         while time.monotonic() < deadline:
-            alive = [pid for pid in self.worker_pids() if _signal(pid, signal.SIGTERM)]
-            if not alive:
+            pids = self.worker_pids()
+            for pid in set(pids) - signalled:
+                _signal(pid, signal.SIGTERM)
+                signalled.add(pid)
+            if not any(_signal(pid, 0) for pid in pids):
                 return 0
             time.sleep(0.5)
         return sum(_signal(pid, signal.SIGKILL) for pid in self.worker_pids())
