@@ -46,7 +46,7 @@ def test_step_is_capped_at_the_upper_lengthscale_bound():
     np.testing.assert_allclose(theta / np.linalg.norm(theta), expected / np.linalg.norm(expected))
 
 
-@pytest.mark.parametrize("method", ["abs", "abs-released"])
+@pytest.mark.parametrize("method", ["abs-softmax-reset", "abs-released"])
 def test_a_run_logs_critic_metrics_and_weighs_critics_by_its_rule(tmp_path, method):
     from bps.run import Runner
     from bps.run.records import read_metrics
@@ -63,7 +63,7 @@ def test_a_run_logs_critic_metrics_and_weighs_critics_by_its_rule(tmp_path, meth
     for row in rows:
         r2 = np.array([row[f"critics/r2_{k}"] for k in range(5)])
         weights = np.array([row[f"critics/weight_{k}"] for k in range(5)])
-        if method == "abs":  # the paper: w = softmax(R²), temperature 1
+        if method == "abs-softmax-reset":  # the paper: w = softmax(R²), temperature 1
             expected = np.exp(r2 - r2.max()) / np.exp(r2 - r2.max()).sum()
         else:  # B4: the released default averages uniformly; B2: nothing is re-initialized
             expected = np.full(5, 0.2)
@@ -177,7 +177,8 @@ def test_options_that_need_torch_sampling_are_refused_on_the_numpy_path():
 def test_critic_v2_variant_changes_only_its_critic_options():
     from bps.configure import make_config
 
-    base, variant = make_config("abs", "swimmer"), make_config("abs-critic-v2", "swimmer")
+    base = make_config("abs-softmax-reset", "swimmer")
+    variant = make_config("abs-critic-v2", "swimmer")
     changed = {f.name for f in dataclasses.fields(base.abs)
                if getattr(base.abs, f.name) != getattr(variant.abs, f.name)}
     assert changed == {"twin_target", "tau", "target_every", "critic_lr", "validation_states"}
@@ -274,12 +275,24 @@ def test_the_queries_training_steps_are_spent_after_the_last_query_before_the_st
 def test_abs_fast_changes_only_the_critic_schedule_and_the_validation_states():
     from bps.configure import make_config
 
-    base, fast = make_config("abs", "hopper"), make_config("abs-fast", "hopper")
+    base, fast = make_config("abs-softmax-reset", "hopper"), make_config("abs-fast", "hopper")
     changed = {f.name for f in dataclasses.fields(base.abs)
                if getattr(base.abs, f.name) != getattr(fast.abs, f.name)}
     assert changed == {"query_training", "validation_states"}
     assert (fast.abs.query_training, fast.abs.validation_states) == ("last-query", 64)
     assert fast.replace(abs=base.abs) == base.replace(method="abs-fast")
+
+
+def test_abs_weighs_its_critics_by_stacking_and_keeps_the_softmax_preset():
+    """`abs` (session 10 on) differs from the `abs` of sessions 7–9, `abs-softmax-reset`, in
+    the critics' weights only."""
+    from bps.configure import make_config
+
+    for task in ("swimmer", "hopper"):
+        new, old = make_config("abs", task), make_config("abs-softmax-reset", task)
+        assert new.abs.aggregation == "stacked" and old.abs.aggregation == "softmax"
+        assert new.replace(abs=dataclasses.replace(new.abs, aggregation="softmax")) == \
+            old.replace(method="abs")
 
 
 def test_window_normalizer_measured_scores_each_datum_under_the_normalizer_it_was_played_under(
@@ -308,3 +321,16 @@ def test_window_normalizer_measured_scores_each_datum_under_the_normalizer_it_wa
     assert len(m.measured_normalizers) == len(m.samples) == len(m.serials)
     assert m.measured_normalizers[0].n < m.normalizer.n  # played before the last update
     assert len({n.n for n in m.measured_normalizers}) > 1  # the window spans updates
+
+
+@pytest.mark.parametrize("arm", ["abs-single", "abs-average", "abs-softmax", "abs-average-reset"])
+def test_fig4_arms_ablate_the_papers_abs_in_weights_and_reset_only(arm):
+    from bps.configure import make_config
+
+    full = get_method(arm).ablation_of
+    assert full == "abs-softmax-reset"
+    base, variant = make_config(full, "swimmer"), make_config(arm, "swimmer")
+    changed = {f.name for f in dataclasses.fields(base.abs)
+               if getattr(base.abs, f.name) != getattr(variant.abs, f.name)}
+    assert changed and changed <= {"critics", "aggregation", "reset_worst"}
+    assert variant.replace(abs=base.abs) == base.replace(method=arm)

@@ -63,3 +63,8 @@ def test_ablation_shows_the_arms_and_abs_only_on_tasks_where_arms_ran(tmp_path, 
     labels = {line.get_label().split(" (")[0] for ax in axes for line in ax.get_lines()}
     assert labels == {"abs", "abs-single", "abs-average"}
     assert plot_ablation(runs[-2:], tmp_path / "none.png") is None
+    # the method the arms ablate (the paper's ABS) is drawn beside them too
+    axes.clear()
+    plot_ablation(runs + [run("abs-softmax-reset", "swimmer", 0)], tmp_path / "both.png")
+    labels = {line.get_label().split(" (")[0] for ax in axes for line in ax.get_lines()}
+    assert labels == {"abs", "abs-softmax-reset", "abs-single", "abs-average"}

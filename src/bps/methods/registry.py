@@ -161,7 +161,11 @@ _SPECS = [
                summary="ARS with the original ARS paper's settings (undiscounted return minus "
                        "survival bonus, clipped linear action)",
                factory=_ars, adapt=_ars_original),
-    _abs_variant("abs", "ABS (softmax + reset) with the CPU critic budget"),
+    _abs_variant("abs", "ABS with the CPU critic budget, critics weighted by non-negative least "
+                 "squares on the window (stacked, not the paper) and reset of the worst",
+                 {"aggregation": "stacked"}),
+    _abs_variant("abs-softmax-reset", "ABS with the paper's critic weights (softmax of R²) and "
+                 "reset: the `abs` of sessions 7–9, kept so that their results stay reproducible"),
     _abs_variant("abs-mean-target", "ABS, CPU budget, TD targets from the twin mean of fast targets "
                  "(τ 0.05 every step; see BENCHMARKS.md)",
                  {"twin_target": "mean", "tau": 0.05, "target_every": 1}),
@@ -175,13 +179,13 @@ _SPECS = [
     _abs_variant("abs-released", "ABS as the released code behaves (B1, B2, B4), the paper's GP "
                  "protocol", {"mode": "released"}, paper_protocol=True),
     _abs_variant("abs-single", "Fig. 4 ablation: a single critic",
-                 {"critics": 1, "aggregation": "single", "reset_worst": False}, ablation_of="abs"),
+                 {"critics": 1, "aggregation": "single", "reset_worst": False}, ablation_of="abs-softmax-reset"),
     _abs_variant("abs-average", "Fig. 4 ablation: uniform average of 5 critics, no reset",
-                 {"aggregation": "mean", "reset_worst": False}, ablation_of="abs"),
+                 {"aggregation": "mean", "reset_worst": False}, ablation_of="abs-softmax-reset"),
     _abs_variant("abs-softmax", "Fig. 4 ablation: softmax of R², no reset",
-                 {"reset_worst": False}, ablation_of="abs"),
+                 {"reset_worst": False}, ablation_of="abs-softmax-reset"),
     _abs_variant("abs-average-reset", "Fig. 4 ablation: uniform average with reset",
-                 {"aggregation": "mean"}, ablation_of="abs"),
+                 {"aggregation": "mean"}, ablation_of="abs-softmax-reset"),
     _abs_variant("abs-critic-v2", "ABS, CPU budget, twin-mean targets (τ 0.05 every step), Adam "
                  "1e-3, R² on 64 states per policy (BENCHMARKS.md, critic quality)",
                  {"twin_target": "mean", "tau": 0.05, "target_every": 1, "critic_lr": 1e-3,

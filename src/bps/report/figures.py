@@ -28,10 +28,11 @@ def uses_critics(method: str) -> bool:
 
 
 def plot_ablation(runs: list[RunData], out: Path) -> Path | None:
-    """Fig. 4: the ablation arms, beside the method they ablate, on the tasks where arms ran
-    (discounted best-so-far)."""
-    ablated = {ablation_arm_of(r.method) for r in runs} - {None}
-    arms = [r for r in runs if ablation_arm_of(r.method) is not None or r.method in ablated]
+    """Fig. 4: the ablation arms, beside the method they ablate (the paper's ABS,
+    `abs-softmax-reset`) and BPS's default `abs`, on the tasks where arms ran (discounted
+    best-so-far)."""
+    shown = ({ablation_arm_of(r.method) for r in runs} - {None}) | {"abs"}
+    arms = [r for r in runs if ablation_arm_of(r.method) is not None or r.method in shown]
     tasks_with_arms = {r.task for r in arms if ablation_arm_of(r.method) is not None}
     arms = [r for r in arms if r.task in tasks_with_arms]
     if not arms:
