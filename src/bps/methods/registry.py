@@ -138,6 +138,10 @@ def _ars() -> type[Method]:
     return ARS
 
 
+PAPER_ABS = "abs-softmax-reset"
+"""The paper's ABS with BPS's CPU budget, the method the Fig. 4 arms ablate."""
+
+
 def _abs_variant(name: str, summary: str, overrides: dict[str, Any] | None = None,
                  ablation_of: str | None = None, paper_protocol: bool = False) -> MethodSpec:
     return MethodSpec(name=name, summary=summary, factory=_abs,
@@ -164,7 +168,7 @@ _SPECS = [
     _abs_variant("abs", "ABS with the CPU critic budget, critics weighted by non-negative least "
                  "squares on the window (stacked, not the paper) and reset of the worst",
                  {"aggregation": "stacked"}),
-    _abs_variant("abs-softmax-reset", "ABS with the paper's critic weights (softmax of R²) and "
+    _abs_variant(PAPER_ABS, "ABS with the paper's critic weights (softmax of R²) and "
                  "reset: the `abs` of sessions 7–9, kept so that their results stay reproducible"),
     _abs_variant("abs-mean-target", "ABS, CPU budget, TD targets from the twin mean of fast targets "
                  "(τ 0.05 every step; see BENCHMARKS.md)",
@@ -178,14 +182,15 @@ _SPECS = [
                  "steps) and GP protocol", PAPER_TD_BUDGET, paper_protocol=True),
     _abs_variant("abs-released", "ABS as the released code behaves (B1, B2, B4), the paper's GP "
                  "protocol", {"mode": "released"}, paper_protocol=True),
+    # the arms of the paper's Fig. 4 ablate its ABS: softmax weights and reset
     _abs_variant("abs-single", "Fig. 4 ablation: a single critic",
-                 {"critics": 1, "aggregation": "single", "reset_worst": False}, ablation_of="abs-softmax-reset"),
+                 {"critics": 1, "aggregation": "single", "reset_worst": False}, ablation_of=PAPER_ABS),
     _abs_variant("abs-average", "Fig. 4 ablation: uniform average of 5 critics, no reset",
-                 {"aggregation": "mean", "reset_worst": False}, ablation_of="abs-softmax-reset"),
+                 {"aggregation": "mean", "reset_worst": False}, ablation_of=PAPER_ABS),
     _abs_variant("abs-softmax", "Fig. 4 ablation: softmax of R², no reset",
-                 {"reset_worst": False}, ablation_of="abs-softmax-reset"),
+                 {"reset_worst": False}, ablation_of=PAPER_ABS),
     _abs_variant("abs-average-reset", "Fig. 4 ablation: uniform average with reset",
-                 {"aggregation": "mean"}, ablation_of="abs-softmax-reset"),
+                 {"aggregation": "mean"}, ablation_of=PAPER_ABS),
     _abs_variant("abs-critic-v2", "ABS, CPU budget, twin-mean targets (τ 0.05 every step), Adam "
                  "1e-3, R² on 64 states per policy (BENCHMARKS.md, critic quality)",
                  {"twin_target": "mean", "tau": 0.05, "target_every": 1, "critic_lr": 1e-3,
