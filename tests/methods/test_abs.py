@@ -334,3 +334,42 @@ def test_fig4_arms_ablate_the_papers_abs_in_weights_and_reset_only(arm):
                if getattr(base.abs, f.name) != getattr(variant.abs, f.name)}
     assert changed and changed <= {"critics", "aggregation", "reset_worst"}
     assert variant.replace(abs=base.abs) == base.replace(method=arm)
+
+
+class LinearMean:
+    """m(x) = a + gᵀx, a prior mean with a known gradient."""
+
+    learns_constant = False
+
+    def __init__(self, a, g):
+        self.a, self.g = a, np.asarray(g, dtype=float)
+
+    def __call__(self, X):
+        return self.a + X @ self.g
+
+    def gradient(self, x):
+        return self.g.copy()
+
+
+@pytest.mark.parametrize("g", [[0.0, 0.0], [2.0, 1.0], [-3.0, 1.0]])
+def test_critic_turn_compares_the_step_with_the_flat_prior_step_of_the_same_gp(g):
+    """Against the oracle's dense re-derivation: the prior's and the data's parts of μ′, and
+    the cosine between v* and the direction with the mean frozen at m(θ)."""
+    from bps.methods.abs import critic_turn
+    from tests.methods import oracle
+
+    mean, theta = LinearMean(0.3, g), np.array([0.005, -0.004])
+    gp = GradientGP(oracle.X, oracle.Y, mean, oracle.HYPERS)
+    direction = gp.ascent(theta).direction
+    data, Sigma = oracle.gradient_posterior(theta, y=oracle.Y - mean(oracle.X))
+    np.testing.assert_allclose(direction, np.linalg.solve(Sigma, data + mean.g), rtol=1e-6)
+    flat_hypers = oracle.HYPERS._replace(constant=oracle.HYPERS.constant + mean(theta[None])[0])
+    flat_mu, _ = oracle.gradient_posterior(theta, h=flat_hypers)
+    flat = np.linalg.solve(Sigma, flat_mu)  # Σ′ does not depend on the mean
+    metrics = critic_turn(gp, theta, direction)
+    cosine = direction @ flat / np.linalg.norm(direction) / np.linalg.norm(flat)
+    assert metrics["step/cosine_with_flat_prior"] == pytest.approx(cosine, rel=1e-6)
+    assert metrics["step/prior_gradient_norm"] == pytest.approx(np.linalg.norm(g))
+    assert metrics["step/data_gradient_norm"] == pytest.approx(np.linalg.norm(data), rel=1e-6)
+    if not any(g):  # a flat prior mean: nothing turned
+        assert metrics["step/cosine_with_flat_prior"] == pytest.approx(1.0)

@@ -33,7 +33,7 @@ from bps.critics.validation import (
 )
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
-from bps.gp.means import MeanFunction
+from bps.gp.means import MeanFunction, ZeroMean
 from bps.gp.model import GradientGP
 from bps.methods.base import Metrics, NoScores, Request, mean_objective
 from bps.methods.local_bo import LocalBO
@@ -52,6 +52,22 @@ def torch_threads(threads: int) -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(previous)
+
+
+def critic_turn(gp: GradientGP, theta: np.ndarray, direction: np.ndarray) -> Metrics:
+    """How the prior mean steers the step at θ: |∇m(θ)| against the data's part |∂K·α| of
+    μ′ = ∇m(θ) + ∂K·α, and the cosine between the step direction v* = Σ′⁻¹μ′ and the one the
+    same GP (data, hyperparameters) gives with its prior mean frozen at m(θ), a flat mean as in
+    MPD. A cosine near 1: the critics barely turned the step; below 0: they reversed it."""
+    flat_level = gp.hypers.constant + float(gp.mean(theta[None])[0])
+    flat = GradientGP(gp.X, gp.y, ZeroMean(), gp.hypers._replace(constant=flat_level))
+    flat_direction = flat.ascent(theta).direction
+    prior = gp.mean.gradient(theta)
+    data = gp.grad_cross(theta) @ gp.alpha
+    norms = float(np.linalg.norm(direction)) * float(np.linalg.norm(flat_direction))
+    return {"step/prior_gradient_norm": float(np.linalg.norm(prior)),
+            "step/data_gradient_norm": float(np.linalg.norm(data)),
+            "step/cosine_with_flat_prior": float(direction @ flat_direction) / max(norms, 1e-300)}
 
 
 NEVER_RESET = 1 << 40
@@ -136,7 +152,8 @@ class ABS(LocalBO):
             delta *= b / size
         self.iteration_mean = self.mean
         return theta + delta, {"ascent/probability": ascent.probability,
-                               "step/capped": float(size > b), "step/mean_abs_uncapped": size}
+                               "step/capped": float(size > b), "step/mean_abs_uncapped": size,
+                               **critic_turn(gp, theta, ascent.direction)}
 
     def observe(self, role: str, policies: list[np.ndarray], episodes: list[list[Episode]]) -> None:
         a = self.config.abs
