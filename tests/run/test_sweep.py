@@ -46,6 +46,10 @@ def processes_in_session(session):
     return pids
 
 
+def default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def some_run_logged(folder, iterations):
     return any(len(read_metrics(p)) >= iterations for p in folder.glob("*-s*"))
 
@@ -133,9 +137,11 @@ def test_a_stopped_sweep_stops_its_workers_with_checkpoints(tmp_path, stop):
     command[command.index("mpd"):command.index("--tasks")] = ["abs"]
     command[command.index("--seeds") + 1] = "3"  # one run queued behind the two in flight
     command[command.index("--abs.td-steps-query") + 1] = "1000"
-    # a session of its own: every worker the sweep starts can be found by its session id
+    # a session of its own: every worker the sweep starts can be found by its session id; and
+    # Ctrl-C's default action, as in a terminal's foreground (a background job of a script, as
+    # CI may run the tests, inherits it ignored)
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=default_sigint)
     wait_for(lambda: some_run_logged(tmp_path, 2), 300, "a run to log 2 iterations")
     assert len(processes_in_session(proc.pid)) >= 4  # the sweep, its forkserver, 2 workers
     if stop == "sigterm-to-the-sweep":

@@ -187,7 +187,9 @@ class Runner:
 
     def __init__(self, config: Config, resume: bool = False,
                  on_record: Callable[[Record], None] | None = None,
-                 trust_checkpoint: bool = False) -> None:
+                 trust_checkpoint: bool = False,
+                 stop_signals: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM)
+                 ) -> None:
         self.spec_method = get_method(config.method)
         config = self.spec_method.validate(config)
         self.folder = config.run.out or default_out(config)
@@ -214,6 +216,8 @@ class Runner:
             self.state = RunState(method)
         self.config = config
         self.on_record = on_record
+        self.stop_signals = stop_signals
+        """The signals that make the run checkpoint and stop (a second one: stop at once)."""
         self._stop: str | None = None
         self._pending: Pending | None = None  # the episodes of state.closing, being played
         self._saved = (self.state.records, self.state.episodes) if resume else None
@@ -266,11 +270,7 @@ class Runner:
         writer = MetricsWriter(self.folder, keep=self.state.records)
         previous = {}
         if threading.current_thread() is threading.main_thread():
-            # a signal this process was told to ignore stays ignored (a sweep's workers leave
-            # the terminal's Ctrl-C to the sweep, which then stops each of them once)
-            previous = {s: signal.signal(s, self._request_stop)
-                        for s in (signal.SIGINT, signal.SIGTERM)
-                        if signal.getsignal(s) is not signal.SIG_IGN}
+            previous = {s: signal.signal(s, self._request_stop) for s in self.stop_signals}
         try:
             with Evaluator(self.config.env, self.config.run.workers) as evaluator, \
                     threadpool_limits(limits=1, user_api="blas"):  # small GP algebra: see optim

@@ -49,8 +49,10 @@ def plan(methods: list[str], tasks: list[str], seeds: int, out: Path) -> list[Sw
             for s in range(seeds)]
 
 
-def execute(run: SweepRun, options: list[str]) -> str:
-    """Run (or resume) one grid point to its budget, in this process; returns its folder."""
+def execute(run: SweepRun, options: list[str],
+            stop_signals: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM)) -> str:
+    """Run (or resume) one grid point to its budget, in this process; returns its folder.
+    `stop_signals` make the run checkpoint and stop (Runner)."""
     from bps.configure import config_from_options
     from bps.run.runner import Runner
 
@@ -60,7 +62,8 @@ def execute(run: SweepRun, options: list[str]) -> str:
         shutil.rmtree(run.folder)  # killed before its first checkpoint: nothing to keep
     config = config_from_options(run.method, run.task, [
         *options, "--seed", str(run.seed), "--out", str(run.folder), "--workers", "1"])
-    Runner(config, resume=(run.folder / CHECKPOINT_FILE).exists()).run()
+    Runner(config, resume=(run.folder / CHECKPOINT_FILE).exists(),
+           stop_signals=stop_signals).run()
     return str(run.folder)
 
 
@@ -213,7 +216,7 @@ def _execute_in_pool(run: SweepRun, options: list[str]) -> str | None:
         return "not started: the sweep is stopping"
     _Worker.running = True
     try:
-        execute(run, options)
+        execute(run, options, stop_signals=(signal.SIGTERM,))  # Ctrl-C stays ignored
         return None
     except (RunInterrupted, KeyboardInterrupt) as e:
         _Worker.stopping = True
