@@ -1,0 +1,89 @@
+"""LSTD-Q on the critics' last-layer features against their TD-trained heads (issue 14, item 2).
+
+    python benchmarks/lstd_probe.py CHECKPOINT.pkl ...    # run checkpoints (critic_quality.load)
+
+For each checkpoint: every critic's window R² (each window policy predicted on its own states,
+as ABS scores its critics) with the critics as trained, then with each network's tanh head
+replaced by a linear head solved in closed form by LSTD-Q for the current center θ:
+w = (Φᵀ(Φ − γ(1 − d)Φ′)/N + λI)⁻¹ Φᵀ(r/scale)/N, where Φ are the target network's last hidden
+features (and a 1) at 50,000 replay transitions (s, a) and Φ′ at (s′, π_θ(s′)). Also the
+correlation of each critic's predicted differences with the measured ones. A probe: the
+critics' training is untouched and nothing of it is in the method.
+"""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from bps.critics.validation import predict_returns, r_squared
+from critic_quality import load  # the ABS method of a checkpoint
+
+torch.set_num_threads(1)
+
+def features(net, x):
+    """The last hidden layer of every member of `net` (eval mode): `e x b x h`."""
+    h = net._block(x, net.W1, net.b1, net.g1, net.beta1, None)
+    return net._block(h, net.W2, net.b2, net.g2, net.beta2, None)  # e x b x h
+
+class LSTDCritics:
+    """The ensemble's target features with LSTD-Q heads; `q_mean` as CriticEnsemble's."""
+
+    def __init__(self, ens, m, lam, n):
+        self.ens, self.critics, self.dtype = ens, ens.critics, ens.dtype
+        buf, pol = m.buffer, m.policy_form()
+        g = torch.Generator().manual_seed(0)
+        idx = torch.randint(0, buf.size, (min(n, buf.size),), generator=g)
+        b = buf.gather(idx, pol.normalizer, ens.dtype)
+        theta = torch.as_tensor(m.theta, dtype=ens.dtype)
+        env = m.config.env
+        with torch.no_grad():
+            E = 2 * ens.critics
+            x = torch.cat([b.obs, b.actions], -1).expand(E, -1, -1)
+            xn = torch.cat([b.next_obs, pol.actions(theta, b.next_obs)], -1).expand(E, -1, -1)
+            phi = features(ens.target, x).double()
+            phin = features(ens.target, xn).double()
+        ones = torch.ones(*phi.shape[:-1], 1, dtype=torch.float64)
+        phi, phin = torch.cat([phi, ones], -1), torch.cat([phin, ones], -1)
+        disc = (env.gamma * (1 - b.terminated.double()))[None, :, None]
+        r = (b.rewards.double() / env.reward_scale)
+        N = phi.shape[1]
+        ridge = lam * torch.eye(phi.shape[-1], dtype=torch.float64)
+        A = phi.transpose(1, 2) @ (phi - disc * phin) / N + ridge
+        rhs = phi.transpose(1, 2) @ r[None, :, None] / N
+        self.w = torch.linalg.solve(A, rhs)[..., 0]  # E x (h+1)
+    def q_mean(self, obs, actions):
+        if actions.dim() == 3:
+            obs = obs.expand(actions.shape[0], *obs.shape)
+        x = torch.cat([obs, actions], -1)
+        rows = x.reshape(-1, x.shape[-1])
+        with torch.no_grad():
+            phi = features(self.ens.target, rows.expand(2 * self.critics, -1, -1)).double()
+        q = (phi @ self.w[:, :-1, None])[..., 0] + self.w[:, -1:]
+        return q.float().reshape(self.critics, 2, *x.shape[:-1]).mean(1)
+
+
+def report(name: str, y: np.ndarray, predictions: np.ndarray) -> str:
+    r2 = " ".join(f"{v:.2f}" for v in r_squared(y, predictions))
+    corr = " ".join(f"{np.corrcoef(p, y)[0, 1]:.2f}" for p in predictions)
+    return f"  {name}: R² {r2}; correlation {corr}"
+
+
+def main() -> None:
+    for path in map(Path, sys.argv[1:]):
+        m = load(path)
+        W = m.config.bo.window
+        X, y = np.stack(m.X[-W:]), np.array(m.y[-W:])
+        samples, policy = m.samples[-W:], m.policy_form()
+        print(f"{path}: iteration {m.iteration}, {m.buffer.size} transitions")
+        trained = predict_returns(m.ensemble, X, samples, m.theta, m.center_return, policy)
+        print(report("TD-trained heads", y, trained))
+        for lam in (1e-2, 1e-1, 1.0):
+            lstd = LSTDCritics(m.ensemble, m, lam, 50_000)
+            predicted = predict_returns(lstd, X, samples, m.theta, m.center_return, policy)
+            print(report(f"LSTD-Q heads, λ = {lam}", y, predicted), flush=True)
+
+
+if __name__ == "__main__":
+    main()
