@@ -16,7 +16,7 @@ import tyro
 from bps.errors import ConfigError
 from bps.option_ranges import check_fields
 
-Aggregation = Literal["softmax", "mean", "max", "single", "stacked"]
+Aggregation = Literal["softmax", "mean", "max", "single", "stacked", "flat"]
 """How ABS weights its critics (ALGORITHM §6)."""
 TwinTarget = Literal["min", "mean"]
 """How a TD target combines a critic's twin target networks."""
@@ -141,7 +141,9 @@ class ABSConfig(FillsNewFields):
     """Combine the critics weighted by how well each predicts measured scores (softmax of R²,
     the paper), equally, or take the best one or only the first; or stacked (not the paper):
     the non-negative weights that best predict the window's scores by least squares, which
-    shrink critics whose predicted differences are too large (down to a flat prior mean)."""
+    shrink critics whose predicted differences are too large (down to a flat prior mean); or
+    flat (an ablation, not the paper): all weights 0, so m_θ = Ĵ(θ) and ABS steps on the data
+    alone, as MPD's model sees it (the critics are still trained and scored)."""
     reset_worst: bool = True
     """At each new current policy, restart the worst critic if it is worse than a constant."""
     critics: int = 5

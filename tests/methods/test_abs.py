@@ -149,6 +149,7 @@ def test_center_returns_are_the_discounted_returns_to_go_bootstrapped_only_if_tr
     {"minibatch_indices": "torch", "center_return_fraction": 0.25, "recent_fraction": 0.25},
     {"validation_states": 8, "reset_grace": 1, "tau": 1.0, "target_every": 5},
     {"aggregation": "stacked"},
+    {"aggregation": "flat"},
 ])
 def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
     from bps.run import Runner
@@ -165,6 +166,13 @@ def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
     if options.get("aggregation") == "stacked":
         weights = np.array([rows[0][1][f"critics/weight_{k}"] for k in range(5)])
         assert np.all(weights >= 0) and "critics/r2_aggregate_held_out" in rows[0][1]
+    if options.get("aggregation") == "flat":  # m_θ = Ĵ(θ): the step is the flat-prior step
+        stepped = [r for r in rows[0] if "step/cosine_with_flat_prior" in r]
+        assert stepped and all(r[f"critics/weight_{k}"] == 0 for r in rows[0] for k in range(5)
+                               if "critics/weight_0" in r)
+        for r in stepped:
+            assert r["step/prior_gradient_norm"] == 0
+            assert r["step/cosine_with_flat_prior"] == pytest.approx(1.0, abs=1e-9)
 
 
 def test_options_that_need_torch_sampling_are_refused_on_the_numpy_path():

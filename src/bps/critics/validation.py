@@ -84,13 +84,16 @@ def aggregated(weights: np.ndarray, predictions: np.ndarray, center_return: floa
                rule: Aggregation) -> np.ndarray:
     """Ĵ(θ) + Σ_k w_k (ŷ_k − Ĵ(θ)), the prediction m_θ makes with weights `w` (`n`); for the
     rules whose weights sum to 1 that is Σ_k w_k ŷ_k, computed so."""
-    if rule != "stacked":
+    if rule not in ("stacked", "flat"):
         return weights @ predictions
     return center_return + weights @ (predictions - center_return)
 
 
 def aggregation_weights(r2: np.ndarray, rule: Aggregation) -> np.ndarray:
-    """w over the K critics: softmax(R²) (the paper), uniform mean, argmax, or critic 0."""
+    """w over the K critics: softmax(R²) (the paper), uniform mean, argmax, critic 0, or none
+    (flat: all 0)."""
+    if rule == "flat":
+        return np.zeros(len(r2))
     if rule == "softmax":
         z = np.exp(r2 - r2.max())
         return z / z.sum()
