@@ -42,7 +42,8 @@ def plot_ablation(runs: list[RunData], out: Path) -> Path | None:
 
 def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
     """Fig. 2 and its appendix histograms: validation R² (aggregated mean on the window) and
-    test R² (on fresh re-evaluations of the queries) over episodes, and their distributions."""
+    test R² (on fresh re-evaluations of the queries) over episodes, and their distributions.
+    Where the weights were fitted on the window (stacked), also its held-out validation R²."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -61,8 +62,10 @@ def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
         group = by_panel[(task, method)]
         budget = max(r.budget for r in group)
         grid = np.linspace(0, budget, 100)
-        for key, label in keys:
-            rows = [[x for x in r.rows if key in x] for r in group]
+        held_out = ("critics/r2_aggregate_held_out", "validation R², held out")
+        shown = (*keys, held_out) if any(held_out[0] in x for r in group for x in r.rows) else keys
+        for key, label in shown:
+            rows = [[x for x in r.rows if np.isfinite(x.get(key, np.nan))] for r in group]
             curves = np.stack([step_curve(rs, key, grid) for rs in rows if rs])
             mean, sem = band(np.clip(curves, -1.0, 1.0))
             (line,) = axes[0][j].plot(grid, mean, label=label)
