@@ -159,8 +159,9 @@ def _list(argv: list[str]) -> None:
     from bps.presets import TASKS
 
     print("methods:")
+    width = max(map(len, METHODS))
     for spec in METHODS.values():
-        print(f"  {spec.name:<14} {spec.summary}")
+        print(f"  {spec.name:<{width}} {spec.summary}")
     print("\ntasks (v4-compatible settings; add -v5 for plain Gymnasium v5, e.g. hopper-v5):")
     for name, t in TASKS.items():
         d = inspect_env(make_config("mpd", name).env).policy_dim
