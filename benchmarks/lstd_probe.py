@@ -17,15 +17,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from bps.critics.validation import predict_returns, r_squared
+from bps.critics.validation import r_squared
 from critic_quality import load  # the ABS method of a checkpoint
+from r2_ceiling import window_predictions
 
-torch.set_num_threads(1)
-
-def features(net, x):
-    """The last hidden layer of every member of `net` (eval mode): `e x b x h`."""
-    h = net._block(x, net.W1, net.b1, net.g1, net.beta1, None)
-    return net._block(h, net.W2, net.b2, net.g2, net.beta2, None)  # e x b x h
 
 class LSTDCritics:
     """The ensemble's target features with LSTD-Q heads; `q_mean` as CriticEnsemble's."""
@@ -42,8 +37,8 @@ class LSTDCritics:
             E = 2 * ens.critics
             x = torch.cat([b.obs, b.actions], -1).expand(E, -1, -1)
             xn = torch.cat([b.next_obs, pol.actions(theta, b.next_obs)], -1).expand(E, -1, -1)
-            phi = features(ens.target, x).double()
-            phin = features(ens.target, xn).double()
+            phi = ens.target.features(x).double()
+            phin = ens.target.features(xn).double()
         ones = torch.ones(*phi.shape[:-1], 1, dtype=torch.float64)
         phi, phin = torch.cat([phi, ones], -1), torch.cat([phin, ones], -1)
         disc = (env.gamma * (1 - b.terminated.double()))[None, :, None]
@@ -53,13 +48,14 @@ class LSTDCritics:
         A = phi.transpose(1, 2) @ (phi - disc * phin) / N + ridge
         rhs = phi.transpose(1, 2) @ r[None, :, None] / N
         self.w = torch.linalg.solve(A, rhs)[..., 0]  # E x (h+1)
+
     def q_mean(self, obs, actions):
         if actions.dim() == 3:
             obs = obs.expand(actions.shape[0], *obs.shape)
         x = torch.cat([obs, actions], -1)
         rows = x.reshape(-1, x.shape[-1])
         with torch.no_grad():
-            phi = features(self.ens.target, rows.expand(2 * self.critics, -1, -1)).double()
+            phi = self.ens.target.features(rows.expand(2 * self.critics, -1, -1)).double()
         q = (phi @ self.w[:, :-1, None])[..., 0] + self.w[:, -1:]
         return q.float().reshape(self.critics, 2, *x.shape[:-1]).mean(1)
 
@@ -71,17 +67,16 @@ def report(name: str, y: np.ndarray, predictions: np.ndarray) -> str:
 
 
 def main() -> None:
+    torch.set_num_threads(1)
     for path in map(Path, sys.argv[1:]):
         m = load(path)
         W = m.config.bo.window
         X, y = np.stack(m.X[-W:]), np.array(m.y[-W:])
-        samples, policy = m.samples[-W:], m.policy_form()
         print(f"{path}: iteration {m.iteration}, {m.buffer.size} transitions")
-        trained = predict_returns(m.ensemble, X, samples, m.theta, m.center_return, policy)
-        print(report("TD-trained heads", y, trained))
+        print(report("TD-trained heads", y, window_predictions(m, X, W, None)))
         for lam in (1e-2, 1e-1, 1.0):
             lstd = LSTDCritics(m.ensemble, m, lam, 50_000)
-            predicted = predict_returns(lstd, X, samples, m.theta, m.center_return, policy)
+            predicted = window_predictions(m, X, W, None, ensemble=lstd)
             print(report(f"LSTD-Q heads, λ = {lam}", y, predicted), flush=True)
 
 

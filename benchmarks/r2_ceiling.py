@@ -60,11 +60,13 @@ def fresh_returns(m: Any, X: np.ndarray, normalizers: list, episodes: int,
         return np.array([[e.objective for e in g] for g in ev(jobs)])
 
 
-def window_predictions(m: Any, X: np.ndarray, window: int, normalizers: list | None) -> np.ndarray:
-    """Each critic's prediction of the window's returns (`K x n`), as ABS._validate makes it."""
+def window_predictions(m: Any, X: np.ndarray, window: int, normalizers: list | None,
+                       ensemble: Any = None) -> np.ndarray:
+    """Each critic's prediction of the window's returns (`K x n`), as ABS._validate makes it,
+    by the checkpoint's critics or by `ensemble` (anything with CriticEnsemble's `q_mean`)."""
     samples = m.validation_samples if m.config.abs.validation_states > 0 else m.samples
-    adv = predict_advantages(m.ensemble, X, samples[-window:], m.theta, m.policy_form(),
-                             normalizers)
+    adv = predict_advantages(m.ensemble if ensemble is None else ensemble, X,
+                             samples[-window:], m.theta, m.policy_form(), normalizers)
     return m.center_return + adv.double().numpy()
 
 

@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from bps.critics.validation import held_out_r_squared, predict_returns, r_squared
+from bps.critics.validation import held_out_r_squared, r_squared
 from critic_quality import load  # the ABS method of a checkpoint
+from r2_ceiling import window_predictions
 
 Fit = Callable[[np.ndarray, np.ndarray, float, np.ndarray], float]
 
@@ -53,8 +54,7 @@ def main() -> None:
         X, y = np.stack(m.X[-W:]), np.array(m.y[-W:])
         if len(y) < 5:
             continue
-        P = predict_returns(m.ensemble, X, m.samples[-W:], m.theta, m.center_return,
-                            m.policy_form())
+        P = window_predictions(m, X, W, None)
         scores.append((held_out_r_squared(y, P, m.center_return, "stacked"),
                        leave_one_out(y, P, m.center_return, shared),
                        leave_one_out(y, P, m.center_return, flat)))

@@ -368,13 +368,15 @@ def test_critic_turn_compares_the_step_with_the_flat_prior_step_of_the_same_gp(g
 
     mean, theta = LinearMean(0.3, g), np.array([0.005, -0.004])
     gp = GradientGP(oracle.X, oracle.Y, mean, oracle.HYPERS)
-    direction = gp.ascent(theta).direction
+    posterior = gp.gradient_posterior(theta)
+    direction = gp.ascent(theta, posterior).direction
+    np.testing.assert_array_equal(direction, gp.ascent(theta).direction)
     data, Sigma = oracle.gradient_posterior(theta, y=oracle.Y - mean(oracle.X))
     np.testing.assert_allclose(direction, np.linalg.solve(Sigma, data + mean.g), rtol=1e-6)
     flat_hypers = oracle.HYPERS._replace(constant=oracle.HYPERS.constant + mean(theta[None])[0])
     flat_mu, _ = oracle.gradient_posterior(theta, h=flat_hypers)
     flat = np.linalg.solve(Sigma, flat_mu)  # Σ′ does not depend on the mean
-    metrics = critic_turn(gp, theta, direction)
+    metrics = critic_turn(gp, theta, posterior, direction)
     cosine = direction @ flat / np.linalg.norm(direction) / np.linalg.norm(flat)
     assert metrics["step/cosine_with_flat_prior"] == pytest.approx(cosine, rel=1e-6)
     assert metrics["step/prior_gradient_norm"] == pytest.approx(np.linalg.norm(g))

@@ -56,8 +56,12 @@ class EnsembleMLP(nn.Module):
         h = nn.functional.layer_norm(h, (h.shape[-1],), eps=1e-5)
         return torch.relu(torch.addcmul(beta, h, g))
 
+    def features(self, x: Tensor, generator: torch.Generator | None = None) -> Tensor:
+        """The last hidden layer, `e x b x h` (the features the output layer reads)."""
+        h = self._block(x, self.W1, self.b1, self.g1, self.beta1, generator)
+        return self._block(h, self.W2, self.b2, self.g2, self.beta2, generator)
+
     def forward(self, x: Tensor, generator: torch.Generator | None = None) -> Tensor:
         """Dropout is applied in training mode when a `generator` (for its masks) is given."""
-        h = self._block(x, self.W1, self.b1, self.g1, self.beta1, generator)
-        h = self._block(h, self.W2, self.b2, self.g2, self.beta2, generator)
+        h = self.features(x, generator)
         return torch.tanh(torch.baddbmm(self.b3, h, self.W3)).squeeze(-1)

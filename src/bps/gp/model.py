@@ -99,8 +99,9 @@ class GradientGP:
         Sigma_grad = rbf_grad_prior(self.hypers.lengthscale, self.hypers.outputscale) - V.T @ V
         return GradientPosterior(mu_grad, 0.5 * (Sigma_grad + Sigma_grad.T))
 
-    def ascent(self, x: np.ndarray) -> Ascent:
-        post = self.gradient_posterior(x)
+    def ascent(self, x: np.ndarray, posterior: GradientPosterior | None = None) -> Ascent:
+        """v* and P at `x`, from its `posterior` when already computed."""
+        post = self.gradient_posterior(x) if posterior is None else posterior
         v_star = solve(cholesky(post.covariance, "gradient covariance Σ′"), post.mean)
         z = math.sqrt(max(float(post.mean @ v_star), 0.0))
         return Ascent(v_star, 0.5 * (1.0 + math.erf(z / math.sqrt(2.0))))

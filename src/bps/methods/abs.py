@@ -34,7 +34,7 @@ from bps.critics.validation import (
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.gp.means import MeanFunction, ZeroMean
-from bps.gp.model import GradientGP
+from bps.gp.model import GradientGP, GradientPosterior
 from bps.methods.base import Metrics, NoScores, Request, mean_objective
 from bps.methods.local_bo import LocalBO
 from bps.policies.linear import LinearPolicy
@@ -54,16 +54,18 @@ def torch_threads(threads: int) -> Iterator[None]:
         torch.set_num_threads(previous)
 
 
-def critic_turn(gp: GradientGP, theta: np.ndarray, direction: np.ndarray) -> Metrics:
+def critic_turn(gp: GradientGP, theta: np.ndarray, posterior: GradientPosterior,
+                direction: np.ndarray) -> Metrics:
     """How the prior mean steers the step at θ: |∇m(θ)| against the data's part |∂K·α| of
-    μ′ = ∇m(θ) + ∂K·α, and the cosine between the step direction v* = Σ′⁻¹μ′ and the one the
-    same GP (data, hyperparameters) gives with its prior mean frozen at m(θ), a flat mean as in
-    MPD. A cosine near 1: the critics barely turned the step; below 0: they reversed it."""
+    μ′ = ∇m(θ) + ∂K·α (`posterior`), and the cosine between the step direction v* = Σ′⁻¹μ′ and
+    the one the same GP (data, hyperparameters) gives with its prior mean frozen at m(θ), a
+    flat mean as in MPD. A cosine near 1: the critics barely turned the step; below 0: they
+    reversed it."""
     flat_level = gp.hypers.constant + float(gp.mean(theta[None])[0])
     flat = GradientGP(gp.X, gp.y, ZeroMean(), gp.hypers._replace(constant=flat_level))
     flat_direction = flat.ascent(theta).direction
-    prior = gp.mean.gradient(theta)
     data = gp.grad_cross(theta) @ gp.alpha
+    prior = posterior.mean - data  # ∇m(θ), without differentiating the critics again
     norms = float(np.linalg.norm(direction)) * float(np.linalg.norm(flat_direction))
     return {"step/prior_gradient_norm": float(np.linalg.norm(prior)),
             "step/data_gradient_norm": float(np.linalg.norm(data)),
@@ -144,7 +146,8 @@ class ABS(LocalBO):
 
     def step(self, gp: GradientGP, theta: np.ndarray) -> tuple[np.ndarray, Metrics]:
         """Δ = lr·Σ′⁻¹μ′; if mean_j |Δ_j| > b (the upper lengthscale bound), rescale it to b."""
-        ascent = gp.ascent(theta)
+        posterior = gp.gradient_posterior(theta)
+        ascent = gp.ascent(theta, posterior)
         delta = self.config.abs.step_lr * ascent.direction
         b = self.config.bo.lengthscale_bounds[1]
         size = float(np.mean(np.abs(delta)))
@@ -153,7 +156,7 @@ class ABS(LocalBO):
         self.iteration_mean = self.mean
         return theta + delta, {"ascent/probability": ascent.probability,
                                "step/capped": float(size > b), "step/mean_abs_uncapped": size,
-                               **critic_turn(gp, theta, ascent.direction)}
+                               **critic_turn(gp, theta, posterior, ascent.direction)}
 
     def observe(self, role: str, policies: list[np.ndarray], episodes: list[list[Episode]]) -> None:
         a = self.config.abs

@@ -50,6 +50,7 @@ def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
     keys = (("critics/r2_aggregate", "validation R²"), ("critics/test_r2", "test R²"))
+    held_out = ("critics/r2_aggregate_held_out", "validation R², held out")
     by_panel: dict[tuple[str, str], list[RunData]] = defaultdict(list)  # (task, method)
     for r in runs:
         if uses_critics(r.method) and any(keys[0][0] in x for x in r.rows):
@@ -62,7 +63,6 @@ def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
         group = by_panel[(task, method)]
         budget = max(r.budget for r in group)
         grid = np.linspace(0, budget, 100)
-        held_out = ("critics/r2_aggregate_held_out", "validation R², held out")
         shown = (*keys, held_out) if any(held_out[0] in x for r in group for x in r.rows) else keys
         for key, label in shown:
             rows = [[x for x in r.rows if np.isfinite(x.get(key, np.nan))] for r in group]
