@@ -67,11 +67,19 @@ def execute(run: SweepRun, options: list[str],
     return str(run.folder)
 
 
-def _execute_catching(run: SweepRun, options: list[str]) -> str | None:
-    """`execute`, with its error as text (pools must not lose which run failed, and why)."""
+def _execute_catching(run: SweepRun, options: list[str],
+                      stop_signals: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM),
+                      on_stop: Callable[[], None] = lambda: None) -> str | None:
+    """`execute`, with its error as text (pools must not lose which run failed, and why).
+    `on_stop` is called when a stop signal interrupted the run (it checkpointed), not a fault."""
+    from bps.run.runner import RunInterrupted
+
     try:
-        execute(run, options)
+        execute(run, options, stop_signals)
         return None
+    except RunInterrupted as e:
+        on_stop()
+        return _error_text(e)
     except Exception as e:  # any failure of one run must not stop the sweep
         return _error_text(e)
 
@@ -189,6 +197,10 @@ class _Worker:
     stopping = False  # the sweep has told this worker to stop: it starts no further run
     running = False  # a run is being executed (its Runner may have its own signal handlers)
 
+    @classmethod
+    def stop(cls) -> None:
+        cls.stopping = True
+
 
 def _announce_worker(pids: Any) -> None:
     """Pool initializer: tell the sweep this worker's pid, so that it can stop its own workers
@@ -202,7 +214,7 @@ def _announce_worker(pids: Any) -> None:
 
 def _stop_worker(signum: int, frame: object) -> None:
     """SIGTERM to a worker outside a Runner's own handler (before or between runs)."""
-    _Worker.stopping = True
+    _Worker.stop()
     if _Worker.running:
         raise KeyboardInterrupt(f"worker stopped by {signal.Signals(signum).name}")
 
@@ -210,18 +222,12 @@ def _stop_worker(signum: int, frame: object) -> None:
 def _execute_in_pool(run: SweepRun, options: list[str]) -> str | None:
     """`_execute_catching` in a pool worker: once stopped, a worker lets the runs still queued
     to it go unstarted (the sweep resumes them when it is rerun)."""
-    from bps.run.runner import RunInterrupted
-
     if _Worker.stopping:
         return "not started: the sweep is stopping"
     _Worker.running = True
-    try:
-        execute(run, options, stop_signals=(signal.SIGTERM,))  # Ctrl-C stays ignored
-        return None
-    except (RunInterrupted, KeyboardInterrupt) as e:
-        _Worker.stopping = True
-        return _error_text(e)
-    except Exception as e:  # any failure of one run must not stop the sweep
+    try:  # Ctrl-C stays ignored: only the sweep's SIGTERM stops the run
+        return _execute_catching(run, options, (signal.SIGTERM,), on_stop=_Worker.stop)
+    except KeyboardInterrupt as e:  # SIGTERM outside the Runner's own handler (_stop_worker)
         return _error_text(e)
     finally:
         _Worker.running = False
