@@ -50,14 +50,13 @@ class LSTDCritics:
         self.w = torch.linalg.solve(A, rhs)[..., 0]  # E x (h+1)
 
     def q_mean(self, obs, actions):
-        if actions.dim() == 3:
-            obs = obs.expand(actions.shape[0], *obs.shape)
-        x = torch.cat([obs, actions], -1)
-        rows = x.reshape(-1, x.shape[-1])
+        return self.ens.q_mean(obs, actions, networks=self.heads)
+
+    def heads(self, x):
+        """The LSTD-Q heads on the target networks' features: `2K x n x in` to `2K x n`."""
         with torch.no_grad():
-            phi = self.ens.target.features(rows.expand(2 * self.critics, -1, -1)).double()
-        q = (phi @ self.w[:, :-1, None])[..., 0] + self.w[:, -1:]
-        return q.float().reshape(self.critics, 2, *x.shape[:-1]).mean(1)
+            phi = self.ens.target.features(x).double()
+        return ((phi @ self.w[:, :-1, None])[..., 0] + self.w[:, -1:]).float()
 
 
 def report(name: str, y: np.ndarray, predictions: np.ndarray) -> str:

@@ -283,3 +283,26 @@ def test_q_mean_in_row_blocks_equals_one_pass_over_all_rows():
                 assert torch.equal(ens.q_mean(obs, actions), expected), (obs_dim, q, b)
     assert module.block_bounds(2 * block + 6) == [(0, block), (block, 2 * block + 6)]
     assert module.block_bounds(block + 64) == [(0, block), (block, block + 64)]
+
+
+def test_q_mean_with_other_heads_averages_their_twins_per_critic():
+    """`networks` swaps the target networks for another head (the LSTD-Q probe's linear heads
+    on the target features): the twins of critic k are networks 2k and 2k + 1."""
+    ens = CriticEnsemble(3, 4, 2, 16, 0.01, 3e-4, seed=1)
+    rng = np.random.default_rng(2)
+    obs = torch.as_tensor(rng.standard_normal((9, 4)), dtype=torch.float32)
+    actions = torch.as_tensor(np.tanh(rng.standard_normal((2, 9, 2))), dtype=torch.float32)
+    w = torch.as_tensor(rng.standard_normal((6, 16)), dtype=torch.float32)
+
+    def heads(x):
+        return (ens.target.features(x) * w[:, None, :]).sum(-1)
+
+    with torch.no_grad():
+        q = ens.q_mean(obs, actions, networks=heads)
+        x = torch.cat([obs.expand(2, 9, 4), actions], -1)
+        phi = ens.target.features(x.reshape(1, 18, 6).expand(6, -1, -1))  # 6 x 18 x 16
+        per_network = (phi * w[:, None, :]).sum(-1).reshape(6, 2, 9)
+        expected = (per_network[0::2] + per_network[1::2]) / 2
+    assert q.shape == (3, 2, 9)
+    torch.testing.assert_close(q, expected)
+    torch.testing.assert_close(ens.q_mean(obs, actions, networks=ens.target), ens.q_mean(obs, actions))

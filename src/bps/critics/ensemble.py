@@ -11,6 +11,7 @@ independently, in one batched computation.
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -80,17 +81,20 @@ class CriticEnsemble:
         self.optimizer.load_state_dict(optimizer_state)
 
     # --- evaluation ------------------------------------------------------------------------------
-    def q_mean(self, obs: Tensor, actions: Tensor) -> Tensor:
+    def q_mean(self, obs: Tensor, actions: Tensor,
+               networks: Callable[[Tensor], Tensor] | None = None) -> Tensor:
         """Q̄_k: each critic's target networks averaged over its twin heads.
 
         `obs` (`b x o`, normalized) is shared; `actions` is `b x a` or `q x b x a`.
-        Returns `K x b` or `K x q x b`.
+        Returns `K x b` or `K x q x b`. `networks` replaces the target networks (a map from
+        `2K x n x (o + a)` inputs to `2K x n` values), for probes of other heads.
         """
+        networks = self.target if networks is None else networks
         if actions.dim() == 3:
             obs = obs.expand(actions.shape[0], *obs.shape)
         x = torch.cat([obs, actions], -1)
         rows = x.reshape(-1, x.shape[-1])
-        blocks = [self.target(rows[i:j].expand(2 * self.critics, -1, -1))
+        blocks = [networks(rows[i:j].expand(2 * self.critics, -1, -1))
                   for i, j in block_bounds(len(rows))]
         q = (torch.cat(blocks, -1) if blocks else rows.new_zeros(2 * self.critics, 0))
         return q.reshape(self.critics, 2, *x.shape[:-1]).mean(1)
