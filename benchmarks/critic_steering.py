@@ -13,6 +13,14 @@ Per run: iterations with a step, the median cosine, the share of turned and of r
 (cosine < 0) steps, the median ratio |∇m|/|∂K·α|, and the mean outcome of turned and of
 other steps; then the same over all runs pooled. Learning is unchanged by these metrics, so a
 run can be replayed with today's code (same seed and options) to get them.
+
+Then the other road by which a prior mean acts: the GP's hyperparameters are fitted to the
+residuals y − m(X), so critics that explain part of the window change the fitted noise and
+signal, and with them how far the step goes. Per run (any local-BO method, so MPD and an
+ABS with `--abs.aggregation flat` can stand beside ABS): the medians over iterations of the
+fitted noise, output scale and mean length scale, and of the step's length |Δθ|.
+`--episodes N` reads only the iterations up to N learning episodes, to compare runs of
+different budgets on the same axis.
 """
 
 from __future__ import annotations
@@ -26,9 +34,23 @@ import numpy as np
 COSINE = "step/cosine_with_flat_prior"
 
 
-def steps(run: Path) -> list[tuple[float, float, float]]:
-    """(cosine, |∇m|/|∂K·α|, outcome) of each iteration whose next center was measured."""
+MODEL = ("gp/noise", "gp/outputscale", "gp/lengthscale_mean", "step/norm")
+
+
+def records(run: Path, episodes: int | None = None) -> list[dict]:
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    return [r for r in rows if episodes is None or r["episodes"] <= episodes]
+
+
+def model_row(name: str, rows: list[dict]) -> str:
+    """Medians over the iterations that logged each of MODEL."""
+    cells = [np.median([r[k] for r in rows if k in r]) if any(k in r for r in rows) else None
+             for k in MODEL]
+    return f"| {name} | " + " | ".join("–" if c is None else f"{c:.3g}" for c in cells) + " |"
+
+
+def steps(rows: list[dict]) -> list[tuple[float, float, float]]:
+    """(cosine, |∇m|/|∂K·α|, outcome) of each iteration whose next center was measured."""
     out = []
     for row, after in zip(rows, rows[1:], strict=False):
         if COSINE in row and "center_objective" in row and "center_objective" in after:
@@ -53,6 +75,8 @@ def summary(name: str, rows: list[tuple[float, float, float]], turned: float) ->
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", type=Path)
+    p.add_argument("--episodes", type=int, default=None,
+                   help="read only the iterations up to this many learning episodes")
     p.add_argument("--turned", type=float, default=0.5,
                    help="a step is turned when its cosine with the flat-prior step is below this")
     args = p.parse_args()
@@ -60,12 +84,17 @@ def main() -> None:
           "median \\|∇m\\| / \\|∂K·α\\| | mean outcome, turned (n) | other steps (n) |")
     print("|---|---|---|---|---|---|---|---|")
     pooled: list[tuple[float, float, float]] = []
-    for run in args.runs:
-        rows = steps(run)
-        pooled += rows
-        print(summary(run.name, rows, args.turned))
+    runs = {run: records(run, args.episodes) for run in args.runs}
+    for run, rows in runs.items():
+        if any(COSINE in r for r in rows):
+            pooled += steps(rows)
+            print(summary(f"{run.parent.name}/{run.name}", steps(rows), args.turned))
     if len(args.runs) > 1:
         print(summary("all", pooled, args.turned))
+    print("\n| run | median noise | output scale | mean length scale | step length |")
+    print("|---|---|---|---|---|")
+    for run, rows in runs.items():
+        print(model_row(f"{run.parent.name}/{run.name}", rows))
 
 
 if __name__ == "__main__":
