@@ -38,6 +38,7 @@ MODEL = ("gp/noise", "gp/outputscale", "gp/lengthscale_mean", "step/norm")
 
 
 def records(run: Path, episodes: int | None = None) -> list[dict]:
+    """The run's metric rows, up to `episodes` learning episodes (None: all)."""
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     return [r for r in rows if episodes is None or r["episodes"] <= episodes]
 
@@ -84,17 +85,18 @@ def main() -> None:
           "median \\|∇m\\| / \\|∂K·α\\| | mean outcome, turned (n) | other steps (n) |")
     print("|---|---|---|---|---|---|---|---|")
     pooled: list[tuple[float, float, float]] = []
-    runs = {run: records(run, args.episodes) for run in args.runs}
-    for run, rows in runs.items():
+    runs = {f"{run.parent.name}/{run.name}": records(run, args.episodes) for run in args.runs}
+    for name, rows in runs.items():
         if any(COSINE in r for r in rows):
-            pooled += steps(rows)
-            print(summary(f"{run.parent.name}/{run.name}", steps(rows), args.turned))
+            run_steps = steps(rows)
+            pooled += run_steps
+            print(summary(name, run_steps, args.turned))
     if len(args.runs) > 1:
         print(summary("all", pooled, args.turned))
     print("\n| run | median noise | output scale | mean length scale | step length |")
     print("|---|---|---|---|---|")
-    for run, rows in runs.items():
-        print(model_row(f"{run.parent.name}/{run.name}", rows))
+    for name, rows in runs.items():
+        print(model_row(name, rows))
 
 
 if __name__ == "__main__":
