@@ -70,3 +70,34 @@ def test_a_warm_refit_descends_from_its_start():
     p = refit.pack()
     projected = np.where((p <= lo + 1e-9) & (grad > 0) | (p >= hi - 1e-9) & (grad < 0), 0.0, grad)
     assert np.abs(projected).max() < 1e-2 * max(1.0, np.abs(grad).max())
+
+
+def test_a_counterfactual_window_fit_leaves_the_run_unchanged(tmp_path, monkeypatch):
+    """fit_window with another prior mean and a generator of its own (as
+    benchmarks/step_counterfactual.py asks at every step) changes nothing in the run."""
+    from bps.gp.means import ConstantMean
+    from bps.methods.abs import ABS
+
+    plain = tiny_config("abs", tmp_path / "plain", episodes=30)
+    Runner(plain).run()
+    original, refits = ABS.step, []
+
+    def step(self, gp, theta):
+        flat = self.fit_window(ConstantMean(), 2, gp.hypers, np.random.default_rng(5))
+        own = self.fit_window(gp.mean, 0, gp.hypers, np.random.default_rng(5))
+        refits.append((flat, own, gp))
+        original(self, flat, theta)
+        return original(self, gp, theta)
+
+    monkeypatch.setattr(ABS, "step", step)
+    Runner(plain.replace(run=dataclasses.replace(plain.run, out=tmp_path / "spied"))).run()
+    assert refits
+    for flat, own, gp in refits:  # the same window; a warm refit from the run's own optimum
+        np.testing.assert_array_equal(flat.X, gp.X)
+        assert (negative_log_likelihood(own.hypers.pack(), gp.X, gp.residual + gp.hypers.constant)[0]
+                <= negative_log_likelihood(gp.hypers.pack(), gp.X,
+                                           gp.residual + gp.hypers.constant)[0] + 1e-9)
+    drop = ("time/", "eval/seconds")
+    rows = [[{k: v for k, v in r.items() if not k.startswith(drop)} for r in read_metrics(d)]
+            for d in (tmp_path / "plain", tmp_path / "spied")]
+    assert rows[0] == rows[1]

@@ -22,6 +22,7 @@ from bps.acquisition.optimize import maximize_in_box
 from bps.config import Config
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
+from bps.gp.fit import Hyperparameters
 from bps.gp.means import MeanFunction
 from bps.gp.model import FitOptions, GradientGP
 from bps.methods.base import Method, Metrics, Request, mean_objective, visited_states
@@ -116,20 +117,28 @@ class LocalBO(Method):
         the previous optimum."""
         bo = self.config.bo
         start = time.perf_counter()
+        multistart = self.gp is None or not after_query or bo.gp_query_fit == "multistart"
+        warm = (self.gp.hypers if self.gp is not None and (bo.gp_warm_start or not multistart)
+                else None)
+        gp = self.fit_window(self.mean_function(), bo.gp_restarts if multistart else 0, warm,
+                             self.rng)
+        self._add_time("time/gp_fit", start)
+        return gp
+
+    def fit_window(self, mean: MeanFunction, restarts: int, warm: Hyperparameters | None,
+                   rng: np.random.Generator) -> GradientGP:
+        """The GP on the window with prior mean `mean`, its hyperparameters fitted from
+        `restarts` random starts plus `warm` (ALGORITHM §3). Learning calls it with the
+        method's own mean; a diagnosis can ask what another mean would have fitted."""
+        bo = self.config.bo
         X = np.stack(self.X[-bo.window:])
         y = np.array(self.y[-bo.window:])
         noises = [s for s in self.center_noise[-bo.window:] if s is not None]
         noise_std = float(np.mean(noises)) if noises else bo.noise_floor
-        multistart = self.gp is None or not after_query or bo.gp_query_fit == "multistart"
-        warm = (self.gp.hypers if self.gp is not None and (bo.gp_warm_start or not multistart)
-                else None)
-        gp = GradientGP.fit(X, y, self.mean_function(),
-                            FitOptions(bo.lengthscale_bounds, noise_std,
-                                       bo.gp_restarts if multistart else 0, bo.noise_floor,
-                                       self.fits_on_mean_average, warm),
-                            self.rng)
-        self._add_time("time/gp_fit", start)
-        return gp
+        return GradientGP.fit(X, y, mean,
+                              FitOptions(bo.lengthscale_bounds, noise_std, restarts, bo.noise_floor,
+                                         self.fits_on_mean_average, warm),
+                              rng)
 
     def _end_iteration(self) -> Metrics:
         assert self.gp is not None

@@ -1,0 +1,187 @@
+"""Were ABS's steps better for its critics? One-step counterfactuals on a run's own windows.
+
+    python benchmarks/step_counterfactual.py --task swimmer --seeds 0 1 7 --episodes 1000 \\
+        --out results/step-counterfactual/swimmer.jsonl
+    python benchmarks/step_counterfactual.py --summary results/step-counterfactual/*.jsonl
+
+Runs `abs` (any ABS preset, `--method`) with one worker and, at every step, asks what the
+same window would have given with the critics' weight at zero (m_θ = Ĵ(θ), the prior mean of
+`--abs.aggregation flat`). Two GPs are refitted on the window with the same protocol and the
+same random starts (`gp_restarts` starts plus the run's own fit as the warm start):
+
+- "critic": the run's own prior mean m_θ (the refit of what the run did), and
+- "flat": the critics' weight at zero,
+
+and ABS's step rule is applied to each. Then the center θ, the run's actual next center, and
+the two counterfactual next centers are played `--rollouts` times with common episode seeds
+(seeds of their own, not the run's), so that each iteration gives a paired difference
+J(θ'_critic) − J(θ'_flat) of the discounted objective. The run itself is unchanged: the
+refits use their own random generator, and the extra episodes are not in its budget.
+
+Per iteration it logs the fitted noise, output scale and mean length scale of both refits, the
+step lengths, the cosine between the two steps and the four measured objectives (JSON lines).
+`--summary` pools the files: per task and seed the mean paired difference with its standard
+error, the share of iterations where the critics' step was better, and the medians of the
+noise ratio and of the step-length ratio (critic over flat).
+
+This asks what the critics did to the step the run took, one iteration at a time: whether
+their prior mean, through the fit and through ∇m, made the next center better or worse than a
+flat prior on the same data. It does not replay the diverging trajectories (that is the flat
+arm's sweep, docs/reproduce.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import tempfile
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import bps
+from bps.critics.advantage_mean import AdvantageMean
+from bps.envs.make import make_env
+from bps.envs.rollout import play_episode
+from bps.gp.model import GradientGP
+from bps.methods.abs import ABS
+
+SEED_BASE = 7_000_000
+"""The counterfactual episodes' seeds start here, far from any run's own episode seeds."""
+
+
+def flat_mean(method: ABS) -> AdvantageMean:
+    """m_θ with every critic's weight at 0: Ĵ(θ), the prior mean of `--abs.aggregation flat`."""
+    return AdvantageMean(method.ensemble, np.zeros_like(method.weights), method.theta,
+                         method.center_return, method.center_sample, method.policy_form(),
+                         advantages=method.advantages)
+
+
+def hypers(gp: GradientGP) -> dict[str, float]:
+    h = gp.hypers
+    return {"noise": float(h.noise), "outputscale": float(h.outputscale),
+            "lengthscale_mean": float(h.lengthscale.mean())}
+
+
+class Counterfactual:
+    """Wraps ABS.step: the run's step, then the two refitted steps and their measured returns."""
+
+    def __init__(self, env: Any, rollouts: int, seed: int, log: Path) -> None:
+        self.env, self.rollouts, self.seed, self.log = env, rollouts, seed, log
+
+    def objective(self, method: ABS, theta: np.ndarray, iteration: int) -> float:
+        env = method.config.env
+        seeds = [SEED_BASE + 1000 * iteration + r for r in range(self.rollouts)]
+        return float(np.mean([play_episode(self.env, method.policy(theta), s, env.gamma,
+                                           env.reward_scale, env.survival_bonus, False).objective
+                              for s in seeds]))
+
+    def __call__(self, step: Any, method: ABS, gp: GradientGP,
+                 theta: np.ndarray) -> tuple[np.ndarray, dict]:
+        actual, metrics = step(method, gp, theta)
+        restarts = method.config.bo.gp_restarts
+        fits, steps = {}, {}
+        for arm, mean in (("critic", gp.mean), ("flat", flat_mean(method))):
+            rng = np.random.default_rng([self.seed, method.iteration, 11])  # same starts for both
+            fits[arm] = method.fit_window(mean, restarts, gp.hypers, rng)
+            steps[arm] = step(method, fits[arm], theta)[0]
+        it = method.iteration
+        d_critic, d_flat = steps["critic"] - theta, steps["flat"] - theta
+        row = {"seed": self.seed, "iteration": it,
+               "actual": {"noise": float(gp.hypers.noise), "step": float(np.linalg.norm(actual - theta))},
+               **{arm: {**hypers(fits[arm]), "step": float(np.linalg.norm(steps[arm] - theta))}
+                  for arm in fits},
+               "cosine_critic_flat": float(d_critic @ d_flat)
+               / max(float(np.linalg.norm(d_critic) * np.linalg.norm(d_flat)), 1e-300),
+               "J": {"center": self.objective(method, theta, it),
+                     "actual": self.objective(method, actual, it),
+                     "critic": self.objective(method, steps["critic"], it),
+                     "flat": self.objective(method, steps["flat"], it)}}
+        with self.log.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+        return actual, metrics
+
+
+def run_seed(method: str, task: str, seed: int, episodes: int, rollouts: int, log: Path) -> None:
+    config = bps.make_config(method, task, episodes=episodes, workers=1, seed=seed)
+    counterfactual = Counterfactual(make_env(config.env), rollouts, seed, log)
+    original = ABS.step
+
+    def spy(self: ABS, gp: GradientGP, theta: np.ndarray) -> tuple[np.ndarray, dict]:
+        return counterfactual(original, self, gp, theta)
+
+    ABS.step = spy  # type: ignore[method-assign]
+    try:
+        with tempfile.TemporaryDirectory() as out:
+            folder = bps.run(config.replace(run=dataclasses.replace(config.run,
+                                                                   out=Path(out) / "run")))
+            last = json.loads((folder / "metrics.jsonl").read_text().splitlines()[-1])
+    finally:
+        ABS.step = original  # type: ignore[method-assign]
+    with log.open("a") as f:  # the run's own outcome, to check it against its sweep
+        f.write(json.dumps({"seed": seed, "run": {k: last[k] for k in
+                                                  ("episodes", "best_objective", "best_return")}})
+                + "\n")
+
+
+def summarize(paths: list[Path]) -> None:
+    groups: dict[tuple[str, int], list[dict]] = defaultdict(list)
+    outcomes: dict[tuple[str, int], float] = {}
+    for path in paths:
+        for line in path.read_text().splitlines():
+            row = json.loads(line)
+            if "run" in row:
+                outcomes[(path.stem, row["seed"])] = row["run"]["best_objective"]
+            else:
+                groups[(path.stem, row["seed"])].append(row)
+    print("| run | seed | steps | J(critic) − J(flat): mean ± SE | critic better | "
+          "J(actual) − J(center) | noise critic / flat: median | step length critic / flat: "
+          "median | cosine critic, flat: median | run's best discounted |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    pooled: dict[str, list[float]] = defaultdict(list)
+    for (name, seed), rows in sorted(groups.items()):
+        diff = np.array([r["J"]["critic"] - r["J"]["flat"] for r in rows])
+        moved = np.array([r["J"]["actual"] - r["J"]["center"] for r in rows])
+        noise = np.array([r["critic"]["noise"] / r["flat"]["noise"] for r in rows])
+        length = np.array([r["critic"]["step"] / max(r["flat"]["step"], 1e-300) for r in rows])
+        cos = np.array([r["cosine_critic_flat"] for r in rows])
+        pooled[name].extend(diff)
+        se = diff.std(ddof=1) / np.sqrt(len(diff)) if len(diff) > 1 else float("nan")
+        print(f"| {name} | {seed} | {len(rows)} | {diff.mean():+.4f} ± {se:.4f} | "
+              f"{(diff > 0).mean():.0%} | {moved.mean():+.4f} | {np.median(noise):.2f} | "
+              f"{np.median(length):.2f} | {np.median(cos):.3f} | "
+              f"{outcomes.get((name, seed), float('nan')):.3f} |")
+    for name, values in sorted(pooled.items()):
+        d = np.array(values)
+        print(f"\n{name}, pooled: J(critic) − J(flat) = {d.mean():+.4f} ± "
+              f"{d.std(ddof=1) / np.sqrt(len(d)):.4f} over {len(d)} steps; critic better in "
+              f"{(d > 0).mean():.0%}, equal in {(d == 0).mean():.0%}")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--method", default="abs")
+    p.add_argument("--task", default="swimmer")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0])
+    p.add_argument("--episodes", type=int, default=1000)
+    p.add_argument("--rollouts", type=int, default=10,
+                   help="common-seed episodes per measured policy and iteration")
+    p.add_argument("--out", type=Path, help="JSON lines, appended per iteration")
+    p.add_argument("--summary", type=Path, nargs="+", help="summarize these files and stop")
+    args = p.parse_args()
+    if args.summary:
+        summarize(args.summary)
+        return
+    if args.out is None:
+        p.error("--out is required to run")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    for seed in args.seeds:
+        run_seed(args.method, args.task, seed, args.episodes, args.rollouts, args.out)
+    summarize([args.out])
+
+
+if __name__ == "__main__":
+    main()
