@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.stats import wilcoxon
 
 import bps
 from bps.critics.advantage_mean import AdvantageMean
@@ -137,10 +138,10 @@ def summarize(paths: list[Path]) -> None:
                 outcomes[(path.stem, row["seed"])] = row["run"]["best_objective"]
             else:
                 groups[(path.stem, row["seed"])].append(row)
-    print("| run | seed | steps | J(critic) − J(flat): mean ± SE | critic better | "
+    print("| run | seed | steps | J(critic) − J(flat): mean ± SE | median | critic better | "
           "J(actual) − J(center) | noise critic / flat: median | step length critic / flat: "
           "median | cosine critic, flat: median | run's best discounted |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     pooled: dict[str, list[float]] = defaultdict(list)
     for (name, seed), rows in sorted(groups.items()):
         diff = np.array([r["J"]["critic"] - r["J"]["flat"] for r in rows])
@@ -151,14 +152,17 @@ def summarize(paths: list[Path]) -> None:
         pooled[name].extend(diff)
         se = diff.std(ddof=1) / np.sqrt(len(diff)) if len(diff) > 1 else float("nan")
         print(f"| {name} | {seed} | {len(rows)} | {diff.mean():+.4f} ± {se:.4f} | "
-              f"{(diff > 0).mean():.0%} | {moved.mean():+.4f} | {np.median(noise):.2f} | "
+              f"{np.median(diff):+.4f} | {(diff > 0).mean():.0%} | {moved.mean():+.4f} | "
+              f"{np.median(noise):.2f} | "
               f"{np.median(length):.2f} | {np.median(cos):.3f} | "
               f"{outcomes.get((name, seed), float('nan')):.3f} |")
     for name, values in sorted(pooled.items()):
         d = np.array(values)
+        p = wilcoxon(d[d != 0]).pvalue if (d != 0).sum() > 1 else float("nan")
         print(f"\n{name}, pooled: J(critic) − J(flat) = {d.mean():+.4f} ± "
-              f"{d.std(ddof=1) / np.sqrt(len(d)):.4f} over {len(d)} steps; critic better in "
-              f"{(d > 0).mean():.0%}, equal in {(d == 0).mean():.0%}")
+              f"{d.std(ddof=1) / np.sqrt(len(d)):.4f} (median {np.median(d):+.4f}) over {len(d)} "
+              f"steps; critic better in {(d > 0).mean():.0%}, worse in {(d < 0).mean():.0%}; "
+              f"Wilcoxon signed-rank p = {p:.2g}")
 
 
 def main() -> None:

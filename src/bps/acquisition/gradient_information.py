@@ -36,12 +36,14 @@ class GradientInformation(ABC):
         """c, s², and on the way k(X, z) (`q x n`), K⁻¹k(X, z) and k(θ, z) (`q`).
 
         Each candidate gets exactly the arithmetic it would get alone (`np.matmul` on stacks
-        of vectors runs BLAS dot and gemv per candidate), so a batch changes no bits.
+        of vectors runs BLAS dot and gemv per candidate, and K⁻¹k is one solve per candidate:
+        OpenBLAS's solve with many right-hand sides rounds differently on some CPUs, and under
+        load it is also slower), so a batch changes no bits.
         """
         h, w = self.gp.hypers, np.sqrt(self.lam)
         D = (self.gp.X[None, :, :] - Z[:, None, :]) * w  # scaled differences, q x n x d
         k = h.outputscale**2 * np.exp(-0.5 * np.maximum((D * D).sum(-1), 0.0))
-        K_inv_k = solve(self.gp.L, k.T).T
+        K_inv_k = np.stack([solve(self.gp.L, row[:, None])[:, 0] for row in k])
         delta = self.theta - Z
         E = delta * w
         kappa = h.outputscale**2 * np.exp(-0.5 * np.maximum((E * E).sum(-1), 0.0))
