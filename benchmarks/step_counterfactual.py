@@ -19,7 +19,8 @@ J(θ'_critic) − J(θ'_flat) of the discounted objective. The run itself is unc
 refits use their own random generator, and the extra episodes are not in its budget.
 
 Per iteration it logs the fitted noise, output scale and mean length scale of both refits, the
-step lengths, the cosine between the two steps and the four measured objectives (JSON lines).
+box the noise is fitted in ([σ̂/3, 3σ̂], σ̂ the window's center-rollout spread), the step
+lengths, the cosine between the two steps and the four measured objectives (JSON lines).
 `--summary` pools the files: per task and seed the mean paired difference with its standard
 error, the share of iterations where the critics' step was better, and the medians of the
 noise ratio and of the step-length ratio (critic over flat).
@@ -91,7 +92,10 @@ class Counterfactual:
             steps[arm] = step(method, fits[arm], theta)[0]
         it = method.iteration
         d_critic, d_flat = steps["critic"] - theta, steps["flat"] - theta
-        row = {"seed": self.seed, "iteration": it,
+        bo = method.config.bo
+        noises = [s for s in method.center_noise[-bo.window:] if s is not None]
+        sigma = max(float(np.mean(noises)) if noises else bo.noise_floor, bo.noise_floor)
+        row = {"seed": self.seed, "iteration": it, "noise_box": [sigma / 3, 3 * sigma],
                "actual": {"noise": float(gp.hypers.noise), "step": float(np.linalg.norm(actual - theta))},
                **{arm: {**hypers(fits[arm]), "step": float(np.linalg.norm(steps[arm] - theta))}
                   for arm in fits},
