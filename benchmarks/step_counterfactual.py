@@ -48,6 +48,7 @@ import bps
 from bps.critics.advantage_mean import AdvantageMean
 from bps.envs.make import make_env
 from bps.envs.rollout import play_episode
+from bps.gp.fit import HyperparameterBounds
 from bps.gp.model import GradientGP
 from bps.methods.abs import ABS
 
@@ -84,18 +85,16 @@ class Counterfactual:
     def __call__(self, step: Any, method: ABS, gp: GradientGP,
                  theta: np.ndarray) -> tuple[np.ndarray, dict]:
         actual, metrics = step(method, gp, theta)
-        restarts = method.config.bo.gp_restarts
+        bo, it = method.config.bo, method.iteration
         fits, steps = {}, {}
         for arm, mean in (("critic", gp.mean), ("flat", flat_mean(method))):
-            rng = np.random.default_rng([self.seed, method.iteration, 11])  # same starts for both
-            fits[arm] = method.fit_window(mean, restarts, gp.hypers, rng)
+            rng = np.random.default_rng([self.seed, it, 11])  # the same starts for both
+            fits[arm] = method.fit_window(mean, bo.gp_restarts, gp.hypers, rng)
             steps[arm] = step(method, fits[arm], theta)[0]
-        it = method.iteration
         d_critic, d_flat = steps["critic"] - theta, steps["flat"] - theta
-        bo = method.config.bo
-        noises = [s for s in method.center_noise[-bo.window:] if s is not None]
-        sigma = max(float(np.mean(noises)) if noises else bo.noise_floor, bo.noise_floor)
-        row = {"seed": self.seed, "iteration": it, "noise_box": [sigma / 3, 3 * sigma],
+        box = HyperparameterBounds.from_data(bo.lengthscale_bounds, 1.0, method.window_noise_std(),
+                                             False, bo.noise_floor).noise
+        row = {"seed": self.seed, "iteration": it, "noise_box": list(box),
                "actual": {"noise": float(gp.hypers.noise), "step": float(np.linalg.norm(actual - theta))},
                **{arm: {**hypers(fits[arm]), "step": float(np.linalg.norm(steps[arm] - theta))}
                   for arm in fits},

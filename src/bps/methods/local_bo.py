@@ -133,12 +133,16 @@ class LocalBO(Method):
         bo = self.config.bo
         X = np.stack(self.X[-bo.window:])
         y = np.array(self.y[-bo.window:])
-        noises = [s for s in self.center_noise[-bo.window:] if s is not None]
-        noise_std = float(np.mean(noises)) if noises else bo.noise_floor
         return GradientGP.fit(X, y, mean,
-                              FitOptions(bo.lengthscale_bounds, noise_std, restarts, bo.noise_floor,
-                                         self.fits_on_mean_average, warm),
+                              FitOptions(bo.lengthscale_bounds, self.window_noise_std(), restarts,
+                                         bo.noise_floor, self.fits_on_mean_average, warm),
                               rng)
+
+    def window_noise_std(self) -> float:
+        """σ̂: the mean spread of the window's center rollouts (the noise floor before any),
+        which sets the box [σ̂/3, 3σ̂] the GP's noise is fitted in."""
+        noises = [s for s in self.center_noise[-self.config.bo.window:] if s is not None]
+        return float(np.mean(noises)) if noises else self.config.bo.noise_floor
 
     def _end_iteration(self) -> Metrics:
         assert self.gp is not None
