@@ -144,6 +144,15 @@ class ABSConfig(FillsNewFields):
     shrink critics whose predicted differences are too large (down to a flat prior mean); or
     flat (an ablation, not the paper): all weights 0, so m_θ = Ĵ(θ) and ABS steps on the data
     alone, as MPD's model sees it (the critics are still trained and scored)."""
+    weight_gate: Literal["off", "held-out"] = "off"
+    """held-out (not the paper): use the critics only while they predict the window's scores
+    better than its mean, held out: whenever the aggregated prediction's leave-one-out R² (each
+    point predicted by weights fitted without it) is ≤ gate_r2, every weight is set to 0, a
+    flat prior mean m_θ = Ĵ(θ) as in the flat ablation (the critics are still trained, scored
+    and reset as before, and come back once they pass). off: the paper (always weighted)."""
+    gate_r2: float = 0.0
+    """weight_gate=held-out: the held-out R² the critics must pass to keep their weights. 0 is
+    what the GP's constant mean already scores on the window (about, held out)."""
     reset_worst: bool = True
     """At each new current policy, restart the worst critic if it is worse than a constant."""
     critics: int = 5

@@ -32,6 +32,8 @@ class Range(NamedTuple):
         if self.high is None:
             return "any finite number" if self.low is None else \
                 f"{'>' if self.low_open else '≥'} {self.low:g}"
+        if self.low is None:
+            return f"{'<' if self.high_open else '≤'} {self.high:g}"
         left, right = "(" if self.low_open else "[", ")" if self.high_open else "]"
         return f"in {left}{self.low:g}, {self.high:g}{right}"
 
@@ -85,6 +87,7 @@ RANGES: dict[str, Range] = {
     "abs.center_return_fraction": Range(0, 1),
     "abs.reset_grace": NON_NEGATIVE,
     "abs.validation_states": NON_NEGATIVE,  # 0: all kept states
+    "abs.gate_r2": Range(high=1),  # an R²: never above 1
     "run.seed": NON_NEGATIVE,  # NumPy's SeedSequence takes non-negative entropy only
     "run.episodes": AT_LEAST_ONE,
     "run.workers": NON_NEGATIVE,  # 0: one per core

@@ -175,6 +175,34 @@ def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
             assert r["step/cosine_with_flat_prior"] == pytest.approx(1.0, abs=1e-9)
 
 
+def test_the_weight_gate_gives_a_flat_mean_when_held_out_r2_fails_and_changes_nothing_when_it_passes(
+        tmp_path):
+    from bps.run import Runner
+    from bps.run.records import read_metrics
+    from tests.run.tiny import strip_times
+
+    def rows(name, **options):
+        config = tiny_config("abs", tmp_path / name, episodes=30)
+        Runner(config.replace(abs=dataclasses.replace(config.abs, **options))).run()
+        return strip_times(read_metrics(tmp_path / name))
+
+    plain = rows("plain", aggregation="stacked")
+    never = rows("never", aggregation="stacked", weight_gate="held-out", gate_r2=-1e300)
+    assert all(r.pop("critics/gated", 0.0) == 0.0 for r in never)
+    assert never == plain  # a gate that always passes is the stacked run, number for number
+    always = rows("always", aggregation="stacked", weight_gate="held-out", gate_r2=1.0)
+    judged = [r for r in always if "critics/gated" in r]
+    assert judged and all(r["critics/gated"] == 1.0 for r in judged)  # R² ≤ 1 always
+    for r in judged:
+        assert all(r[f"critics/weight_{k}"] == 0 for k in range(5))
+        if "step/prior_gradient_norm" in r:  # m_θ = Ĵ(θ): the flat-prior step
+            assert r["step/prior_gradient_norm"] == 0
+            assert r["step/cosine_with_flat_prior"] == pytest.approx(1.0, abs=1e-9)
+    # the critics' own aggregate is still scored as if ungated (the same critics as `plain`
+    # until the gate first changes a step)
+    assert always[0]["critics/r2_aggregate"] == plain[0]["critics/r2_aggregate"]
+
+
 def test_options_that_need_torch_sampling_are_refused_on_the_numpy_path():
     from bps.errors import ConfigError
 

@@ -257,18 +257,26 @@ class ABS(LocalBO):
         predictions = self.center_return + torch.stack(
             [self.window_advantages[s] for s in serials], 1).double().numpy()
         self.r2 = r_squared(y, predictions)
-        self.weights = critic_weights(y, predictions, self.center_return, self.aggregation)
+        a = self.config.abs
+        weights = critic_weights(y, predictions, self.center_return, self.aggregation)
+        self.weights = weights
+        gate = a.weight_gate == "held-out" and self.aggregation != "flat"
+        if gate or self.aggregation == "stacked":  # weights fitted to the window: score them held out
+            self.metrics["critics/r2_aggregate_held_out"] = held_out_r_squared(
+                y, predictions, self.center_return, self.aggregation)
+        if gate:  # a window too small to hold a point out (NaN) keeps the weights
+            gated = bool(self.metrics["critics/r2_aggregate_held_out"] <= a.gate_r2)
+            self.weights = np.zeros_like(weights) if gated else weights  # flat: m_θ = Ĵ(θ)
+            self.metrics["critics/gated"] = float(gated)
         self.mean = AdvantageMean(self.ensemble, self.weights, self.theta, self.center_return,
                                   self.center_sample, policy, advantages=self.advantages)
         for k, (r2, w) in enumerate(zip(self.r2, self.weights, strict=True)):
             self.metrics[f"critics/r2_{k}"] = float(r2)
             self.metrics[f"critics/weight_{k}"] = float(w)
         self.metrics["critics/r2_median"] = float(np.median(self.r2))
-        fitted = aggregated(self.weights, predictions, self.center_return, self.aggregation)
+        # the critics' aggregate, gated or not (critics/gated says whether m_θ used it)
+        fitted = aggregated(weights, predictions, self.center_return, self.aggregation)
         self.metrics["critics/r2_aggregate"] = float(r_squared(y, fitted[None])[0])
-        if self.aggregation == "stacked":  # its weights are fitted to the window: score them held out
-            self.metrics["critics/r2_aggregate_held_out"] = held_out_r_squared(
-                y, predictions, self.center_return, self.aggregation)
         self._add_time("time/critic_validation", start)
 
     def evaluation_scorer(self, candidates: list[LinearPolicy]) -> Callable[[list[float]], Metrics]:

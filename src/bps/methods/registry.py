@@ -168,6 +168,9 @@ _SPECS = [
     _abs_variant("abs", "ABS with the CPU critic budget, critics weighted by non-negative least "
                  "squares on the window (stacked, not the paper) and reset of the worst",
                  {"aggregation": "stacked"}),
+    _abs_variant("abs-gated", "`abs` whose critics keep their weights only while their held-out "
+                 "R² on the window is above 0, else a flat prior mean (not the paper)",
+                 {"aggregation": "stacked", "weight_gate": "held-out"}),
     _abs_variant(PAPER_ABS, "ABS with the paper's critic weights (softmax of R²) and "
                  "reset: the `abs` of sessions 7–9, kept so that their results stay reproducible"),
     _abs_variant("abs-mean-target", "ABS, CPU budget, TD targets from the twin mean of fast targets "
