@@ -7,7 +7,8 @@
 
 For each group of run folders: the per-seed best discounted objective (`best_objective`) and
 best return of the last record, whether the run finished (only finished runs are compared),
-and for ABS the median aggregated validation R² over iterations ≥ 3; then mean ± standard
+and for ABS the median aggregated validation R² over iterations ≥ 3 and, with the weight gate,
+the share of iterations whose step used a flat prior mean; then mean ± standard
 error, and Welch's t and two-sided p between the groups' best discounted objectives.
 "Within the band" means the new mean lies inside the old mean ± 2 standard errors.
 """
@@ -33,10 +34,12 @@ def seed_row(run: Path) -> dict[str, float] | None:
     config = json.loads((run / "config.json").read_text())["config"]
     r2 = [r["critics/r2_aggregate"] for r in rows
           if "critics/r2_aggregate" in r and r["iteration"] >= 3]
+    gated = [r["critics/gated"] for r in rows if "critics/gated" in r]  # --abs.weight-gate
     return {"objective": rows[-1]["best_objective"], "return": rows[-1]["best_return"],
             "episodes": rows[-1]["episodes"], "budget": config["run"]["episodes"],
             "finished": (run / FINAL_POLICY).exists(),
-            "r2": float(np.median(r2)) if r2 else float("nan")}
+            "r2": float(np.median(r2)) if r2 else float("nan"),
+            "gated": float(np.mean(gated)) if gated else float("nan")}
 
 
 def describe(name: str, values: np.ndarray) -> str:
@@ -57,14 +60,15 @@ def main() -> None:
         if not runs:
             continue
         print(f"| {name} run | best discounted | best return | episodes / budget | finished "
-              "| median R² (it ≥ 3) |")
-        print("|---|---|---|---|---|---|")
+              "| median R² (it ≥ 3) | iterations gated |")
+        print("|---|---|---|---|---|---|---|")
         logged = [(run, row) for run in sorted(runs) if (row := seed_row(run)) is not None]
         rows = [row for _, row in logged]
         for run, row in logged:
+            gated = "–" if np.isnan(row["gated"]) else f"{row['gated']:.0%}"
             print(f"| {run.name} | {row['objective']:.3f} | {row['return']:.1f} | "
                   f"{row['episodes']} / {row['budget']} | {'yes' if row['finished'] else 'no'} "
-                  f"| {row['r2']:.2f} |")
+                  f"| {row['r2']:.2f} | {gated} |")
         values[name] = np.array([r["objective"] for r in rows if r["finished"]])
         print()
     if args.old_values:
