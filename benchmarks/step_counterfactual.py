@@ -23,7 +23,10 @@ box the noise is fitted in ([σ̂/3, 3σ̂], σ̂ the window's center-rollout sp
 lengths, the cosine between the two steps and the four measured objectives (JSON lines).
 `--summary` pools the files: per task and seed the mean paired difference with its standard
 error, the share of iterations where the critics' step was better, and the medians of the
-noise ratio and of the step-length ratio (critic over flat).
+noise ratio and of the step-length ratio (critic over flat). Where the run logged the critics'
+held-out R² (stacked weights, the default), it is kept per iteration too, and the summary says
+what the weight gate (`--abs.weight-gate held-out`: a flat prior mean whenever that R² ≤ 0)
+would have changed: J(flat) − J(critic) over the steps it would have gated.
 
 This asks what the critics did to the step the run took, one iteration at a time: whether
 their prior mean, through the fit and through ∇m, made the next center better or worse than a
@@ -94,7 +97,8 @@ class Counterfactual:
         d_critic, d_flat = steps["critic"] - theta, steps["flat"] - theta
         box = HyperparameterBounds.from_data(bo.lengthscale_bounds, 1.0, method.window_noise_std(),
                                              False, bo.noise_floor).noise
-        row = {"seed": self.seed, "iteration": it, "noise_box": list(box),
+        held_out = method.metrics.get("critics/r2_aggregate_held_out")  # stacked or gated runs
+        row = {"seed": self.seed, "iteration": it, "noise_box": list(box), "held_out_r2": held_out,
                "actual": {"noise": float(gp.hypers.noise), "step": float(np.linalg.norm(actual - theta))},
                **{arm: {**hypers(fits[arm]), "step": float(np.linalg.norm(steps[arm] - theta))}
                   for arm in fits},
@@ -146,6 +150,7 @@ def summarize(paths: list[Path]) -> None:
           "median | cosine critic, flat: median | run's best discounted |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     pooled: dict[str, list[float]] = defaultdict(list)
+    gated: dict[str, list[float]] = defaultdict(list)
     for (name, seed), rows in sorted(groups.items()):
         diff = np.array([r["J"]["critic"] - r["J"]["flat"] for r in rows])
         moved = np.array([r["J"]["actual"] - r["J"]["center"] for r in rows])
@@ -159,6 +164,19 @@ def summarize(paths: list[Path]) -> None:
               f"{np.median(noise):.2f} | "
               f"{np.median(length):.2f} | {np.median(cos):.3f} | "
               f"{outcomes.get((name, seed), float('nan')):.3f} |")
+        gate_rows = [r for r in rows if r.get("held_out_r2") is not None]
+        if gate_rows:  # what --abs.weight-gate held-out would have stepped to, per step
+            gate = np.array([r["J"]["flat"] - r["J"]["critic"] for r in gate_rows
+                             if r["held_out_r2"] <= 0])
+            gated[name].extend(gate)
+            print(f"|  | gate | {len(gate)} of {len(gate_rows)} steps gated (held-out R² ≤ 0): "
+                  f"J(flat) − J(critic) there {gate.mean() if len(gate) else float('nan'):+.4f} |")
+    for name, values in sorted(gated.items()):
+        g, n = np.array(values), len(pooled[name])
+        p = wilcoxon(g[g != 0]).pvalue if (g != 0).sum() > 1 else float("nan")
+        print(f"\n{name}, gate: over {len(g)} gated steps J(flat) − J(critic) = "
+              f"{g.mean():+.4f} ± {g.std(ddof=1) / np.sqrt(len(g)):.4f}, i.e. "
+              f"{g.sum() / n:+.5f} per step of all {n}; Wilcoxon p = {p:.2g}")
     for name, values in sorted(pooled.items()):
         d = np.array(values)
         p = wilcoxon(d[d != 0]).pvalue if (d != 0).sum() > 1 else float("nan")
