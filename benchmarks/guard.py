@@ -43,6 +43,8 @@ def seed_row(run: Path) -> dict[str, float] | None:
 
 
 def describe(name: str, values: np.ndarray) -> str:
+    if len(values) == 0:
+        return f"{name}: no finished run yet"
     sem = values.std(ddof=1) / np.sqrt(len(values)) if len(values) > 1 else 0.0
     return f"{name}: {values.mean():.3f} ± {sem:.3f} (n = {len(values)})"
 
