@@ -168,6 +168,7 @@ def test_evaluate_refuses_impossible_counts(finished_run, capsys, args, expected
 @pytest.mark.parametrize("args,expected", [
     (["--seeds", "0"], "--seeds must be ≥ 1"), (["--seeds", "-2"], "--seeds must be ≥ 1"),
     (["--parallel", "-1"], "--parallel must be ≥ 0"), (["--retries", "-1"], "--retries must be ≥ 0"),
+    (["--first-seed", "-1"], "--first-seed must be ≥ 0"),
 ])
 def test_sweep_refuses_impossible_counts(tmp_path, capsys, args, expected):
     err = cli_error(capsys, "sweep", "--methods", "ars", "--tasks", "swimmer", "--out",

@@ -26,7 +26,7 @@ commands:
   show RUN_DIR                what a run folder holds: method, task, budget, best return, times
   evaluate RUN_DIR            fresh episodes of a run's final and best policy (--video FILE.mp4)
   plot RUN_DIR...             learning curves (mean ± 68% band over seeds) as PNG
-  sweep --methods ... --tasks ... --seeds N --out DIR [-- run options]
+  sweep --methods ... --tasks ... --seeds N [--first-seed S] --out DIR [-- run options]
                               a grid of runs on a local pool or a Ray cluster (resumable)
   report DIR... [--out DIR]   results table (Markdown, CSV) and figures from run folders
   landscape [--out FILE]      Fig. 1: runs a short ABS on Pendulum and draws its acquisition landscape
@@ -266,7 +266,10 @@ class SweepArgs:
     out: Path
     """The sweep folder; each run goes to OUT/METHOD-TASK-sSEED."""
     seeds: int = 5
-    """Seeds 0 .. N−1 per method and task."""
+    """How many seeds per method and task: FIRST_SEED .. FIRST_SEED + N − 1."""
+    first_seed: int = 0
+    """The first seed; `--first-seed 5 --seeds 5` runs seeds 5 .. 9, e.g. on a second machine
+    (copy the run folders into one sweep folder afterwards: they are named by seed)."""
     parallel: int = 0
     """Runs at a time on the local pool (0: one per core)."""
     retries: int = 2
@@ -289,7 +292,7 @@ def _sweep(argv: list[str]) -> None:
     args = tyro.cli(SweepArgs, args=argv[:split], prog="bps sweep")
     _check_sweep_args(args)
     options = argv[split + 1 :]
-    runs = plan(args.methods, args.tasks, args.seeds, args.out)
+    runs = plan(args.methods, args.tasks, args.seeds, args.out, args.first_seed)
     configs = {r: get_method(r.method).validate(config_from_options(r.method, r.task, options))
                for r in runs}  # checks every method, task and option before anything starts
     budgets = {r: c.run.episodes for r, c in configs.items()}
@@ -319,8 +322,8 @@ def _sweep(argv: list[str]) -> None:
 
 def _check_sweep_args(args: SweepArgs) -> None:
     problems = [f"--{name} must be ≥ {low}, got {value}" for name, value, low in
-                (("seeds", args.seeds, 1), ("parallel", args.parallel, 0),
-                 ("retries", args.retries, 0)) if value < low]
+                (("seeds", args.seeds, 1), ("first-seed", args.first_seed, 0),
+                 ("parallel", args.parallel, 0), ("retries", args.retries, 0)) if value < low]
     problems += [f"--{name} needs at least one entry" for name, values in
                  (("methods", args.methods), ("tasks", args.tasks)) if not values]
     if args.out.exists() and not args.out.is_dir():

@@ -81,6 +81,18 @@ def test_finished_runs_are_skipped_and_a_failing_run_is_reported(tmp_path):
     assert again[0].status == "skipped"
 
 
+def test_a_campaign_split_by_first_seed_merges_into_the_whole_one(tmp_path):
+    whole = plan(["ars"], ["inverted-pendulum"], 3, tmp_path / "whole")
+    parts = [*plan(["ars"], ["inverted-pendulum"], 1, tmp_path / "split"),  # "machine" 1: s0
+             *plan(["ars"], ["inverted-pendulum"], 2, tmp_path / "split", first_seed=1)]  # 2: s1, s2
+    assert [r.folder.name for r in parts] == [r.folder.name for r in whole] == \
+        [f"ars-inverted-pendulum-s{s}" for s in range(3)]
+    sweep(whole, OPTIONS, parallel=2)
+    sweep(parts[:1], OPTIONS, parallel=1)
+    sweep(parts[1:], OPTIONS, parallel=2)
+    assert metrics_of(parts) == metrics_of(whole) and all(metrics_of(whole).values())
+
+
 def bps_sweep(out):
     return [sys.executable, "-m", "bps.cli", "sweep", "--methods", "mpd", "abs", "--tasks",
             "inverted-pendulum", "--seeds", "2", "--out", str(out), "--parallel", "2",

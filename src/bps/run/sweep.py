@@ -44,9 +44,13 @@ class RunOutcome(NamedTuple):
     attempts: int = 0
 
 
-def plan(methods: list[str], tasks: list[str], seeds: int, out: Path) -> list[SweepRun]:
+def plan(methods: list[str], tasks: list[str], seeds: int, out: Path,
+         first_seed: int = 0) -> list[SweepRun]:
+    """The grid: seeds first_seed .. first_seed + seeds − 1 of every method on every task.
+    A folder is named by its seed, so the parts of a campaign split across machines by
+    `first_seed` merge into one sweep folder."""
     return [SweepRun(m, t, s, out / f"{m}-{t}-s{s}") for m in methods for t in tasks
-            for s in range(seeds)]
+            for s in range(first_seed, first_seed + seeds)]
 
 
 def execute(run: SweepRun, options: list[str],
