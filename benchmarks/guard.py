@@ -4,6 +4,8 @@
         --old benchmarks/out/guard-paper-abs/abs-paper-hopper-s*
     python benchmarks/guard.py --new benchmarks/out/guard/abs-swimmer-s* \
         --old-values 0.433 0.447 0.986 0.464 0.445     # per-seed values of a campaign not on disk
+    python benchmarks/guard.py --new benchmarks/out/gate/abs-gated-swimmer-s* \
+        --new-values 0.479 0.985 --old-values ...      # folders plus seeds whose folders were lost
 
 For each group of run folders: the per-seed best discounted objective (`best_objective`) and
 best return of the last record, whether the run finished (only finished runs are compared),
@@ -51,11 +53,15 @@ def describe(name: str, values: np.ndarray) -> str:
 
 def main() -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("--new", type=Path, nargs="+", required=True)
+    p.add_argument("--new", type=Path, nargs="*", default=[])
     p.add_argument("--old", type=Path, nargs="*", default=[])
-    p.add_argument("--old-values", type=float, nargs="*", default=[],
-                   help="the old group's per-seed best discounted objectives, if not on disk")
+    for group in ("new", "old"):
+        p.add_argument(f"--{group}-values", type=float, nargs="*", default=[],
+                       help=f"per-seed best discounted objectives of {group} runs not on disk "
+                            "(added to its folders' finished runs)")
     args = p.parse_args()
+    if not (args.new or args.new_values):
+        p.error("give the new group as run folders (--new) or per-seed values (--new-values)")
     groups = {"new": args.new, "old": args.old}
     values: dict[str, np.ndarray] = {}
     for name, runs in groups.items():
@@ -73,8 +79,9 @@ def main() -> None:
                   f"| {row['r2']:.2f} | {gated} |")
         values[name] = np.array([r["objective"] for r in rows if r["finished"]])
         print()
-    if args.old_values:
-        values["old"] = np.array(args.old_values)
+    for name, extra in (("new", args.new_values), ("old", args.old_values)):
+        if extra:
+            values[name] = np.concatenate([values.get(name, np.array([])), extra])
     for name, v in values.items():
         print(describe(name, v))
     if "old" in values and len(values["old"]) > 1 and len(values["new"]) > 1:
