@@ -23,10 +23,11 @@ def bps(*args):
 
 
 @pytest.mark.parametrize("method", sorted(METHODS))
-def test_every_method_runs_through_the_cli(tmp_path, method):
+def test_every_method_runs_through_the_cli(tmp_path, method, capsys):
+    # in-process: the console entry point itself is run as a process by the resume, sweep,
+    # report and bad-input tests; here each method's own path through `main` is what is checked
     out = tmp_path / method
-    result = bps("run", method, "inverted-pendulum", *TINY, "--out", out)
-    assert result.returncode == 0, result.stderr
+    assert main(["run", method, "inverted-pendulum", *TINY, "--out", str(out)]) == 0
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert rows and rows[-1]["episodes"] <= 30
     saved = json.loads((out / "config.json").read_text())
@@ -34,9 +35,10 @@ def test_every_method_runs_through_the_cli(tmp_path, method):
     squash = "clip" if method == "ars-original" else "tanh"  # the original ARS paper's policy
     assert saved["config"]["policy"]["squash"] == squash
     assert LinearPolicy.load(out / "final_policy.npz")[0].squash == squash
-    ev = bps("evaluate", out, "--episodes", "2", "--workers", "1")
-    assert ev.returncode == 0, ev.stderr
-    assert "final" in ev.stdout and "best" in ev.stdout
+    capsys.readouterr()
+    assert main(["evaluate", str(out), "--episodes", "2", "--workers", "1"]) == 0
+    shown = capsys.readouterr().out
+    assert "final" in shown and "best" in shown
 
 
 def test_plot_draws_the_mean_of_the_seeds(tmp_path, monkeypatch):

@@ -163,9 +163,14 @@ def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
         rows.append(strip_times(read_metrics(tmp_path / name)))
     assert rows[0] == rows[1]
     assert np.isfinite(rows[0][1]["critics/r2_aggregate"])
+    scored = [r for r in rows[0] if "critics/r2_0" in r]
+    for r in scored:  # the paper's validation R²: the best single critic's
+        assert r["critics/r2_best"] == max(r[f"critics/r2_{k}"] for k in range(5))
     if options.get("aggregation") == "stacked":
         weights = np.array([rows[0][1][f"critics/weight_{k}"] for k in range(5)])
         assert np.all(weights >= 0) and "critics/r2_aggregate_held_out" in rows[0][1]
+        # NNLS may put all weight on one critic, so the fitted aggregate scores at least as well
+        assert all(r["critics/r2_aggregate"] >= r["critics/r2_best"] - 1e-9 for r in scored)
     if options.get("aggregation") == "flat":  # m_θ = Ĵ(θ): the step is the flat-prior step
         stepped = [r for r in rows[0] if "step/cosine_with_flat_prior" in r]
         assert stepped and all(r[f"critics/weight_{k}"] == 0 for r in rows[0] for k in range(5)

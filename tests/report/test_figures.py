@@ -84,3 +84,20 @@ def test_r_squared_adds_the_held_out_curve_where_the_weights_were_fitted(tmp_pat
                       "hopper, abs-softmax-reset (1 runs)": ["validation R²", "test R²"]}
     held = [ax for ax in axes if not ax.get_title()][0]  # the histograms under the abs panel
     assert any("held out (median -0.05)" in t.get_text() for t in held.get_legend().get_texts())
+
+
+def test_r_squared_draws_the_papers_best_critic_curve_where_it_was_logged(tmp_path, monkeypatch):
+    new = [run("abs", "swimmer", 0, with_r2=True)]
+    for i, row in enumerate(new[0].rows):
+        row["critics/r2_best"] = 0.3 if i % 2 else 0.7
+    old = [run("abs", "hopper", 0, with_r2=True)]  # a run folder from before the metric
+    axes = saved_axes(monkeypatch)
+    plot_r_squared(new + old, tmp_path / "r2.png")
+    curves = {ax.get_title(): [line.get_label() for line in ax.get_lines()]
+              for ax in axes if ax.get_title()}
+    best = "best critic's R² (the paper's validation R²)"
+    assert curves == {"swimmer, abs (1 runs)": ["validation R²", "test R²", best],
+                      "hopper, abs (1 runs)": ["validation R²", "test R²"]}
+    legends = [t.get_text() for ax in axes if not ax.get_title() and ax.get_legend()
+               for t in ax.get_legend().get_texts()]
+    assert f"{best} (median 0.50)" in legends

@@ -274,6 +274,9 @@ class ABS(LocalBO):
             self.metrics[f"critics/r2_{k}"] = float(r2)
             self.metrics[f"critics/weight_{k}"] = float(w)
         self.metrics["critics/r2_median"] = float(np.median(self.r2))
+        # The paper's "validation R²" (Fig. 2, and its "median above 0.5"): the released code
+        # logs max_k R²_k, the best single critic's, not the aggregate's (run_mpd.py, R2_validation)
+        self.metrics["critics/r2_best"] = float(np.max(self.r2))
         # the critics' aggregate, gated or not (critics/gated says whether m_θ used it)
         fitted = aggregated(weights, predictions, self.center_return, self.aggregation)
         self.metrics["critics/r2_aggregate"] = float(r_squared(y, fitted[None])[0])

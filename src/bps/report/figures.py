@@ -43,14 +43,16 @@ def plot_ablation(runs: list[RunData], out: Path) -> Path | None:
 def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
     """Fig. 2 and its appendix histograms: validation R² (aggregated mean on the window) and
     test R² (on fresh re-evaluations of the queries) over episodes, and their distributions.
-    Where the weights were fitted on the window (stacked), also its held-out validation R²."""
+    Where the weights were fitted on the window (stacked), also its held-out validation R²;
+    where logged, the best single critic's R², which is what the paper's Fig. 2 plots."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     keys = (("critics/r2_aggregate", "validation R²"), ("critics/test_r2", "test R²"))
-    held_out = ("critics/r2_aggregate_held_out", "validation R², held out")
+    optional = (("critics/r2_aggregate_held_out", "validation R², held out"),
+                ("critics/r2_best", "best critic's R² (the paper's validation R²)"))
     by_panel: dict[tuple[str, str], list[RunData]] = defaultdict(list)  # (task, method)
     for r in runs:
         if uses_critics(r.method) and any(keys[0][0] in x for x in r.rows):
@@ -63,7 +65,7 @@ def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
         group = by_panel[(task, method)]
         budget = max(r.budget for r in group)
         grid = np.linspace(0, budget, 100)
-        shown = (*keys, held_out) if any(held_out[0] in x for r in group for x in r.rows) else keys
+        shown = (*keys, *(o for o in optional if any(o[0] in x for r in group for x in r.rows)))
         for key, label in shown:
             rows = [[x for x in r.rows if np.isfinite(x.get(key, np.nan))] for r in group]
             curves = np.stack([step_curve(rs, key, grid) for rs in rows if rs])
