@@ -1,0 +1,60 @@
+"""Issue 14's acceptance, read from run folders: the critics' R² and the cost of an iteration.
+
+    bps run abs swimmer --seed 1 --episodes 400 --out runs/acc-swimmer
+    bps run abs hopper --seed 1 --episodes 600 --out runs/acc-hopper
+    python benchmarks/acceptance.py runs/acc-swimmer runs/acc-hopper
+
+For each run, over the iterations numbered 3 and later that logged critic scores:
+- the median `critics/r2_aggregate`, the prior mean's R² on the window (the goal: ≥ 0.5);
+- the median `critics/r2_aggregate_held_out`, where the run logged it (fitted weights);
+- the median `critics/r2_best`, the best single critic's R²: what the paper reports;
+- the pooled cost (Σ time/total − Σ time/evaluation) / Σ time/simulation over all iterations
+  (re-evaluation left out; the goal: ≤ 10).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+R2_GOAL, COST_GOAL = 0.5, 10.0
+KEYS = ("critics/r2_aggregate", "critics/r2_aggregate_held_out", "critics/r2_best")
+
+
+def summary(rows: list[dict[str, float]]) -> dict[str, float]:
+    """The medians of `KEYS` over iterations ≥ 3 (NaN where none logged it) and the pooled
+    learning cost."""
+    late = [r for r in rows if r["iteration"] >= 3]
+    out = {}
+    for key in KEYS:
+        values = [r[key] for r in late if key in r and np.isfinite(r[key])]
+        out[key] = float(np.median(values)) if values else float("nan")
+    total = sum(r.get("time/total", 0.0) for r in rows)
+    evaluation = sum(r.get("time/evaluation", 0.0) for r in rows)
+    simulation = sum(r.get("time/simulation", 0.0) for r in rows)
+    out["cost"] = (total - evaluation) / simulation if simulation > 0 else float("nan")
+    out["iterations"] = float(len(late))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", type=Path, nargs="+")
+    args = parser.parse_args()
+    print("| run | iterations ≥ 3 | median R² aggregate | held out | best critic (paper's) "
+          "| learning cost / simulation | goal met |")
+    print("|---|---|---|---|---|---|---|")
+    for run in args.runs:
+        lines = (run / "metrics.jsonl").read_text().splitlines()
+        s = summary([json.loads(line) for line in lines])
+        met = s["critics/r2_aggregate"] >= R2_GOAL and s["cost"] <= COST_GOAL
+        print(f"| {run} | {s['iterations']:.0f} | {s['critics/r2_aggregate']:.3f} "
+              f"| {s['critics/r2_aggregate_held_out']:.3f} | {s['critics/r2_best']:.3f} "
+              f"| {s['cost']:.1f}× | {'yes' if met else 'no'} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,26 @@
+"""benchmarks/acceptance.py: medians over iterations ≥ 3 only, and the pooled learning cost."""
+
+import importlib.util
+import math
+from pathlib import Path
+
+spec = importlib.util.spec_from_file_location(
+    "acceptance", Path(__file__).parents[2] / "benchmarks" / "acceptance.py")
+acceptance = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(acceptance)
+
+
+def test_medians_skip_the_first_iterations_and_the_cost_pools_the_seconds():
+    rows = [{"iteration": i, "critics/r2_aggregate": r2, "critics/r2_best": r2 - 0.1,
+             "time/total": total, "time/evaluation": evaluation, "time/simulation": 1.0}
+            for i, (r2, total, evaluation) in enumerate(
+                [(-9.0, 30.0, 0.0), (-9.0, 2.0, 0.0), (-9.0, 2.0, 0.0),
+                 (0.2, 4.0, 1.0), (0.6, 5.0, 2.0), (0.7, 6.0, 0.0)])]
+    rows[4]["critics/r2_aggregate_held_out"] = 0.3
+    rows[5]["critics/r2_aggregate_held_out"] = float("nan")  # a window too small to hold out
+    s = acceptance.summary(rows)
+    assert s["critics/r2_aggregate"] == 0.6 and math.isclose(s["critics/r2_best"], 0.5)
+    assert s["critics/r2_aggregate_held_out"] == 0.3
+    # pooled, not a mean of per-iteration ratios: (49 − 3) / 6
+    assert math.isclose(s["cost"], 46 / 6) and s["iterations"] == 3
+    assert math.isnan(acceptance.summary(rows[:3])["critics/r2_best"])
