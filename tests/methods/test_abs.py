@@ -225,6 +225,18 @@ def test_critic_v2_variant_changes_only_its_critic_options():
     assert changed == {"twin_target", "tau", "target_every", "critic_lr", "validation_states"}
 
 
+def test_critic_v3_variant_is_abs_with_v2s_critics_and_the_measured_window_normalizer():
+    from bps.configure import make_config
+
+    for task in ("swimmer", "hopper"):
+        base, v2 = make_config("abs", task).abs, make_config("abs-critic-v2", task).abs
+        v3 = make_config("abs-critic-v3", task).abs
+        assert v3 == dataclasses.replace(
+            base, window_normalizer="measured",
+            **{f: getattr(v2, f) for f in ("twin_target", "tau", "target_every", "critic_lr",
+                                           "validation_states")})
+
+
 @pytest.mark.parametrize("method", ["abs-paper", "abs-paper-budget", "abs-released"])
 def test_paper_protocol_variants_train_after_each_query_and_score_every_kept_state(method):
     from bps.configure import make_config

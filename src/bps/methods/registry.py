@@ -138,6 +138,10 @@ def _ars() -> type[Method]:
     return ARS
 
 
+CRITIC_V2: dict[str, Any] = {"twin_target": "mean", "tau": 0.05, "target_every": 1,
+                             "critic_lr": 1e-3, "validation_states": 64}
+"""abs-critic-v2's critic options, chosen on checkpoints (BENCHMARKS.md, critic quality)."""
+
 PAPER_ABS = "abs-softmax-reset"
 """The paper's ABS with BPS's CPU budget, the method the Fig. 4 arms ablate."""
 
@@ -196,8 +200,11 @@ _SPECS = [
                  {"aggregation": "mean"}, ablation_of=PAPER_ABS),
     _abs_variant("abs-critic-v2", "ABS, CPU budget, twin-mean targets (τ 0.05 every step), Adam "
                  "1e-3, R² on 64 states per policy (BENCHMARKS.md, critic quality)",
-                 {"twin_target": "mean", "tau": 0.05, "target_every": 1, "critic_lr": 1e-3,
-                  "validation_states": 64}),
+                 CRITIC_V2),
+    _abs_variant("abs-critic-v3", "`abs` (stacked weights) with abs-critic-v2's critics and R² of "
+                 "each window policy under the normalizer it was played under: the best Hopper "
+                 "R² measured at the CPU budget, below 0.5 (BENCHMARKS.md, session 15)",
+                 {"aggregation": "stacked", **CRITIC_V2, "window_normalizer": "measured"}),
     _abs_variant("abs-fast", "ABS with the critics fixed between an iteration's queries (their "
                  "TD steps after the last one) and R² on 64 states: 7–9× its simulation on "
                  "Hopper, but below abs-paper on 3 of 3 guard seeds (BENCHMARKS.md)",
