@@ -47,6 +47,10 @@ def main() -> None:
     print("| run | iterations ≥ 3 | median R² aggregate | held out | best critic (paper's) "
           "| learning cost / simulation | goal met |")
     print("|---|---|---|---|---|---|---|")
+    missing = [str(run) for run in args.runs if not (run / "metrics.jsonl").is_file()]
+    if missing:
+        parser.error(f"no metrics.jsonl in {', '.join(missing)}: expected run folders "
+                     "written by `bps run` or `bps sweep`")
     for run in args.runs:
         lines = (run / "metrics.jsonl").read_text().splitlines()
         s = summary([json.loads(line) for line in lines])

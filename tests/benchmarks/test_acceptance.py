@@ -24,3 +24,13 @@ def test_medians_skip_the_first_iterations_and_the_cost_pools_the_seconds():
     # pooled, not a mean of per-iteration ratios: (49 − 3) / 6
     assert math.isclose(s["cost"], 46 / 6) and s["iterations"] == 3
     assert math.isnan(acceptance.summary(rows[:3])["critics/r2_best"])
+
+
+def test_a_folder_without_metrics_is_named_in_a_short_error(tmp_path):
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, spec.origin, str(tmp_path / "typo")],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "no metrics.jsonl in" in result.stderr and "typo" in result.stderr
