@@ -15,10 +15,11 @@ For each run, over the iterations numbered 3 and later that logged critic scores
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
+
+from bps.run.records import METRICS_FILE, read_metrics
 
 R2_GOAL, COST_GOAL = 0.5, 10.0
 KEYS = ("critics/r2_aggregate", "critics/r2_aggregate_held_out", "critics/r2_best")
@@ -44,16 +45,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", type=Path, nargs="+")
     args = parser.parse_args()
+    missing = [str(run) for run in args.runs if not (run / METRICS_FILE).is_file()]
+    if missing:
+        parser.error(f"no {METRICS_FILE} in {', '.join(missing)}: expected run folders "
+                     "written by `bps run` or `bps sweep`")
     print("| run | iterations ≥ 3 | median R² aggregate | held out | best critic (paper's) "
           "| learning cost / simulation | goal met |")
     print("|---|---|---|---|---|---|---|")
-    missing = [str(run) for run in args.runs if not (run / "metrics.jsonl").is_file()]
-    if missing:
-        parser.error(f"no metrics.jsonl in {', '.join(missing)}: expected run folders "
-                     "written by `bps run` or `bps sweep`")
     for run in args.runs:
-        lines = (run / "metrics.jsonl").read_text().splitlines()
-        s = summary([json.loads(line) for line in lines])
+        s = summary(read_metrics(run))
         met = s["critics/r2_aggregate"] >= R2_GOAL and s["cost"] <= COST_GOAL
         print(f"| {run} | {s['iterations']:.0f} | {s['critics/r2_aggregate']:.3f} "
               f"| {s['critics/r2_aggregate_held_out']:.3f} | {s['critics/r2_best']:.3f} "

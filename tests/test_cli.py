@@ -17,11 +17,6 @@ TINY = ["--episodes", "30", "--bo.window", "6", "--bo.queries", "2", "--bo.gp-re
         "--abs.td-steps-center", "20", "--abs.td-steps-query", "5", "--abs.max-states", "32"]
 
 
-def bps(*args):
-    return subprocess.run([sys.executable, "-m", "bps.cli", *map(str, args)], capture_output=True,
-                          text=True, timeout=300)
-
-
 @pytest.mark.parametrize("method", sorted(METHODS))
 def test_every_method_runs_through_the_cli(tmp_path, method, capsys):
     # in-process: the console entry point itself is run as a process by the resume, sweep,

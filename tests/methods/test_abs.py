@@ -227,14 +227,13 @@ def test_critic_v2_variant_changes_only_its_critic_options():
 
 def test_critic_v3_variant_is_abs_with_v2s_critics_and_the_measured_window_normalizer():
     from bps.configure import make_config
+    from bps.methods.registry import CRITIC_V2
 
     for task in ("swimmer", "hopper"):
         base, v2 = make_config("abs", task).abs, make_config("abs-critic-v2", task).abs
         v3 = make_config("abs-critic-v3", task).abs
-        assert v3 == dataclasses.replace(
-            base, window_normalizer="measured",
-            **{f: getattr(v2, f) for f in ("twin_target", "tau", "target_every", "critic_lr",
-                                           "validation_states")})
+        assert v3 == dataclasses.replace(base, window_normalizer="measured",
+                                         **{f: getattr(v2, f) for f in CRITIC_V2})
 
 
 @pytest.mark.parametrize("method", ["abs-paper", "abs-paper-budget", "abs-released"])
