@@ -153,6 +153,13 @@ class ABSConfig(FillsNewFields):
     gate_r2: float = 0.0
     """weight_gate=held-out: the held-out R² the critics must pass to keep their weights. 0 is
     what the GP's constant mean already scores on the window (about, held out)."""
+    mean_offset: Literal["none", "fitted"] = "none"
+    """none (the paper): the prior mean passes through the center's measured return,
+    m_θ(θ) = Ĵ(θ), the mean of its E rollouts. fitted (not the paper): add the constant b that,
+    with the weights, best fits the window's scores by least squares (for stacked, jointly with
+    the weights), so m_θ(θ) = Ĵ(θ) + b: the prior mean is no longer pinned to E noisy episodes
+    and to the current center's level when the window's older policies score lower. The
+    critics' advantages, hence ∇m_θ, are unchanged; R² is scored with b."""
     reset_worst: bool = True
     """At each new current policy, restart the worst critic if it is worse than a constant."""
     critics: int = 5

@@ -134,6 +134,50 @@ def test_stacked_weights_are_the_non_negative_least_squares_fit_of_the_advantage
     assert abs(soft - in_sample) < 0.1
 
 
+def test_a_fitted_offset_is_the_least_squares_constant_jointly_with_the_stacked_weights():
+    """mean_offset=fitted: y ≈ Ĵ(θ) + b + Σ w_k (ŷ_k − Ĵ(θ)) with w ≥ 0 and b free. Recovers a
+    planted (w, b); no (w, b) on a grid fits better; for weights that sum to 1, b is the mean
+    residual; held out, a fitted constant beats the anchored mean when the anchor is off."""
+    from bps.critics.validation import aggregated, fitted_aggregate, held_out_r_squared
+
+    rng = np.random.default_rng(5)
+    J, n = 0.4, 40
+    adv = rng.standard_normal((2, n))
+    y = J - 0.3 + 0.6 * adv[0] + 0.01 * rng.standard_normal(n)  # the anchor Ĵ(θ) is 0.3 too high
+    predictions = J + adv
+    w, b = fitted_aggregate(y, predictions, J, "stacked", True)
+    np.testing.assert_allclose(w, [0.6, 0.0], atol=0.01)
+    assert b == pytest.approx(-0.3, abs=0.01)
+    residual = ((aggregated(w, predictions, J, "stacked", b) - y) ** 2).sum()
+    best = np.inf
+    for w0 in np.linspace(0, 1, 41):
+        for w1 in np.linspace(0, 1, 41):
+            r = y - J - w0 * adv[0] - w1 * adv[1]
+            best = min(best, ((r - r.mean()) ** 2).sum())  # the best b for these weights
+    assert residual <= best + 1e-12
+    assert not fitted_aggregate(y, predictions, J, "stacked", False)[1]  # no offset: b = 0
+    # a rule whose weights are not fitted to y: the weights stay, b is the mean residual
+    w_soft, b_soft = fitted_aggregate(y, predictions, J, "softmax", True)
+    np.testing.assert_array_equal(w_soft, fitted_aggregate(y, predictions, J, "softmax", False)[0])
+    assert b_soft == pytest.approx(np.mean(y - w_soft @ predictions), abs=1e-12)
+    flat_w, flat_b = fitted_aggregate(y, predictions, J, "flat", True)
+    assert not flat_w.any() and flat_b == pytest.approx(np.mean(y) - J, abs=1e-12)
+    assert held_out_r_squared(y, predictions, J, "stacked", True) > 0.95
+    assert held_out_r_squared(y, predictions, J, "stacked", False) < 0.9
+
+
+def test_the_advantage_mean_with_an_offset_passes_through_j_hat_plus_b_with_the_same_gradient():
+    from bps.critics.advantage_mean import AdvantageMean
+
+    ens, _, theta, sample, norm, weights = setup(0)
+    plain = AdvantageMean(ens, weights, theta, 0.7, sample, form(norm))
+    shifted = AdvantageMean(ens, weights, theta, 0.7, sample, form(norm), offset=-0.25)
+    X = theta + 0.1 * np.random.default_rng(1).standard_normal((4, theta.size))
+    assert shifted(theta[None])[0] == pytest.approx(0.7 - 0.25, abs=1e-12)
+    np.testing.assert_allclose(shifted(X), plain(X) - 0.25, atol=1e-12)
+    np.testing.assert_array_equal(shifted.gradient(X[0]), plain.gradient(X[0]))
+
+
 def test_window_policies_act_under_the_normalizer_they_were_played_under():
     """x under an older normalizer N_old (same mean, other scale) is the controller
     W·diag(σ/σ_old) under today's: predicting x with `normalizers=[N_old]` must equal predicting

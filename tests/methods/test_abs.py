@@ -150,6 +150,7 @@ def test_center_returns_are_the_discounted_returns_to_go_bootstrapped_only_if_tr
     {"validation_states": 8, "reset_grace": 1, "tau": 1.0, "target_every": 5},
     {"aggregation": "stacked"},
     {"aggregation": "flat"},
+    {"aggregation": "stacked", "mean_offset": "fitted"},
 ])
 def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
     from bps.run import Runner
@@ -171,6 +172,15 @@ def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
         assert np.all(weights >= 0) and "critics/r2_aggregate_held_out" in rows[0][1]
         # NNLS may put all weight on one critic, so the fitted aggregate scores at least as well
         assert all(r["critics/r2_aggregate"] >= r["critics/r2_best"] - 1e-9 for r in scored)
+    if options.get("mean_offset") == "fitted":  # a free constant: at least the anchored fit
+        assert all("critics/offset" in r for r in scored)
+        from bps.run.checkpoint import load_checkpoint
+
+        m = load_checkpoint(tmp_path / "a").method  # the GP's prior mean carries the offset
+        assert m.offset != 0.0 and m.mean.offset == m.offset
+        assert m.mean(m.theta[None])[0] == pytest.approx(m.center_return + m.offset, abs=1e-12)
+        assert all(r["critics/r2_aggregate"] >= max(r["critics/r2_best"], 0.0) - 1e-9
+                   for r in scored)
     if options.get("aggregation") == "flat":  # m_θ = Ĵ(θ): the step is the flat-prior step
         stepped = [r for r in rows[0] if "step/cosine_with_flat_prior" in r]
         assert stepped and all(r[f"critics/weight_{k}"] == 0 for r in rows[0] for k in range(5)

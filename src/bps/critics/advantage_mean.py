@@ -1,9 +1,10 @@
 """The advantage mean function of ABS (ALGORITHM §6), a GP mean module like any other.
 
-    m_θ(x) = Ĵ(θ) + Σ_k w_k A_k(x),   A_k(x) = Σ_j ω_j [Q̄_k(s_j, π_x(s_j)) − Q̄_k(s_j, π_θ(s_j))]
+    m_θ(x) = Ĵ(θ) + b + Σ_k w_k A_k(x),   A_k(x) = Σ_j ω_j [Q̄_k(s_j, π_x(s_j)) − Q̄_k(s_j, π_θ(s_j))]
 
 over the center's own visited states s_j with weights ω_j (γ^t / E, or an unbiased sample of
-them), so m_θ(θ) = Ĵ(θ) and ∇m_θ(θ) is the deterministic policy gradient of the critics.
+them), so m_θ(θ) = Ĵ(θ) + b (b = 0 in the paper; mean_offset=fitted fits it) and
+∇m_θ(θ) is the deterministic policy gradient of the critics.
 The per-critic advantages A_k(x) are the costly part; `CenterAdvantages` computes them once per
 policy for as long as the critics, the center and the normalizer stay as they are, so the new
 weights after each datum cost nothing. Critics run in float32; values and gradients cross into
@@ -75,16 +76,18 @@ class CenterAdvantages:
 
 
 class AdvantageMean:
-    """m_θ for the center θ (`d`) with measured return Ĵ(θ), its state sample, and critic
-    weights `w` (`K`); `policy` is the policies' form (squash, normalizer). Pass the
-    `advantages` of the same critics and center to share what they have computed."""
+    """m_θ for the center θ (`d`) with measured return Ĵ(θ), its state sample, critic
+    weights `w` (`K`) and offset b; `policy` is the policies' form (squash, normalizer). Pass
+    the `advantages` of the same critics and center to share what they have computed."""
 
     learns_constant = False
+    offset = 0.0  # checkpoints from before mean_offset have none
 
     def __init__(self, ensemble: CriticEnsemble, weights: np.ndarray, center: np.ndarray,
                  center_return: float, sample: StateSample, policy: PolicyForm,
-                 chunk: int = 16, advantages: CenterAdvantages | None = None) -> None:
-        self.center_return = center_return
+                 chunk: int = 16, advantages: CenterAdvantages | None = None,
+                 offset: float = 0.0) -> None:
+        self.center_return, self.offset = center_return, offset
         self.w = torch.as_tensor(weights, dtype=ensemble.dtype)
         self.advantages = advantages or CenterAdvantages(ensemble, center, sample, policy, chunk)
 
@@ -103,7 +106,7 @@ class AdvantageMean:
     def __call__(self, X: np.ndarray) -> np.ndarray:
         if not len(X):
             return np.zeros(0)
-        return self.center_return + (self.w @ self.advantages(X)).double().numpy()
+        return self.center_return + self.offset + (self.w @ self.advantages(X)).double().numpy()
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
         return self.advantages.gradient(x, self.w)

@@ -65,28 +65,45 @@ def critic_weights(y: np.ndarray, predictions: np.ndarray, center_return: float,
     return np.asarray(w)
 
 
+def fitted_aggregate(y: np.ndarray, predictions: np.ndarray, center_return: float,
+                     rule: Aggregation, fit_offset: bool) -> tuple[np.ndarray, float]:
+    """The weights w (`critic_weights`) and, with `fit_offset` (mean_offset=fitted, not the
+    paper), the constant b that best fits y ≈ aggregated(w) + b by least squares; b = 0 without.
+    For stacked, w and b are fitted jointly: NNLS on the centered advantages, then b closes the
+    means, the exact minimizer over w ≥ 0 and any b."""
+    if not fit_offset:
+        return critic_weights(y, predictions, center_return, rule), 0.0
+    if rule == "stacked":
+        advantages, target = (predictions - center_return).T, y - center_return
+        mean_advantage = advantages.mean(0)
+        w, _ = scipy.optimize.nnls(advantages - mean_advantage, target - target.mean())
+        return np.asarray(w), float(target.mean() - mean_advantage @ w)
+    w = critic_weights(y, predictions, center_return, rule)
+    return w, float(np.mean(y - aggregated(w, predictions, center_return, rule)))
+
+
 def held_out_r_squared(y: np.ndarray, predictions: np.ndarray, center_return: float,
-                       rule: Aggregation) -> float:
-    """R² of the aggregated prediction of each window point with the weights fitted on the
-    others (leave-one-out): the weights' own score, not inflated by fitting them."""
+                       rule: Aggregation, fit_offset: bool = False) -> float:
+    """R² of the aggregated prediction of each window point with the weights (and offset)
+    fitted on the others (leave-one-out): the fit's own score, not inflated by fitting it."""
     n = len(y)
     if n < 3:
         return float("nan")
     held = np.empty(n)
     for i in range(n):
         keep = np.arange(n) != i
-        w = critic_weights(y[keep], predictions[:, keep], center_return, rule)
-        held[i] = aggregated(w, predictions[:, i : i + 1], center_return, rule)[0]
+        w, b = fitted_aggregate(y[keep], predictions[:, keep], center_return, rule, fit_offset)
+        held[i] = aggregated(w, predictions[:, i : i + 1], center_return, rule, b)[0]
     return float(r_squared(y, held[None])[0])
 
 
 def aggregated(weights: np.ndarray, predictions: np.ndarray, center_return: float,
-               rule: Aggregation) -> np.ndarray:
-    """Ĵ(θ) + Σ_k w_k (ŷ_k − Ĵ(θ)), the prediction m_θ makes with weights `w` (`n`); for the
-    rules whose weights sum to 1 that is Σ_k w_k ŷ_k, computed so."""
+               rule: Aggregation, offset: float = 0.0) -> np.ndarray:
+    """Ĵ(θ) + b + Σ_k w_k (ŷ_k − Ĵ(θ)), the prediction m_θ makes with weights `w` and offset b
+    (`n`); for the rules whose weights sum to 1 that is b + Σ_k w_k ŷ_k, computed so."""
     if rule not in ("stacked", "flat"):
-        return weights @ predictions
-    return center_return + weights @ (predictions - center_return)
+        return offset + weights @ predictions
+    return center_return + offset + weights @ (predictions - center_return)
 
 
 def aggregation_weights(r2: np.ndarray, rule: Aggregation) -> np.ndarray:

@@ -26,7 +26,7 @@ from bps.critics.targets import CenterReturns, TDProblem
 from bps.critics.validation import (
     aggregated,
     aggregation_weights,
-    critic_weights,
+    fitted_aggregate,
     held_out_r_squared,
     predict_advantages,
     r_squared,
@@ -99,6 +99,7 @@ class ABS(LocalBO):
         self.r2 = np.zeros(a.critics)
         self.weights = aggregation_weights(self.r2, "mean" if self.aggregation == "stacked"
                                            else self.aggregation)  # before any datum
+        self.offset = 0.0  # b of m_θ (mean_offset)
         self.mean: AdvantageMean | None = None
         self.iteration_mean: AdvantageMean | None = None  # m_θ of the last finished iteration
         # What the critics computed, kept while they, the center and the normalizer stay the
@@ -121,6 +122,7 @@ class ABS(LocalBO):
                          next_serial=len(state["samples"]), computed_for=None,
                          window_advantages={}, advantages=None)
         state.setdefault("deferred_steps", 0)
+        state.setdefault("offset", 0.0)
         if "measured_normalizers" not in state:  # older checkpoints: today's is all they know
             state["measured_normalizers"] = [state["normalizer"]] * len(state["samples"])
         self.__dict__.update(state)
@@ -258,18 +260,23 @@ class ABS(LocalBO):
             [self.window_advantages[s] for s in serials], 1).double().numpy()
         self.r2 = r_squared(y, predictions)
         a = self.config.abs
-        weights = critic_weights(y, predictions, self.center_return, self.aggregation)
-        self.weights = weights
+        fit_offset = a.mean_offset == "fitted"
+        weights, offset = fitted_aggregate(y, predictions, self.center_return, self.aggregation,
+                                           fit_offset)
+        self.weights, self.offset = weights, offset
         gate = a.weight_gate == "held-out" and self.aggregation != "flat"
-        if gate or self.aggregation == "stacked":  # weights fitted to the window: score them held out
+        if gate or self.aggregation == "stacked" or fit_offset:  # fitted to the window: held out
             self.metrics["critics/r2_aggregate_held_out"] = held_out_r_squared(
-                y, predictions, self.center_return, self.aggregation)
+                y, predictions, self.center_return, self.aggregation, fit_offset)
         if gate:  # a window too small to hold a point out (NaN) keeps the weights
             gated = bool(self.metrics["critics/r2_aggregate_held_out"] <= a.gate_r2)
-            self.weights = np.zeros_like(weights) if gated else weights  # flat: m_θ = Ĵ(θ)
+            if gated:  # flat: m_θ = Ĵ(θ) (+ the window's mean residual, with a fitted offset)
+                self.weights = np.zeros_like(weights)
+                self.offset = float(np.mean(y - self.center_return)) if fit_offset else 0.0
             self.metrics["critics/gated"] = float(gated)
         self.mean = AdvantageMean(self.ensemble, self.weights, self.theta, self.center_return,
-                                  self.center_sample, policy, advantages=self.advantages)
+                                  self.center_sample, policy, advantages=self.advantages,
+                                  offset=self.offset)
         for k, (r2, w) in enumerate(zip(self.r2, self.weights, strict=True)):
             self.metrics[f"critics/r2_{k}"] = float(r2)
             self.metrics[f"critics/weight_{k}"] = float(w)
@@ -278,7 +285,9 @@ class ABS(LocalBO):
         # logs max_k R²_k, the best single critic's, not the aggregate's (run_mpd.py, R2_validation)
         self.metrics["critics/r2_best"] = float(np.max(self.r2))
         # the critics' aggregate, gated or not (critics/gated says whether m_θ used it)
-        fitted = aggregated(weights, predictions, self.center_return, self.aggregation)
+        fitted = aggregated(weights, predictions, self.center_return, self.aggregation, offset)
+        if fit_offset:
+            self.metrics["critics/offset"] = offset
         self.metrics["critics/r2_aggregate"] = float(r_squared(y, fitted[None])[0])
         self._add_time("time/critic_validation", start)
 
