@@ -17,9 +17,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
-from bps.run.records import METRICS_FILE, read_metrics
+from bps.run.records import FIRST_SCORED_ITERATION, METRICS_FILE, late_median, read_metrics
 
 R2_GOAL, COST_GOAL = 0.5, 10.0
 KEYS = ("critics/r2_aggregate", "critics/r2_aggregate_held_out", "critics/r2_best")
@@ -28,16 +26,12 @@ KEYS = ("critics/r2_aggregate", "critics/r2_aggregate_held_out", "critics/r2_bes
 def summary(rows: list[dict[str, float]]) -> dict[str, float]:
     """The medians of `KEYS` over iterations ≥ 3 (NaN where none logged it) and the pooled
     learning cost."""
-    late = [r for r in rows if r["iteration"] >= 3]
-    out = {}
-    for key in KEYS:
-        values = [r[key] for r in late if key in r and np.isfinite(r[key])]
-        out[key] = float(np.median(values)) if values else float("nan")
+    out = {key: late_median(rows, key) for key in KEYS}
     total = sum(r.get("time/total", 0.0) for r in rows)
     evaluation = sum(r.get("time/evaluation", 0.0) for r in rows)
     simulation = sum(r.get("time/simulation", 0.0) for r in rows)
     out["cost"] = (total - evaluation) / simulation if simulation > 0 else float("nan")
-    out["iterations"] = float(len(late))
+    out["iterations"] = float(sum(r["iteration"] >= FIRST_SCORED_ITERATION for r in rows))
     return out
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from bps.run.records import FINAL_POLICY
+from bps.run.records import FINAL_POLICY, late_median
 
 
 def seed_row(run: Path) -> dict[str, float] | None:
@@ -34,13 +34,11 @@ def seed_row(run: Path) -> dict[str, float] | None:
     if not rows:
         return None
     config = json.loads((run / "config.json").read_text())["config"]
-    r2 = [r["critics/r2_aggregate"] for r in rows
-          if "critics/r2_aggregate" in r and r["iteration"] >= 3]
     gated = [r["critics/gated"] for r in rows if "critics/gated" in r]  # --abs.weight-gate
     return {"objective": rows[-1]["best_objective"], "return": rows[-1]["best_return"],
             "episodes": rows[-1]["episodes"], "budget": config["run"]["episodes"],
             "finished": (run / FINAL_POLICY).exists(),
-            "r2": float(np.median(r2)) if r2 else float("nan"),
+            "r2": late_median(rows, "critics/r2_aggregate"),
             "gated": float(np.mean(gated)) if gated else float("nan")}
 
 

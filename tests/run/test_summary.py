@@ -48,3 +48,14 @@ def test_a_damaged_metrics_line_is_a_problem_of_the_summary(finished_run, tmp_pa
     assert problem.startswith(f"{folder / 'metrics.jsonl'} line {s.iterations + 1} is not a JSON "
                               "object (Unterminated string")
     assert "  problem     " + problem in describe(s)
+
+
+def test_late_median_skips_early_iterations_missing_and_non_finite_values():
+    from bps.run.records import late_median
+
+    rows = [{"iteration": 0, "x": 100.0}, {"iteration": 2, "x": -100.0}, {"iteration": 3, "x": 1.0},
+            {"iteration": 4}, {"iteration": 5, "x": float("nan")}, {"iteration": 6, "x": 3.0},
+            {"iteration": 7, "x": 2.5}]
+    assert late_median(rows, "x") == 2.5
+    assert late_median(rows, "x", first=0) == 2.5  # 100, −100, 1, 3, 2.5
+    assert late_median(rows, "y") != late_median(rows, "y")  # NaN: nothing logged

@@ -5,8 +5,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import math
 import platform
 import shlex
+import statistics
 import types
 import typing
 from importlib import metadata
@@ -20,8 +22,6 @@ log = logging.getLogger(__name__)
 
 CONFIG_FILE, METRICS_FILE = "config.json", "metrics.jsonl"
 FINAL_POLICY, BEST_POLICY = "final_policy.npz", "best_policy.npz"
-
-log = logging.getLogger(__name__)
 
 
 def resume_command(folder: Path) -> str:
@@ -147,6 +147,20 @@ def read_metrics(folder: Path) -> list[dict[str, Any]]:
     for problem in metrics.problems:
         log.warning(problem)
     return metrics.rows
+
+
+FIRST_SCORED_ITERATION = 3
+"""The critics' R² is summarized from this iteration on (issue 14): the windows before it hold
+mostly the random initial design."""
+
+
+def late_median(rows: list[dict[str, Any]], key: str,
+                first: int = FIRST_SCORED_ITERATION) -> float:
+    """The median of `key` over the records of iterations ≥ `first` that logged a finite value
+    of it; NaN where none did."""
+    values = [r[key] for r in rows
+              if r.get("iteration", -1) >= first and key in r and math.isfinite(r[key])]
+    return float(statistics.median(values)) if values else float("nan")
 
 
 class MetricsWriter:
