@@ -235,7 +235,7 @@ def test_critic_v2_variant_changes_only_its_critic_options():
     assert changed == {"twin_target", "tau", "target_every", "critic_lr", "validation_states"}
 
 
-def test_critic_v3_variant_is_abs_with_v2s_critics_and_the_measured_window_normalizer():
+def test_critic_v3_variant_is_abs_with_v2s_critics_and_the_measured_window_normalizer_v4_adds_the_offset():
     from bps.configure import make_config
     from bps.methods.registry import CRITIC_V2
 
@@ -244,6 +244,8 @@ def test_critic_v3_variant_is_abs_with_v2s_critics_and_the_measured_window_norma
         v3 = make_config("abs-critic-v3", task).abs
         assert v3 == dataclasses.replace(base, window_normalizer="measured",
                                          **{f: getattr(v2, f) for f in CRITIC_V2})
+        v4 = make_config("abs-critic-v4", task).abs
+        assert v4 == dataclasses.replace(v3, mean_offset="fitted")
 
 
 @pytest.mark.parametrize("method", ["abs-paper", "abs-paper-budget", "abs-released"])

@@ -205,6 +205,10 @@ _SPECS = [
                  "each window policy under the normalizer it was played under: the best Hopper "
                  "R² measured at the CPU budget, below 0.5 (BENCHMARKS.md, session 15)",
                  {"aggregation": "stacked", **CRITIC_V2, "window_normalizer": "measured"}),
+    _abs_variant("abs-critic-v4", "abs-critic-v3 with a fitted offset b in the prior mean "
+                 "(m_θ(θ) = Ĵ(θ) + b, least squares with the stacked weights; not the paper)",
+                 {"aggregation": "stacked", **CRITIC_V2, "window_normalizer": "measured",
+                  "mean_offset": "fitted"}),
     _abs_variant("abs-fast", "ABS with the critics fixed between an iteration's queries (their "
                  "TD steps after the last one) and R² on 64 states: 7–9× its simulation on "
                  "Hopper, but below abs-paper on 3 of 3 guard seeds (BENCHMARKS.md)",
