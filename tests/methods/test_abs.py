@@ -216,6 +216,14 @@ def test_the_weight_gate_gives_a_flat_mean_when_held_out_r2_fails_and_changes_no
     # the critics' own aggregate is still scored as if ungated (the same critics as `plain`
     # until the gate first changes a step)
     assert always[0]["critics/r2_aggregate"] == plain[0]["critics/r2_aggregate"]
+    # with a fitted offset, a gated mean is the window's mean score: flat, through ȳ
+    rows("offset", aggregation="stacked", weight_gate="held-out", gate_r2=1.0, mean_offset="fitted")
+    from bps.run.checkpoint import load_checkpoint
+
+    m = load_checkpoint(tmp_path / "offset").method
+    y = np.array(m.y[-m.config.bo.window:])
+    assert not m.weights.any() and m.offset == pytest.approx(np.mean(y - m.center_return), abs=1e-12)
+    assert m.mean(m.X[-1][None])[0] == pytest.approx(np.mean(y), abs=1e-12)
 
 
 def test_options_that_need_torch_sampling_are_refused_on_the_numpy_path():

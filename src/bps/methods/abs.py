@@ -286,8 +286,8 @@ class ABS(LocalBO):
         self.metrics["critics/r2_best"] = float(np.max(self.r2))
         # the critics' aggregate, gated or not (critics/gated says whether m_θ used it)
         fitted = aggregated(weights, predictions, self.center_return, self.aggregation, offset)
-        if fit_offset:
-            self.metrics["critics/offset"] = offset
+        if fit_offset:  # the b that m_θ uses (gated or not), like the weights above
+            self.metrics["critics/offset"] = self.offset
         self.metrics["critics/r2_aggregate"] = float(r_squared(y, fitted[None])[0])
         self._add_time("time/critic_validation", start)
 
