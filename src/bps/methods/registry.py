@@ -206,7 +206,9 @@ _SPECS = [
                  "R² measured at the CPU budget, below 0.5 (BENCHMARKS.md, session 15)",
                  {"aggregation": "stacked", **CRITIC_V2, "window_normalizer": "measured"}),
     _abs_variant("abs-critic-v4", "abs-critic-v3 with a fitted offset b in the prior mean "
-                 "(m_θ(θ) = Ĵ(θ) + b, least squares with the stacked weights; not the paper)",
+                 "(m_θ(θ) = Ĵ(θ) + b, least squares with the stacked weights; not the paper): "
+                 "Hopper R² above 0.5 at 600 episodes, learning no better than abs "
+                 "(BENCHMARKS.md, session 16)",
                  {"aggregation": "stacked", **CRITIC_V2, "window_normalizer": "measured",
                   "mean_offset": "fitted"}),
     _abs_variant("abs-fast", "ABS with the critics fixed between an iteration's queries (their "
