@@ -270,9 +270,9 @@ class ABS(LocalBO):
                 y, predictions, self.center_return, self.aggregation, fit_offset)
         if gate:  # a window too small to hold a point out (NaN) keeps the weights
             gated = bool(self.metrics["critics/r2_aggregate_held_out"] <= a.gate_r2)
-            if gated:  # flat: m_θ = Ĵ(θ) (+ the window's mean residual, with a fitted offset)
-                self.weights = np.zeros_like(weights)
-                self.offset = float(np.mean(y - self.center_return)) if fit_offset else 0.0
+            if gated:  # the flat rule's fit: m_θ = Ĵ(θ), plus the mean residual with an offset
+                self.weights, self.offset = fitted_aggregate(y, predictions, self.center_return,
+                                                             "flat", fit_offset)
             self.metrics["critics/gated"] = float(gated)
         self.mean = AdvantageMean(self.ensemble, self.weights, self.theta, self.center_return,
                                   self.center_sample, policy, advantages=self.advantages,
