@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -132,9 +133,19 @@ def ceiling(m: Any, episodes: int, seed: int, workers: int) -> dict[str, Any]:
     measured = getattr(m, "measured_normalizers", [])[-window:]
     if len(measured) == len(y) and any(n.n != m.normalizer.n for n in measured):
         row["r2_critics_measured"] = critic_r2(m, y, window_predictions(m, X, len(y), measured))
-        played = fresh_returns(m, X, measured, episodes, rng, workers).mean(1)
-        row["r2_J_known_as_played"] = float(r_squared(y, played[None])[0])
+        played = fresh_returns(m, X, measured, episodes, rng, workers)
+        r2 = float(r_squared(y, played.mean(1)[None])[0])
+        row["r2_J_known_as_played"] = r2
+        # as "corrected" above: the fresh means' own noise taken out of the residual
+        row["r2_J_known_as_played_corrected"] = r2 + float(
+            np.mean(played.var(1, ddof=1)) / episodes / y.var())
     return row
+
+
+def run_episodes(path: Path) -> int:
+    """The learning episodes the run had played when it wrote the checkpoint `path`."""
+    with path.open("rb") as f:
+        return int(pickle.load(f)["state"].episodes)
 
 
 def main() -> None:
@@ -146,21 +157,23 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args()
     rows = []
-    print("| checkpoint | task | iteration | J known | corrected | perfect Q | J known, as played "
-          "| noise only | std(y) | median episode spread | critics: current | critics: measured |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| checkpoint | task | iteration | episodes | J known | corrected | perfect Q "
+          "| J known, as played | corrected | noise only | std(y) | median episode spread "
+          "| critics: current | critics: measured |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for path in args.checkpoints:
-        r = {"checkpoint": str(path), **ceiling(load(path), args.episodes, args.seed,
-                                                args.workers)}
+        r = {"checkpoint": str(path), "episodes": run_episodes(path),
+             **ceiling(load(path), args.episodes, args.seed, args.workers)}
         rows.append(r)
         f = lambda key, r=r: f"{r[key]:.3f}" if key in r else "–"  # noqa: E731
         print(f"| {path.parent.name}/{path.name} | {r['task']} | {r['iteration']} | "
+              f"{r['episodes']} | "
               f"{f('r2_J_known')} | {f('r2_J_known_corrected')} | {f('r2_perfect_q')} | "
-              f"{f('r2_J_known_as_played')} | "
+              f"{f('r2_J_known_as_played')} | {f('r2_J_known_as_played_corrected')} | "
               f"{f('r2_noise_only')} | {r['y_std']:.4f} | {r['noise_std_median']:.4f} | "
               f"{f('r2_critics_current')} | {f('r2_critics_measured')} |", flush=True)
     for key in ("r2_J_known", "r2_J_known_corrected", "r2_perfect_q", "r2_perfect_q_corrected",
-                "r2_J_known_as_played",
+                "r2_J_known_as_played", "r2_J_known_as_played_corrected",
                 "r2_noise_only", "r2_critics_current", "r2_critics_measured", "critic_scale",
                 "r2_scaled", "r2_scaled_held_out", "r2_stacked_held_out", "r2_flat", "correlation"):
         values = [r[key] for r in rows if key in r and r["iteration"] >= 3]
