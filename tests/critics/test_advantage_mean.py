@@ -166,6 +166,69 @@ def test_a_fitted_offset_is_the_least_squares_constant_jointly_with_the_stacked_
     assert held_out_r_squared(y, predictions, J, "stacked", False) < 0.9
 
 
+def _fit_written_out(y, P, J, rule, fit_offset):
+    """(w, b) on (y, P) by other means than validation.py: SciPy's bounded least squares for
+    stacked (w ≥ 0, b free), the softmax of the critics' R² by hand, and b the mean residual."""
+    import scipy.optimize
+
+    A = (P - J).T
+    if rule == "stacked":
+        if not fit_offset:
+            return scipy.optimize.nnls(A, y - J)[0], 0.0
+        K = P.shape[0]
+        fit = scipy.optimize.lsq_linear(np.column_stack([A, np.ones(len(y))]), y - J,
+                                        bounds=([0.0] * K + [-np.inf], [np.inf] * (K + 1)),
+                                        method="bvls", tol=1e-14)
+        return fit.x[:K], fit.x[K]
+    if rule == "softmax":
+        r2 = 1 - ((P - y) ** 2).sum(1) / ((y - y.mean()) ** 2).sum()
+        w = np.exp(r2 - r2.max()) / np.exp(r2 - r2.max()).sum()
+    else:  # flat
+        w = np.zeros(P.shape[0])
+    return w, (float(np.mean(y - J - A @ w)) if fit_offset else 0.0)
+
+
+@pytest.mark.parametrize("rule", ["stacked", "softmax", "flat"])
+@pytest.mark.parametrize("fit_offset", [False, True])
+def test_held_out_r2_refits_the_weights_and_the_offset_without_the_held_out_point(rule, fit_offset):
+    """Leave-one-out against a loop written out here: each point is predicted by (w, b) fitted
+    on the others. On critics that predict only noise the in-sample stacked fit is flattered and
+    the held-out one is not, so a version that scores in sample, or keeps the full window's b,
+    fails."""
+    from bps.critics.validation import aggregated, fitted_aggregate, held_out_r_squared
+
+    rng = np.random.default_rng(0)
+    J, n = 0.4, 8
+    y = J + rng.standard_normal(n)
+    P = J + rng.standard_normal((5, n))
+    held = np.empty(n)
+    for i in range(n):
+        keep = np.arange(n) != i
+        w, b = _fit_written_out(y[keep], P[:, keep], J, rule, fit_offset)
+        held[i] = J + b + w @ (P[:, i] - J)
+    expected = 1 - ((y - held) ** 2).sum() / ((y - y.mean()) ** 2).sum()
+    assert held_out_r_squared(y, P, J, rule, fit_offset) == pytest.approx(expected, abs=1e-9)
+    w, b = fitted_aggregate(y, P, J, rule, fit_offset)
+    w_ref, b_ref = _fit_written_out(y, P, J, rule, fit_offset)
+    np.testing.assert_allclose(w, w_ref, atol=1e-9)
+    assert b == pytest.approx(b_ref, abs=1e-9)
+    if rule == "stacked":  # noise fitted in sample is not there held out
+        assert r_squared(y, aggregated(w, P, J, rule, b)[None])[0] > expected + 0.2
+
+
+def test_aggregated_adds_the_offset_for_every_rule():
+    from bps.critics.validation import aggregated
+
+    rng = np.random.default_rng(2)
+    J, b = 0.4, -0.15
+    P = J + rng.standard_normal((3, 6))
+    w = np.array([0.2, 0.5, 0.3])
+    np.testing.assert_allclose(aggregated(w, P, J, "softmax", b), b + w @ P, atol=1e-12)
+    np.testing.assert_allclose(aggregated(w, P, J, "mean", b), b + w @ P, atol=1e-12)
+    np.testing.assert_allclose(aggregated(w, P, J, "stacked", b), J + b + w @ (P - J), atol=1e-12)
+    np.testing.assert_allclose(aggregated(np.zeros(3), P, J, "flat", b), np.full(6, J + b), atol=1e-12)
+
+
 def test_the_advantage_mean_with_an_offset_passes_through_j_hat_plus_b_with_the_same_gradient():
     from bps.critics.advantage_mean import AdvantageMean
 

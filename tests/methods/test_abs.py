@@ -24,7 +24,7 @@ def test_worst_critic_is_reinitialized_only_in_paper_mode(mode, changes):
     before = m.ensemble.online.W1.detach().clone()
     m._reset()
     after = m.ensemble.online.W1.detach()
-    assert torch.equal(before[[0, 1, 4, 5]], after[[0, 1, 4, 5]])
+    assert torch.equal(before[[0, 1, 4, 5, 6, 7, 8, 9]], after[[0, 1, 4, 5, 6, 7, 8, 9]])
     assert (not torch.equal(before[2:4], after[2:4])) == changes
     m.r2 = np.array([0.3, 0.5, 0.1, 0.2, 0.4])  # nothing negative: nothing re-initialized
     before = m.ensemble.online.W1.detach().clone()
@@ -179,6 +179,16 @@ def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
         m = load_checkpoint(tmp_path / "a").method  # the GP's prior mean carries the offset
         assert m.offset != 0.0 and m.mean.offset == m.offset
         assert m.mean(m.theta[None])[0] == pytest.approx(m.center_return + m.offset, abs=1e-12)
+        # (w, b) is the joint least-squares fit to the window's scores, redone here from them
+        from bps.critics.validation import fitted_aggregate
+
+        window = m.config.bo.window
+        y = np.array(m.y[-window:])
+        predictions = m.center_return + torch.stack(
+            [m.window_advantages[s] for s in m.serials[-window:]], 1).double().numpy()
+        w, b = fitted_aggregate(y, predictions, m.center_return, m.aggregation, True)
+        np.testing.assert_array_equal(m.weights, w)
+        assert m.offset == b
         assert all(r["critics/r2_aggregate"] >= max(r["critics/r2_best"], 0.0) - 1e-9
                    for r in scored)
     if options.get("aggregation") == "flat":  # m_θ = Ĵ(θ): the step is the flat-prior step
@@ -224,6 +234,34 @@ def test_the_weight_gate_gives_a_flat_mean_when_held_out_r2_fails_and_changes_no
     y = np.array(m.y[-m.config.bo.window:])
     assert not m.weights.any() and m.offset == pytest.approx(np.mean(y - m.center_return), abs=1e-12)
     assert m.mean(m.X[-1][None])[0] == pytest.approx(np.mean(y), abs=1e-12)
+
+
+def test_the_weight_gate_closes_at_its_threshold_and_not_below(tmp_path):
+    """gated ⇔ held-out R² ≤ gate_r2: at the window's own held-out value the weights go to 0,
+    one float below it they are the stacked fit."""
+    from bps.critics.validation import fitted_aggregate
+    from bps.run import Runner
+    from bps.run.checkpoint import load_checkpoint
+
+    config = tiny_config("abs", tmp_path / "r", episodes=30)
+    Runner(config.replace(abs=dataclasses.replace(config.abs, aggregation="stacked"))).run()
+    m = load_checkpoint(tmp_path / "r").method
+
+    def validate(threshold):
+        m.config = m.config.replace(abs=dataclasses.replace(
+            m.config.abs, weight_gate="held-out", gate_r2=threshold))
+        m._validate()
+        return m.metrics["critics/gated"], m.metrics["critics/r2_aggregate_held_out"]
+
+    _, held_out = validate(-np.inf)
+    assert np.isfinite(held_out)
+    assert validate(held_out)[0] == 1.0 and not m.weights.any()
+    assert validate(np.nextafter(held_out, -np.inf))[0] == 0.0
+    window = m.config.bo.window
+    predictions = m.center_return + torch.stack(
+        [m.window_advantages[s] for s in m.serials[-window:]], 1).double().numpy()
+    w, _ = fitted_aggregate(np.array(m.y[-window:]), predictions, m.center_return, "stacked", False)
+    np.testing.assert_array_equal(m.weights, w)
 
 
 def test_options_that_need_torch_sampling_are_refused_on_the_numpy_path():
