@@ -148,8 +148,9 @@ class ABSConfig(FillsNewFields):
     """held-out (not the paper): use the critics only while they predict the window's scores
     better than its mean, held out: whenever the aggregated prediction's leave-one-out R² (each
     point predicted by weights fitted without it) is ≤ gate_r2, every weight is set to 0, a
-    flat prior mean m_θ = Ĵ(θ) as in the flat ablation (the critics are still trained, scored
-    and reset as before, and come back once they pass). off: the paper (always weighted)."""
+    flat prior mean m_θ = Ĵ(θ) as in the flat ablation (with mean_offset=fitted: the window's
+    mean score; the critics are still trained, scored and reset as before, and come back once
+    they pass). off: the paper (always weighted)."""
     gate_r2: float = 0.0
     """weight_gate=held-out: the held-out R² the critics must pass to keep their weights. 0 is
     what the GP's constant mean already scores on the window (about, held out)."""
