@@ -22,6 +22,8 @@ TwinTarget = Literal["min", "mean"]
 """How a TD target combines a critic's twin target networks."""
 EvalSchedule = Literal["all", "promising", "centers"]
 """Which candidates the runner re-evaluates for the best-so-far curve (`bps.run.reevaluation`)."""
+CriticScore = Literal["anchored", "offset", "affine"]
+"""What a critic's R² on the window measures when ABS judges it (`bps.critics.validation`)."""
 Squash = Literal["tanh", "clip"]
 """What maps a linear policy's W ŝ into (−1, 1) before the rescaling to the action box."""
 
@@ -223,6 +225,16 @@ class ABSConfig(FillsNewFields):
     """A critic re-initialized at a center is not judged by the reset rule at the next
     `reset_grace` centers, so a fresh critic gets a fair trial (the worst of the others is reset
     instead). The paper: 0 (the worst critic is judged, and reset if R² < 0, at every center)."""
+    critic_score: CriticScore = "anchored"
+    """What each critic's R² on the window measures, for the reset rule and the R²-weighted
+    rules (softmax, max): anchored (the paper): its prediction Ĵ(θ) + A_k(x) as it is, pinned at
+    the center's measured return; offset (not the paper): with its own best constant added, as
+    mean_offset=fitted adds one to the aggregate, so a critic right up to a constant scores as
+    right; affine (not the paper): with its own best constant and scale, signed: the squared
+    correlation of its predictions with the scores, negative when they point the wrong way
+    (stacked weights rescale each critic, so one whose advantages are 5× too large is as useful
+    as an exact one). critics/r2_k stays the anchored R² (the paper's); the scores the rules use
+    are logged as critics/score_k."""
     validation_states: int = 0
     """States per window policy used for the R² validation (a sub-sample of the max_states kept,
     ∝ γ^t, unbiased); 0: all of them (the paper: every state). 64 scores the critics 4× cheaper

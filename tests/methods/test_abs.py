@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from bps.critics.validation import critic_scores, r_squared
 from bps.envs.make import inspect_env
 from bps.gp import GradientGP, Hyperparameters, ZeroMean
 from bps.methods.registry import get_method
@@ -20,13 +21,13 @@ def build(method="abs", tmp_path=None):
 @pytest.mark.parametrize("mode,changes", [("abs", True), ("abs-released", False)])
 def test_worst_critic_is_reinitialized_only_in_paper_mode(mode, changes):
     m = build(mode)
-    m.r2 = np.array([0.3, -0.5, 0.1, 0.2, 0.4])
+    m.scores = np.array([0.3, -0.5, 0.1, 0.2, 0.4])
     before = m.ensemble.online.W1.detach().clone()
     m._reset()
     after = m.ensemble.online.W1.detach()
     assert torch.equal(before[[0, 1, 4, 5, 6, 7, 8, 9]], after[[0, 1, 4, 5, 6, 7, 8, 9]])
     assert (not torch.equal(before[2:4], after[2:4])) == changes
-    m.r2 = np.array([0.3, 0.5, 0.1, 0.2, 0.4])  # nothing negative: nothing re-initialized
+    m.scores = np.array([0.3, 0.5, 0.1, 0.2, 0.4])  # nothing negative: nothing re-initialized
     before = m.ensemble.online.W1.detach().clone()
     m._reset()
     assert torch.equal(before, m.ensemble.online.W1.detach())
@@ -101,7 +102,7 @@ def test_reset_grace_spares_a_fresh_critic_for_that_many_centers():
     m = build_with(reset_grace=2)
     resets = []
     for _ in range(4):
-        m.r2 = np.array([0.3, -0.5, -0.2, 0.2, 0.4])  # critic 1 stays the worst
+        m.scores = np.array([0.3, -0.5, -0.2, 0.2, 0.4])  # critic 1 stays the worst
         before = m.ensemble.online.W1.detach().clone()
         m._reset()
         after = m.ensemble.online.W1.detach()
@@ -113,7 +114,7 @@ def test_reset_grace_spares_a_fresh_critic_for_that_many_centers():
 def test_paper_reset_judges_the_same_worst_critic_every_time():
     m = build_with()
     for _ in range(3):
-        m.r2 = np.array([0.3, -0.5, -0.2, 0.2, 0.4])
+        m.scores = np.array([0.3, -0.5, -0.2, 0.2, 0.4])
         before = m.ensemble.online.W1.detach().clone()
         m._reset()
         assert not torch.equal(before[2], m.ensemble.online.W1.detach()[2])
@@ -151,6 +152,8 @@ def test_center_returns_are_the_discounted_returns_to_go_bootstrapped_only_if_tr
     {"aggregation": "stacked"},
     {"aggregation": "flat"},
     {"aggregation": "stacked", "mean_offset": "fitted"},
+    {"aggregation": "softmax", "critic_score": "affine"},
+    {"aggregation": "stacked", "mean_offset": "fitted", "critic_score": "offset"},
 ])
 def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
     from bps.run import Runner
@@ -191,6 +194,23 @@ def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
         assert m.offset == b
         assert all(r["critics/r2_aggregate"] >= max(r["critics/r2_best"], 0.0) - 1e-9
                    for r in scored)
+    if "critic_score" in options:  # the rules judge by the score, critics/r2_k stays anchored
+        from bps.run.checkpoint import load_checkpoint
+
+        m = load_checkpoint(tmp_path / "a").method
+        window = m.config.bo.window
+        y = np.array(m.y[-window:])
+        predictions = m.center_return + torch.stack(
+            [m.window_advantages[s] for s in m.serials[-window:]], 1).double().numpy()
+        np.testing.assert_array_equal(m.r2, r_squared(y, predictions))
+        np.testing.assert_array_equal(m.scores, critic_scores(y, predictions, options["critic_score"]))
+        assert not np.allclose(m.scores, m.r2)
+        for r in scored:
+            scores = np.array([r[f"critics/score_{k}"] for k in range(5)])
+            if options["aggregation"] == "softmax":
+                weights = np.array([r[f"critics/weight_{k}"] for k in range(5)])
+                np.testing.assert_allclose(weights, np.exp(scores - scores.max())
+                                           / np.exp(scores - scores.max()).sum(), rtol=1e-6)
     if options.get("aggregation") == "flat":  # m_θ = Ĵ(θ): the step is the flat-prior step
         stepped = [r for r in rows[0] if "step/cosine_with_flat_prior" in r]
         assert stepped and all(r[f"critics/weight_{k}"] == 0 for r in rows[0] for k in range(5)

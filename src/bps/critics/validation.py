@@ -6,7 +6,7 @@ import numpy as np
 import scipy.optimize
 import torch
 
-from bps.config import Aggregation
+from bps.config import Aggregation, CriticScore
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.state_sample import StateSample
 from bps.policies.normalizer import Normalizer
@@ -18,6 +18,23 @@ def r_squared(y: np.ndarray, predictions: np.ndarray) -> np.ndarray:
     total = float(((y - y.mean()) ** 2).sum())
     residual = ((predictions - y) ** 2).sum(-1)
     return 1.0 - residual / max(total, 1e-300)
+
+
+def critic_scores(y: np.ndarray, predictions: np.ndarray, score: CriticScore) -> np.ndarray:
+    """Each critic's R² on the window (`K`) as the reset rule and the R²-weighted rules judge it
+    (`ABSConfig.critic_score`): of its predictions as they are (anchored, the paper), with its
+    own best constant b_k added (offset: R² of ŷ_k + b_k, b_k its mean residual), or with its own
+    best constant and scale (affine: R² of c_k ŷ_k + b_k minimized over both, the squared
+    correlation, given the sign of c_k, negative when the critic orders the window backwards)."""
+    if score == "anchored":
+        return r_squared(y, predictions)
+    if score == "offset":
+        return r_squared(y, predictions + (y - predictions).mean(-1, keepdims=True))
+    y_centered = y - y.mean()
+    p_centered = predictions - predictions.mean(-1, keepdims=True)
+    covariance = p_centered @ y_centered
+    spread = (p_centered**2).sum(-1) * float(y_centered @ y_centered)
+    return np.sign(covariance) * covariance**2 / np.maximum(spread, 1e-300)
 
 
 def predict_returns(ensemble: CriticEnsemble, thetas: np.ndarray, samples: list[StateSample],
@@ -52,38 +69,40 @@ def predict_advantages(ensemble: CriticEnsemble, thetas: np.ndarray, samples: li
 
 
 def critic_weights(y: np.ndarray, predictions: np.ndarray, center_return: float,
-                   rule: Aggregation) -> np.ndarray:
+                   rule: Aggregation, score: CriticScore = "anchored") -> np.ndarray:
     """w over the K critics from their window predictions (`K x n`) of the scores `y` (`n`).
 
     "stacked" (not the paper) fits y − Ĵ(θ) ≈ Σ_k w_k (ŷ_k − Ĵ(θ)) by non-negative least
     squares: the weights need not sum to 1, so critics whose advantages are too large are
     shrunk, and w = 0 (a flat prior mean m_θ = Ĵ(θ)) is what useless critics get. The other
-    rules weigh the critics by their R² (`aggregation_weights`)."""
+    rules weigh the critics by their R² as `score` measures it (`aggregation_weights`)."""
     if rule != "stacked":
-        return aggregation_weights(r_squared(y, predictions), rule)
+        return aggregation_weights(critic_scores(y, predictions, score), rule)
     w, _ = scipy.optimize.nnls((predictions - center_return).T, y - center_return)
     return np.asarray(w)
 
 
 def fitted_aggregate(y: np.ndarray, predictions: np.ndarray, center_return: float,
-                     rule: Aggregation, fit_offset: bool) -> tuple[np.ndarray, float]:
+                     rule: Aggregation, fit_offset: bool,
+                     score: CriticScore = "anchored") -> tuple[np.ndarray, float]:
     """The weights w (`critic_weights`) and, with `fit_offset` (mean_offset=fitted, not the
     paper), the constant b that best fits y ≈ aggregated(w) + b by least squares; b = 0 without.
     For stacked, w and b are fitted jointly: NNLS on the centered advantages, then b closes the
     means, the exact minimizer over w ≥ 0 and any b."""
     if not fit_offset:
-        return critic_weights(y, predictions, center_return, rule), 0.0
+        return critic_weights(y, predictions, center_return, rule, score), 0.0
     if rule == "stacked":
         advantages, target = (predictions - center_return).T, y - center_return
         mean_advantage = advantages.mean(0)
         w, _ = scipy.optimize.nnls(advantages - mean_advantage, target - target.mean())
         return np.asarray(w), float(target.mean() - mean_advantage @ w)
-    w = critic_weights(y, predictions, center_return, rule)
+    w = critic_weights(y, predictions, center_return, rule, score)
     return w, float(np.mean(y - aggregated(w, predictions, center_return, rule)))
 
 
 def held_out_r_squared(y: np.ndarray, predictions: np.ndarray, center_return: float,
-                       rule: Aggregation, fit_offset: bool = False) -> float:
+                       rule: Aggregation, fit_offset: bool = False,
+                       score: CriticScore = "anchored") -> float:
     """R² of the aggregated prediction of each window point with the weights (and offset)
     fitted on the others (leave-one-out): the fit's own score, not inflated by fitting it."""
     n = len(y)
@@ -92,7 +111,8 @@ def held_out_r_squared(y: np.ndarray, predictions: np.ndarray, center_return: fl
     held = np.empty(n)
     for i in range(n):
         keep = np.arange(n) != i
-        w, b = fitted_aggregate(y[keep], predictions[:, keep], center_return, rule, fit_offset)
+        w, b = fitted_aggregate(y[keep], predictions[:, keep], center_return, rule, fit_offset,
+                                score)
         held[i] = aggregated(w, predictions[:, i : i + 1], center_return, rule, b)[0]
     return float(r_squared(y, held[None])[0])
 

@@ -26,6 +26,7 @@ from bps.critics.targets import CenterReturns, TDProblem
 from bps.critics.validation import (
     aggregated,
     aggregation_weights,
+    critic_scores,
     fitted_aggregate,
     held_out_r_squared,
     predict_advantages,
@@ -96,7 +97,8 @@ class ABS(LocalBO):
         self.reset_age = np.full(a.critics, NEVER_RESET)  # centers since each was re-initialized
         self.center_sample: StateSample | None = None
         self.center_return = 0.0
-        self.r2 = np.zeros(a.critics)
+        self.r2 = np.zeros(a.critics)  # each critic's R² on the window (the paper's)
+        self.scores = np.zeros(a.critics)  # the same as critic_score measures it (reset rule)
         self.weights = aggregation_weights(self.r2, "mean" if self.aggregation == "stacked"
                                            else self.aggregation)  # before any datum
         self.offset = 0.0  # b of m_θ (mean_offset)
@@ -123,6 +125,7 @@ class ABS(LocalBO):
                          window_advantages={}, advantages=None)
         state.setdefault("deferred_steps", 0)
         state.setdefault("offset", 0.0)
+        state.setdefault("scores", state["r2"])  # before critic_score: anchored, the R² itself
         if "measured_normalizers" not in state:  # older checkpoints: today's is all they know
             state["measured_normalizers"] = [state["normalizer"]] * len(state["samples"])
         self.__dict__.update(state)
@@ -206,15 +209,16 @@ class ABS(LocalBO):
                           self.config.policy.squash, self.ensemble.dtype)
 
     def _reset(self) -> None:
-        """Primacy bias (§6): fresh Adam states for all; re-initialize the worst if R² < 0.
-        With reset_grace = g, a critic re-initialized in the last g centers is not judged."""
+        """Primacy bias (§6): fresh Adam states for all; re-initialize the worst if R² < 0 (R² as
+        critic_score measures it). With reset_grace = g, a critic re-initialized in the last g
+        centers is not judged."""
         self.ensemble.reset_optimizer()
         self.reset_age = np.minimum(self.reset_age + 1, NEVER_RESET)
         judged = self.reset_age > self.config.abs.reset_grace
         if not judged.any():
             return
-        worst = int(np.argmin(np.where(judged, self.r2, np.inf)))
-        if self.reset_worst and self.r2[worst] < 0:
+        worst = int(np.argmin(np.where(judged, self.scores, np.inf)))
+        if self.reset_worst and self.scores[worst] < 0:
             self.ensemble.reinitialize(worst)
             self.reset_age[worst] = 0
             self.metrics["critics/reinitialized"] = self.metrics.get("critics/reinitialized", 0) + 1
@@ -258,16 +262,17 @@ class ABS(LocalBO):
         self.window_advantages = {s: self.window_advantages[s] for s in serials}
         predictions = self.center_return + torch.stack(
             [self.window_advantages[s] for s in serials], 1).double().numpy()
-        self.r2 = r_squared(y, predictions)
         a = self.config.abs
+        self.r2 = r_squared(y, predictions)
+        self.scores = critic_scores(y, predictions, a.critic_score)
         fit_offset = a.mean_offset == "fitted"
         weights, offset = fitted_aggregate(y, predictions, self.center_return, self.aggregation,
-                                           fit_offset)
+                                           fit_offset, a.critic_score)
         self.weights, self.offset = weights, offset
         gate = a.weight_gate == "held-out" and self.aggregation != "flat"
         if gate or self.aggregation == "stacked" or fit_offset:  # fitted to the window: held out
             self.metrics["critics/r2_aggregate_held_out"] = held_out_r_squared(
-                y, predictions, self.center_return, self.aggregation, fit_offset)
+                y, predictions, self.center_return, self.aggregation, fit_offset, a.critic_score)
         if gate:  # a window too small to hold a point out (NaN) keeps the weights
             gated = bool(self.metrics["critics/r2_aggregate_held_out"] <= a.gate_r2)
             if gated:  # the flat rule's fit: m_θ = Ĵ(θ), plus the mean residual with an offset
@@ -280,6 +285,8 @@ class ABS(LocalBO):
         for k, (r2, w) in enumerate(zip(self.r2, self.weights, strict=True)):
             self.metrics[f"critics/r2_{k}"] = float(r2)
             self.metrics[f"critics/weight_{k}"] = float(w)
+            if a.critic_score != "anchored":
+                self.metrics[f"critics/score_{k}"] = float(self.scores[k])
         self.metrics["critics/r2_median"] = float(np.median(self.r2))
         # The paper's "validation R²" (Fig. 2, and its "median above 0.5"): the released code
         # logs max_k R²_k, the best single critic's, not the aggregate's (run_mpd.py, R2_validation)
