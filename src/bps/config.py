@@ -221,6 +221,10 @@ class ABSConfig(FillsNewFields):
     truncated: an unbiased target for Q^{π_θ} on the policy's own (deterministic) actions, which
     carries the return along the center's states without waiting for TD to propagate it. The
     paper: 0 (one-step TD only). Needs minibatch_indices=torch."""
+    reset_count: int = 1
+    """How many critics the reset rule may re-initialize at each new center: the worst ones
+    whose R² < 0, up to this many (the paper: 1, the worst). More resets mean more critics
+    trained afresh for the current center alone, fewer that carry over from earlier ones."""
     reset_grace: int = 0
     """A critic re-initialized at a center is not judged by the reset rule at the next
     `reset_grace` centers, so a fresh critic gets a fair trial (the worst of the others is reset

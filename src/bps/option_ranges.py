@@ -86,6 +86,7 @@ RANGES: dict[str, Range] = {
     "abs.recent_transitions": AT_LEAST_ONE,
     "abs.center_return_fraction": Range(0, 1),
     "abs.reset_grace": NON_NEGATIVE,
+    "abs.reset_count": AT_LEAST_ONE,  # none: --abs.no-reset-worst
     "abs.validation_states": NON_NEGATIVE,  # 0: all kept states
     "abs.gate_r2": Range(high=1),  # an R²: never above 1
     "run.seed": NON_NEGATIVE,  # NumPy's SeedSequence takes non-negative entropy only

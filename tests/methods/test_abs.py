@@ -111,6 +111,24 @@ def test_reset_grace_spares_a_fresh_critic_for_that_many_centers():
     assert resets == [[1], [2], [], [1]]
 
 
+def reinitialized(m, scores):
+    m.scores = np.array(scores)
+    before = m.ensemble.online.W1.detach().clone()
+    m._reset()
+    after = m.ensemble.online.W1.detach()
+    return [k for k in range(5) if not torch.equal(before[2 * k], after[2 * k])]
+
+
+def test_reset_count_re_initializes_the_worst_critics_below_zero_up_to_that_many():
+    m = build_with(reset_count=2)
+    assert reinitialized(m, [0.3, -0.5, -0.2, -0.1, 0.4]) == [1, 2]
+    assert reinitialized(m, [0.3, 0.5, -0.2, 0.1, 0.4]) == [2]  # only one below 0
+    assert reinitialized(m, [0.3, 0.5, 0.2, 0.1, 0.4]) == []
+    m = build_with(reset_count=5, reset_grace=1)
+    assert reinitialized(m, [-0.3, -0.5, -0.2, 0.1, -0.4]) == [0, 1, 2, 4]
+    assert reinitialized(m, [-0.3, -0.5, -0.2, -0.1, -0.4]) == [3]  # the others are fresh
+
+
 def test_paper_reset_judges_the_same_worst_critic_every_time():
     m = build_with()
     for _ in range(3):

@@ -210,16 +210,18 @@ class ABS(LocalBO):
 
     def _reset(self) -> None:
         """Primacy bias (§6): fresh Adam states for all; re-initialize the worst if R² < 0 (R² as
-        critic_score measures it). With reset_grace = g, a critic re-initialized in the last g
-        centers is not judged."""
+        critic_score measures it; with reset_count = c, the c worst that are). With
+        reset_grace = g, a critic re-initialized in the last g centers is not judged."""
         self.ensemble.reset_optimizer()
         self.reset_age = np.minimum(self.reset_age + 1, NEVER_RESET)
-        judged = self.reset_age > self.config.abs.reset_grace
-        if not judged.any():
+        if not self.reset_worst:
             return
-        worst = int(np.argmin(np.where(judged, self.scores, np.inf)))
-        if self.reset_worst and self.scores[worst] < 0:
-            self.ensemble.reinitialize(worst)
+        judged = self.reset_age > self.config.abs.reset_grace
+        scores = np.where(judged, self.scores, np.inf)
+        for worst in np.argsort(scores, kind="stable")[: self.config.abs.reset_count]:
+            if not scores[worst] < 0:
+                break
+            self.ensemble.reinitialize(int(worst))
             self.reset_age[worst] = 0
             self.metrics["critics/reinitialized"] = self.metrics.get("critics/reinitialized", 0) + 1
 
