@@ -66,3 +66,15 @@ def test_r2_weighted_rules_weigh_by_the_chosen_score():
         np.testing.assert_allclose(critic_weights(y, predictions, 0.0, "softmax", score),
                                    np.exp(s - s.max()) / np.exp(s - s.max()).sum())
         assert critic_weights(y, predictions, 0.0, "max", score)[np.argmax(s)] == 1
+
+
+def test_a_window_of_equal_scores_gives_r2_one_for_exact_and_zero_for_any_other_prediction():
+    y = np.full(21, 0.1 * 3)  # every policy balanced to the horizon, say
+    predictions = np.stack([y, y + 1e-3, y - 5.0, np.linspace(0, 1, 21)])
+    np.testing.assert_array_equal(r_squared(y, predictions), [1, 0, 0, 0])
+    np.testing.assert_array_equal(r_squared(np.zeros(5), np.zeros((1, 5))), [1])
+    for score in ("anchored", "offset", "affine"):
+        assert np.all(np.isfinite(critic_scores(y, predictions, score)))
+        assert np.all(critic_scores(y, predictions, score) >= 0)  # the reset rule spares them all
+    y[3] += 1e-6  # not equal: the usual R²
+    assert r_squared(y, y[None] + 1e-6)[0] == pytest.approx(1 - 21e-12 / ((y - y.mean()) ** 2).sum())

@@ -14,10 +14,18 @@ from bps.policies.torch_form import PolicyForm
 
 
 def r_squared(y: np.ndarray, predictions: np.ndarray) -> np.ndarray:
-    """R² = 1 − Σ(y − ŷ)²/Σ(y − ȳ)² of each row of `predictions` (`K x n`) against `y` (`n`)."""
-    total = float(((y - y.mean()) ** 2).sum())
+    """R² = 1 − Σ(y − ŷ)²/Σ(y − ȳ)² of each row of `predictions` (`K x n`) against `y` (`n`).
+
+    Where the scores are all equal (to 12 digits; e.g. every window policy of InvertedPendulum
+    balances to the horizon) R² is undefined; as scikit-learn's `r2_score` does, it is then 1
+    for predictions as equal to y and 0 for any other: nothing to explain, and no critic is
+    judged worse than a constant (nor reset) for it."""
     residual = ((predictions - y) ** 2).sum(-1)
-    return 1.0 - residual / max(total, 1e-300)
+    tolerance = len(y) * (1e-12 * float(np.abs(y).max(initial=0.0))) ** 2
+    total = float(((y - y.mean()) ** 2).sum())
+    if total <= tolerance:
+        return np.where(residual <= tolerance, 1.0, 0.0)
+    return 1.0 - residual / total
 
 
 def critic_scores(y: np.ndarray, predictions: np.ndarray, score: CriticScore) -> np.ndarray:
