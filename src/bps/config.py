@@ -224,7 +224,9 @@ class ABSConfig(FillsNewFields):
     reset_count: int = 1
     """How many critics the reset rule may re-initialize at each new center: the worst ones
     whose R² < 0, up to this many (the paper: 1, the worst). More resets mean more critics
-    trained afresh for the current center alone, fewer that carry over from earlier ones."""
+    trained afresh for the current center alone, fewer that carry over from earlier ones.
+    Measured (BENCHMARKS.md, session 18): 2 lifted Hopper's held-out R² on 2 of 3 seeds and left
+    Swimmer's unchanged; with no reset at all Swimmer's R² fell."""
     reset_grace: int = 0
     """A critic re-initialized at a center is not judged by the reset rule at the next
     `reset_grace` centers, so a fresh critic gets a fair trial (the worst of the others is reset
@@ -238,7 +240,8 @@ class ABSConfig(FillsNewFields):
     correlation of its predictions with the scores, negative when they point the wrong way
     (stacked weights rescale each critic, so one whose advantages are 5× too large is as useful
     as an exact one). critics/r2_k stays the anchored R² (the paper's); the scores the rules use
-    are logged as critics/score_k."""
+    are logged as critics/score_k. Measured with stacked weights: neither lifts the window R²
+    (BENCHMARKS.md, session 18)."""
     validation_states: int = 0
     """States per window policy used for the R² validation (a sub-sample of the max_states kept,
     ∝ γ^t, unbiased); 0: all of them (the paper: every state). 64 scores the critics 4× cheaper
