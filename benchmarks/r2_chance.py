@@ -12,22 +12,24 @@ run's medians must beat before they say anything about the critics.
 from __future__ import annotations
 
 import argparse
+import typing
 
 import numpy as np
 
+from bps.config import Aggregation
 from bps.critics.validation import aggregated, fitted_aggregate, held_out_r_squared, r_squared
 
 
-def chance(n: int, critics: int, trials: int, rule: str, fit_offset: bool,
+def chance(n: int, critics: int, trials: int, rule: Aggregation, fit_offset: bool,
            seed: int) -> tuple[float, float]:
     """Median in-sample and held-out R² of `rule` on `trials` windows of noise."""
     rng = np.random.default_rng(seed)
     inside, held = [], []
     for _ in range(trials):
         y, predictions = rng.standard_normal(n), rng.standard_normal((critics, n))
-        w, b = fitted_aggregate(y, predictions, 0.0, rule, fit_offset)  # type: ignore[arg-type]
-        inside.append(r_squared(y, aggregated(w, predictions, 0.0, rule, b)[None])[0])  # type: ignore[arg-type]
-        held.append(held_out_r_squared(y, predictions, 0.0, rule, fit_offset))  # type: ignore[arg-type]
+        w, b = fitted_aggregate(y, predictions, 0.0, rule, fit_offset)
+        inside.append(r_squared(y, aggregated(w, predictions, 0.0, rule, b)[None])[0])
+        held.append(held_out_r_squared(y, predictions, 0.0, rule, fit_offset))
     return float(np.median(inside)), float(np.median(held))
 
 
@@ -36,7 +38,7 @@ def main() -> None:
     p.add_argument("--n", type=int, nargs="+", default=[39, 51], help="window sizes (Swimmer 39, Hopper 51)")
     p.add_argument("--critics", type=int, default=5)
     p.add_argument("--trials", type=int, default=300)
-    p.add_argument("--rule", default="stacked")
+    p.add_argument("--rule", default="stacked", choices=typing.get_args(Aggregation))
     p.add_argument("--no-offset", action="store_true", help="without the fitted offset")
     p.add_argument("--seed", type=int, default=0)
     a = p.parse_args()

@@ -98,25 +98,21 @@ def build_with(tmp_path=None, **options):
     return spec.build(spec.validate(config), inspect_env(config.env), 0)
 
 
-def test_reset_grace_spares_a_fresh_critic_for_that_many_centers():
-    m = build_with(reset_grace=2)
-    resets = []
-    for _ in range(4):
-        m.scores = np.array([0.3, -0.5, -0.2, 0.2, 0.4])  # critic 1 stays the worst
-        before = m.ensemble.online.W1.detach().clone()
-        m._reset()
-        after = m.ensemble.online.W1.detach()
-        resets.append([k for k in range(5) if not torch.equal(before[2 * k], after[2 * k])])
-    # 1 is fresh at the 2nd and 3rd center, so the worst of the others (2) goes; then 2 is fresh
-    assert resets == [[1], [2], [], [1]]
-
-
 def reinitialized(m, scores):
+    """The critics that m's reset rule re-initializes at a center, given their scores."""
     m.scores = np.array(scores)
     before = m.ensemble.online.W1.detach().clone()
     m._reset()
     after = m.ensemble.online.W1.detach()
     return [k for k in range(5) if not torch.equal(before[2 * k], after[2 * k])]
+
+
+def test_reset_grace_spares_a_fresh_critic_for_that_many_centers():
+    m = build_with(reset_grace=2)
+    # critic 1 stays the worst
+    resets = [reinitialized(m, [0.3, -0.5, -0.2, 0.2, 0.4]) for _ in range(4)]
+    # 1 is fresh at the 2nd and 3rd center, so the worst of the others (2) goes; then 2 is fresh
+    assert resets == [[1], [2], [], [1]]
 
 
 def test_reset_count_re_initializes_the_worst_critics_below_zero_up_to_that_many():
@@ -164,6 +160,18 @@ def test_center_returns_are_the_discounted_returns_to_go_bootstrapped_only_if_tr
     np.testing.assert_allclose(c.actions[:4].numpy()[:, 0], episodes[0].transitions.actions[:, 0] / 2)
 
 
+def saved_window(folder):
+    """A finished run's ABS, its window's scores and each critic's predictions of them (`K x n`),
+    redone from the advantages it kept."""
+    from bps.run.checkpoint import load_checkpoint
+
+    m = load_checkpoint(folder).method
+    window = m.config.bo.window
+    predictions = m.center_return + torch.stack(
+        [m.window_advantages[s] for s in m.serials[-window:]], 1).double().numpy()
+    return m, np.array(m.y[-window:]), predictions
+
+
 @pytest.mark.parametrize("options", [
     {"minibatch_indices": "torch", "center_return_fraction": 0.25, "recent_fraction": 0.25},
     {"validation_states": 8, "reset_grace": 1, "tau": 1.0, "target_every": 5},
@@ -195,31 +203,19 @@ def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
         assert all(r["critics/r2_aggregate"] >= r["critics/r2_best"] - 1e-9 for r in scored)
     if options.get("mean_offset") == "fitted":  # a free constant: at least the anchored fit
         assert all("critics/offset" in r for r in scored)
-        from bps.run.checkpoint import load_checkpoint
-
-        m = load_checkpoint(tmp_path / "a").method  # the GP's prior mean carries the offset
+        m, y, predictions = saved_window(tmp_path / "a")  # the GP's prior mean carries the offset
         assert m.offset != 0.0 and m.mean.offset == m.offset
         assert m.mean(m.theta[None])[0] == pytest.approx(m.center_return + m.offset, abs=1e-12)
         # (w, b) is the joint least-squares fit to the window's scores, redone here from them
         from bps.critics.validation import fitted_aggregate
 
-        window = m.config.bo.window
-        y = np.array(m.y[-window:])
-        predictions = m.center_return + torch.stack(
-            [m.window_advantages[s] for s in m.serials[-window:]], 1).double().numpy()
         w, b = fitted_aggregate(y, predictions, m.center_return, m.aggregation, True)
         np.testing.assert_array_equal(m.weights, w)
         assert m.offset == b
         assert all(r["critics/r2_aggregate"] >= max(r["critics/r2_best"], 0.0) - 1e-9
                    for r in scored)
     if "critic_score" in options:  # the rules judge by the score, critics/r2_k stays anchored
-        from bps.run.checkpoint import load_checkpoint
-
-        m = load_checkpoint(tmp_path / "a").method
-        window = m.config.bo.window
-        y = np.array(m.y[-window:])
-        predictions = m.center_return + torch.stack(
-            [m.window_advantages[s] for s in m.serials[-window:]], 1).double().numpy()
+        m, y, predictions = saved_window(tmp_path / "a")
         np.testing.assert_array_equal(m.r2, r_squared(y, predictions))
         np.testing.assert_array_equal(m.scores, critic_scores(y, predictions, options["critic_score"]))
         assert not np.allclose(m.scores, m.r2)
