@@ -315,7 +315,7 @@ def test_critic_v2_variant_changes_only_its_critic_options():
     assert changed == {"twin_target", "tau", "target_every", "critic_lr", "validation_states"}
 
 
-def test_critic_v3_variant_is_abs_with_v2s_critics_and_the_measured_window_normalizer_v4_adds_the_offset():
+def test_critic_v3_is_abs_with_v2s_critics_and_the_measured_normalizer_v4_adds_the_offset_v5_the_gate():
     from bps.configure import make_config
     from bps.methods.registry import CRITIC_V2
 
@@ -326,6 +326,8 @@ def test_critic_v3_variant_is_abs_with_v2s_critics_and_the_measured_window_norma
                                          **{f: getattr(v2, f) for f in CRITIC_V2})
         v4 = make_config("abs-critic-v4", task).abs
         assert v4 == dataclasses.replace(v3, mean_offset="fitted")
+        v5 = make_config("abs-critic-v5", task).abs
+        assert v5 == dataclasses.replace(v4, reset_count=2, weight_gate="held-out")
 
 
 @pytest.mark.parametrize("method", ["abs-paper", "abs-paper-budget", "abs-released"])

@@ -211,6 +211,12 @@ _SPECS = [
                  "(BENCHMARKS.md, session 16)",
                  {"aggregation": "stacked", **CRITIC_V2, "window_normalizer": "measured",
                   "mean_offset": "fitted"}),
+    _abs_variant("abs-critic-v5", "abs-critic-v4 that resets up to 2 critics with R² < 0 at each "
+                 "center and keeps the critics' weights only while their held-out R² on the window "
+                 "is above 0, else the flat mean with its offset (a candidate default; not the "
+                 "paper; BENCHMARKS.md, session 19)",
+                 {"aggregation": "stacked", **CRITIC_V2, "window_normalizer": "measured",
+                  "mean_offset": "fitted", "reset_count": 2, "weight_gate": "held-out"}),
     _abs_variant("abs-fast", "ABS with the critics fixed between an iteration's queries (their "
                  "TD steps after the last one) and R² on 64 states: 7–9× its simulation on "
                  "Hopper, but below abs-paper on 3 of 3 guard seeds (BENCHMARKS.md)",
