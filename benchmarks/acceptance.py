@@ -10,6 +10,10 @@ For each run, over the iterations numbered 3 and later that logged critic scores
 - the median `critics/r2_best`, the best single critic's R²: what the paper reports;
 - the pooled cost (Σ time/total − Σ time/evaluation) / Σ time/simulation over all iterations
   (re-evaluation left out; the goal: ≤ 10).
+
+`--episodes N` reads only the iterations that ended within N learning episodes, so a longer run
+stands for the acceptance-length run of the same seed: a run's iterations do not depend on its
+budget (a budget can be raised on resume), only the last, cut-short one differs.
 """
 
 from __future__ import annotations
@@ -35,9 +39,18 @@ def summary(rows: list[dict[str, float]]) -> dict[str, float]:
     return out
 
 
+def within(rows: list[dict[str, float]], episodes: int | None) -> list[dict[str, float]]:
+    """The records of the iterations that ended within `episodes` learning episodes (all of them
+    for None)."""
+    return rows if episodes is None else [r for r in rows if r["episodes"] <= episodes]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", type=Path, nargs="+")
+    parser.add_argument("--episodes", type=int, default=None,
+                        help="read only the iterations that ended within this many learning "
+                             "episodes (e.g. 400 of a 1,000-episode Swimmer run)")
     args = parser.parse_args()
     missing = [str(run) for run in args.runs if not (run / METRICS_FILE).is_file()]
     if missing:
@@ -47,7 +60,7 @@ def main() -> None:
           "| learning cost / simulation | goal met |")
     print("|---|---|---|---|---|---|---|")
     for run in args.runs:
-        s = summary(read_metrics(run))
+        s = summary(within(read_metrics(run), args.episodes))
         met = s["critics/r2_aggregate"] >= R2_GOAL and s["cost"] <= COST_GOAL
         print(f"| {run} | {s['iterations']:.0f} | {s['critics/r2_aggregate']:.3f} "
               f"| {s['critics/r2_aggregate_held_out']:.3f} | {s['critics/r2_best']:.3f} "

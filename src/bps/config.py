@@ -152,7 +152,8 @@ class ABSConfig(FillsNewFields):
     point predicted by weights fitted without it) is ≤ gate_r2, every weight is set to 0, a
     flat prior mean m_θ = Ĵ(θ) as in the flat ablation (with mean_offset=fitted: the window's
     mean score; the critics are still trained, scored and reset as before, and come back once
-    they pass). off: the paper (always weighted)."""
+    they pass; a window too small to hold a point out has no held-out R² and is gated). off:
+    the paper (always weighted)."""
     gate_r2: float = 0.0
     """weight_gate=held-out: the held-out R² the critics must pass to keep their weights. 0 is
     what the GP's constant mean already scores on the window (about, held out)."""

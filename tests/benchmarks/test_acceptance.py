@@ -34,3 +34,9 @@ def test_a_folder_without_metrics_is_named_in_a_short_error(tmp_path):
                             capture_output=True, text=True)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "no metrics.jsonl in" in result.stderr and "typo" in result.stderr
+
+
+def test_episodes_keeps_the_iterations_that_ended_within_the_budget():
+    rows = [{"iteration": i, "episodes": e} for i, e in enumerate([40, 120, 399, 400, 401])]
+    assert [r["iteration"] for r in acceptance.within(rows, 400)] == [0, 1, 2, 3]
+    assert acceptance.within(rows, None) == rows

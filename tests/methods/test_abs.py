@@ -270,9 +270,10 @@ def test_the_weight_gate_gives_a_flat_mean_when_held_out_r2_fails_and_changes_no
     assert m.mean(m.X[-1][None])[0] == pytest.approx(np.mean(y), abs=1e-12)
 
 
-def test_the_weight_gate_closes_at_its_threshold_and_not_below(tmp_path):
-    """gated ⇔ held-out R² ≤ gate_r2: at the window's own held-out value the weights go to 0,
-    one float below it they are the stacked fit."""
+def test_the_weight_gate_closes_at_its_threshold_and_not_below_and_without_a_held_out_r2(
+        tmp_path, monkeypatch):
+    """gated ⇔ not (held-out R² > gate_r2): at the window's own held-out value the weights go to
+    0, one float below it they are the stacked fit, and a NaN (no point can be held out) gates."""
     from bps.critics.validation import fitted_aggregate
     from bps.run import Runner
     from bps.run.checkpoint import load_checkpoint
@@ -296,6 +297,9 @@ def test_the_weight_gate_closes_at_its_threshold_and_not_below(tmp_path):
         [m.window_advantages[s] for s in m.serials[-window:]], 1).double().numpy()
     w, _ = fitted_aggregate(np.array(m.y[-window:]), predictions, m.center_return, "stacked", False)
     np.testing.assert_array_equal(m.weights, w)
+    # no held-out R² (a window too small to hold a point out): no evidence, so gated
+    monkeypatch.setattr("bps.methods.abs.held_out_r_squared", lambda *args: float("nan"))
+    assert validate(-np.inf)[0] == 1.0 and not m.weights.any()
 
 
 def test_options_that_need_torch_sampling_are_refused_on_the_numpy_path():

@@ -275,8 +275,8 @@ class ABS(LocalBO):
         if gate or self.aggregation == "stacked" or fit_offset:  # fitted to the window: held out
             self.metrics["critics/r2_aggregate_held_out"] = held_out_r_squared(
                 y, predictions, self.center_return, self.aggregation, fit_offset, a.critic_score)
-        if gate:  # a window too small to hold a point out (NaN) keeps the weights
-            gated = bool(self.metrics["critics/r2_aggregate_held_out"] <= a.gate_r2)
+        if gate:  # the critics must pass; a window too small to hold a point out (NaN) fails
+            gated = not self.metrics["critics/r2_aggregate_held_out"] > a.gate_r2
             if gated:  # the flat rule's fit: m_θ = Ĵ(θ), plus the mean residual with an offset
                 self.weights, self.offset = fitted_aggregate(y, predictions, self.center_return,
                                                              "flat", fit_offset)
