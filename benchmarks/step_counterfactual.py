@@ -158,8 +158,7 @@ def summarize(paths: list[Path]) -> None:
         length = np.array([r["critic"]["step"] / max(r["flat"]["step"], 1e-300) for r in rows])
         cos = np.array([r["cosine_critic_flat"] for r in rows])
         pooled[name].extend(diff)
-        se = diff.std(ddof=1) / np.sqrt(len(diff)) if len(diff) > 1 else float("nan")
-        print(f"| {name} | {seed} | {len(rows)} | {diff.mean():+.4f} ± {se:.4f} | "
+        print(f"| {name} | {seed} | {len(rows)} | {diff.mean():+.4f} ± {standard_error(diff):.4f} | "
               f"{np.median(diff):+.4f} | {(diff > 0).mean():.0%} | {moved.mean():+.4f} | "
               f"{np.median(noise):.2f} | "
               f"{np.median(length):.2f} | {np.median(cos):.3f} | "
@@ -175,15 +174,20 @@ def summarize(paths: list[Path]) -> None:
         g, n = np.array(values), len(pooled[name])
         p = wilcoxon(g[g != 0]).pvalue if (g != 0).sum() > 1 else float("nan")
         print(f"\n{name}, gate: over {len(g)} gated steps J(flat) − J(critic) = "
-              f"{g.mean():+.4f} ± {g.std(ddof=1) / np.sqrt(len(g)):.4f}, i.e. "
+              f"{g.mean():+.4f} ± {standard_error(g):.4f}, i.e. "
               f"{g.sum() / n:+.5f} per step of all {n}; Wilcoxon p = {p:.2g}")
     for name, values in sorted(pooled.items()):
         d = np.array(values)
         p = wilcoxon(d[d != 0]).pvalue if (d != 0).sum() > 1 else float("nan")
         print(f"\n{name}, pooled: J(critic) − J(flat) = {d.mean():+.4f} ± "
-              f"{d.std(ddof=1) / np.sqrt(len(d)):.4f} (median {np.median(d):+.4f}) over {len(d)} "
+              f"{standard_error(d):.4f} (median {np.median(d):+.4f}) over {len(d)} "
               f"steps; critic better in {(d > 0).mean():.0%}, worse in {(d < 0).mean():.0%}; "
               f"Wilcoxon signed-rank p = {p:.2g}")
+
+
+def standard_error(values: np.ndarray) -> float:
+    """The standard error of the mean; NaN for fewer than two values (no spread to estimate)."""
+    return float(values.std(ddof=1) / np.sqrt(len(values))) if len(values) > 1 else float("nan")
 
 
 def main() -> None:
