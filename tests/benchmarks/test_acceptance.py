@@ -1,13 +1,10 @@
 """benchmarks/acceptance.py: medians over iterations ≥ 3 only, and the pooled learning cost."""
 
-import importlib.util
 import math
-from pathlib import Path
 
-spec = importlib.util.spec_from_file_location(
-    "acceptance", Path(__file__).parents[2] / "benchmarks" / "acceptance.py")
-acceptance = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(acceptance)
+from tests.benchmarks import script
+
+acceptance = script("acceptance")
 
 
 def test_medians_skip_the_first_iterations_and_the_cost_pools_the_seconds():
@@ -30,7 +27,7 @@ def test_a_folder_without_metrics_is_named_in_a_short_error(tmp_path):
     import subprocess
     import sys
 
-    result = subprocess.run([sys.executable, spec.origin, str(tmp_path / "typo")],
+    result = subprocess.run([sys.executable, acceptance.__file__, str(tmp_path / "typo")],
                             capture_output=True, text=True)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "no metrics.jsonl in" in result.stderr and "typo" in result.stderr

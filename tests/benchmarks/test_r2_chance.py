@@ -1,13 +1,10 @@
 """benchmarks/r2_chance.py: a fit to noise scores at least 0 in sample (w = 0 with b = ȳ is one
 of the fits it searches over, and scores exactly 0) and less held out; more critics fit more."""
 
-import importlib.util
-from pathlib import Path
 
-spec = importlib.util.spec_from_file_location(
-    "r2_chance", Path(__file__).parents[2] / "benchmarks" / "r2_chance.py")
-r2_chance = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(r2_chance)
+from tests.benchmarks import script
+
+r2_chance = script("r2_chance")
 
 
 def test_chance_in_sample_is_positive_held_out_below_it_and_grows_with_the_critics():

@@ -1,13 +1,10 @@
 """benchmarks/r2_over_run.py: logged medians per bin of episodes, beside the checkpoints' ceiling."""
 
-import importlib.util
 import json
-from pathlib import Path
 
-spec = importlib.util.spec_from_file_location(
-    "r2_over_run", Path(__file__).parents[2] / "benchmarks" / "r2_over_run.py")
-r2_over_run = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(r2_over_run)
+from tests.benchmarks import script
+
+r2_over_run = script("r2_over_run")
 
 
 def test_bins_hold_their_upper_end_and_skip_the_first_iterations():
