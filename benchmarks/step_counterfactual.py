@@ -28,6 +28,10 @@ held-out R² (stacked weights, the default), it is kept per iteration too, and t
 what the weight gate (`--abs.weight-gate held-out`: a flat prior mean whenever that R² ≤ 0)
 would have changed: J(flat) − J(critic) over the steps it would have gated.
 
+Since session 19 each line also holds whether the run's step was capped to the length-scale
+bound, and J at half the run's step ("half", the same seeds); the summary gives J(step) −
+J(half of it) over the capped steps: whether the cap's length itself cost the run.
+
 This asks what the critics did to the step the run took, one iteration at a time: whether
 their prior mean, through the fit and through ∇m, made the next center better or worse than a
 flat prior on the same data. It does not replay the diverging trajectories (that is the flat
@@ -99,6 +103,7 @@ class Counterfactual:
                                              False, bo.noise_floor).noise
         held_out = method.metrics.get("critics/r2_aggregate_held_out")  # stacked or gated runs
         row = {"seed": self.seed, "iteration": it, "noise_box": list(box), "held_out_r2": held_out,
+               "capped": metrics["step/capped"],
                "actual": {"noise": float(gp.hypers.noise), "step": float(np.linalg.norm(actual - theta))},
                **{arm: {**hypers(fits[arm]), "step": float(np.linalg.norm(steps[arm] - theta))}
                   for arm in fits},
@@ -107,7 +112,8 @@ class Counterfactual:
                "J": {"center": self.objective(method, theta, it),
                      "actual": self.objective(method, actual, it),
                      "critic": self.objective(method, steps["critic"], it),
-                     "flat": self.objective(method, steps["flat"], it)}}
+                     "flat": self.objective(method, steps["flat"], it),
+                     "half": self.objective(method, theta + (actual - theta) / 2, it)}}
         with self.log.open("a") as f:
             f.write(json.dumps(row) + "\n")
         return actual, metrics
@@ -151,6 +157,7 @@ def summarize(paths: list[Path]) -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     pooled: dict[str, list[float]] = defaultdict(list)
     gated: dict[str, list[float]] = defaultdict(list)
+    halves: dict[str, list[float]] = defaultdict(list)  # logged since session 19
     for (name, seed), rows in sorted(groups.items()):
         diff = np.array([r["J"]["critic"] - r["J"]["flat"] for r in rows])
         moved = np.array([r["J"]["actual"] - r["J"]["center"] for r in rows])
@@ -158,6 +165,8 @@ def summarize(paths: list[Path]) -> None:
         length = np.array([r["critic"]["step"] / max(r["flat"]["step"], 1e-300) for r in rows])
         cos = np.array([r["cosine_critic_flat"] for r in rows])
         pooled[name].extend(diff)
+        halves[name].extend(r["J"]["actual"] - r["J"]["half"] for r in rows
+                            if r.get("capped") and "half" in r["J"])
         print(f"| {name} | {seed} | {len(rows)} | {diff.mean():+.4f} ± {standard_error(diff):.4f} | "
               f"{np.median(diff):+.4f} | {(diff > 0).mean():.0%} | {moved.mean():+.4f} | "
               f"{np.median(noise):.2f} | "
@@ -176,6 +185,13 @@ def summarize(paths: list[Path]) -> None:
         print(f"\n{name}, gate: over {len(g)} gated steps J(flat) − J(critic) = "
               f"{g.mean():+.4f} ± {standard_error(g):.4f}, i.e. "
               f"{g.sum() / n:+.5f} per step of all {n}; Wilcoxon p = {p:.2g}")
+    for name, values in sorted(halves.items()):
+        if not values:  # no capped step, or a file from before session 19
+            continue
+        h = np.array(values)
+        print(f"\n{name}, capped steps: J(run's step) − J(half of it) = {h.mean():+.4f} ± "
+              f"{standard_error(h):.4f} over {len(h)} capped steps; the whole step better in "
+              f"{(h > 0).mean():.0%}, worse in {(h < 0).mean():.0%}")
     for name, values in sorted(pooled.items()):
         d = np.array(values)
         p = wilcoxon(d[d != 0]).pvalue if (d != 0).sum() > 1 else float("nan")
