@@ -58,6 +58,7 @@ from bps.envs.rollout import play_episode
 from bps.gp.fit import HyperparameterBounds
 from bps.gp.model import GradientGP
 from bps.methods.abs import ABS
+from step_outcomes import standard_error
 
 SEED_BASE = 7_000_000
 """The counterfactual episodes' seeds start here, far from any run's own episode seeds."""
@@ -199,11 +200,6 @@ def summarize(paths: list[Path]) -> None:
               f"{standard_error(d):.4f} (median {np.median(d):+.4f}) over {len(d)} "
               f"steps; critic better in {(d > 0).mean():.0%}, worse in {(d < 0).mean():.0%}; "
               f"Wilcoxon signed-rank p = {p:.2g}")
-
-
-def standard_error(values: np.ndarray) -> float:
-    """The standard error of the mean; NaN for fewer than two values (no spread to estimate)."""
-    return float(values.std(ddof=1) / np.sqrt(len(values))) if len(values) > 1 else float("nan")
 
 
 def main() -> None:

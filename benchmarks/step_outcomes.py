@@ -19,7 +19,6 @@ biased down for either kind alike.
 from __future__ import annotations
 
 import argparse
-import math
 from itertools import pairwise
 from pathlib import Path
 
@@ -38,12 +37,16 @@ def center_moves(rows: list[dict[str, float]]) -> dict[str, list[float]]:
     return moves
 
 
+def standard_error(values: np.ndarray) -> float:
+    """The standard error of the mean; NaN for fewer than two values (no spread to estimate)."""
+    return float(values.std(ddof=1) / np.sqrt(len(values))) if len(values) > 1 else float("nan")
+
+
 def summary(values: list[float], fall: float) -> str:
     x = np.array(values)
     if len(x) == 0:
         return "0 steps"
-    se = x.std(ddof=1) / math.sqrt(len(x)) if len(x) > 1 else float("nan")
-    return (f"{len(x)} steps, {x.mean():+.4f} ± {se:.4f}, "
+    return (f"{len(x)} steps, {x.mean():+.4f} ± {standard_error(x):.4f}, "
             f"fell by more than {fall:g} after {(x < -fall).mean():.0%}")
 
 

@@ -276,11 +276,10 @@ def test_the_weight_gate_closes_at_its_threshold_and_not_below_and_without_a_hel
     0, one float below it they are the stacked fit, and a NaN (no point can be held out) gates."""
     from bps.critics.validation import fitted_aggregate
     from bps.run import Runner
-    from bps.run.checkpoint import load_checkpoint
 
     config = tiny_config("abs", tmp_path / "r", episodes=30)
     Runner(config.replace(abs=dataclasses.replace(config.abs, aggregation="stacked"))).run()
-    m = load_checkpoint(tmp_path / "r").method
+    m, y, predictions = saved_window(tmp_path / "r")
 
     def validate(threshold):
         m.config = m.config.replace(abs=dataclasses.replace(
@@ -292,10 +291,7 @@ def test_the_weight_gate_closes_at_its_threshold_and_not_below_and_without_a_hel
     assert np.isfinite(held_out)
     assert validate(held_out)[0] == 1.0 and not m.weights.any()
     assert validate(np.nextafter(held_out, -np.inf))[0] == 0.0
-    window = m.config.bo.window
-    predictions = m.center_return + torch.stack(
-        [m.window_advantages[s] for s in m.serials[-window:]], 1).double().numpy()
-    w, _ = fitted_aggregate(np.array(m.y[-window:]), predictions, m.center_return, "stacked", False)
+    w, _ = fitted_aggregate(y, predictions, m.center_return, "stacked", False)
     np.testing.assert_array_equal(m.weights, w)
     # no held-out R² (a window too small to hold a point out): no evidence, so gated
     monkeypatch.setattr("bps.methods.abs.held_out_r_squared", lambda *args: float("nan"))

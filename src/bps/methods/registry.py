@@ -142,6 +142,11 @@ CRITIC_V2: dict[str, Any] = {"twin_target": "mean", "tau": 0.05, "target_every":
                              "critic_lr": 1e-3, "validation_states": 64}
 """abs-critic-v2's critic options, chosen on checkpoints (BENCHMARKS.md, critic quality)."""
 
+CRITIC_V3: dict[str, Any] = {"aggregation": "stacked", **CRITIC_V2, "window_normalizer": "measured"}
+CRITIC_V4: dict[str, Any] = {**CRITIC_V3, "mean_offset": "fitted"}
+CRITIC_V5: dict[str, Any] = {**CRITIC_V4, "reset_count": 2, "weight_gate": "held-out"}
+"""The options of abs-critic-v3, -v4 and -v5, each the one before plus what its name adds."""
+
 PAPER_ABS = "abs-softmax-reset"
 """The paper's ABS with BPS's CPU budget, the method the Fig. 4 arms ablate."""
 
@@ -204,19 +209,17 @@ _SPECS = [
     _abs_variant("abs-critic-v3", "`abs` (stacked weights) with abs-critic-v2's critics and R² of "
                  "each window policy under the normalizer it was played under: the best Hopper "
                  "R² measured at the CPU budget, below 0.5 (BENCHMARKS.md, session 15)",
-                 {"aggregation": "stacked", **CRITIC_V2, "window_normalizer": "measured"}),
+                 CRITIC_V3),
     _abs_variant("abs-critic-v4", "abs-critic-v3 with a fitted offset b in the prior mean "
                  "(m_θ(θ) = Ĵ(θ) + b, least squares with the stacked weights; not the paper): "
                  "Hopper R² above 0.5 at 600 episodes, learning no better than abs "
                  "(BENCHMARKS.md, session 16)",
-                 {"aggregation": "stacked", **CRITIC_V2, "window_normalizer": "measured",
-                  "mean_offset": "fitted"}),
+                 CRITIC_V4),
     _abs_variant("abs-critic-v5", "abs-critic-v4 that resets up to 2 critics with R² < 0 at each "
                  "center and keeps the critics' weights only while their held-out R² on the window "
                  "is above 0, else the flat mean with its offset (a candidate default; not the "
                  "paper; BENCHMARKS.md, session 19)",
-                 {"aggregation": "stacked", **CRITIC_V2, "window_normalizer": "measured",
-                  "mean_offset": "fitted", "reset_count": 2, "weight_gate": "held-out"}),
+                 CRITIC_V5),
     _abs_variant("abs-fast", "ABS with the critics fixed between an iteration's queries (their "
                  "TD steps after the last one) and R² on 64 states: 7–9× its simulation on "
                  "Hopper, but below abs-paper on 3 of 3 guard seeds (BENCHMARKS.md)",
