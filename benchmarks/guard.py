@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from bps.report.stats import standard_error
 from bps.run.records import FINAL_POLICY, late_median
 
 
@@ -45,8 +46,8 @@ def seed_row(run: Path) -> dict[str, float] | None:
 def describe(name: str, values: np.ndarray) -> str:
     if len(values) == 0:
         return f"{name}: no finished run yet"
-    sem = values.std(ddof=1) / np.sqrt(len(values)) if len(values) > 1 else 0.0
-    return f"{name}: {values.mean():.3f} ± {sem:.3f} (n = {len(values)})"
+    spread = f" ± {standard_error(values):.3f}" if len(values) > 1 else ""
+    return f"{name}: {values.mean():.3f}{spread} (n = {len(values)})"
 
 
 def main() -> None:

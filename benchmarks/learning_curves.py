@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bps.report.stats import standard_error
+
 
 def run_one(method: str, task: str, seed: int, out: Path, extra: list[str]) -> Path:
     folder = out / f"{method}-{task}-s{seed}"
@@ -53,9 +55,8 @@ def main() -> None:
             best = np.array([r[-1]["best_return"] for r in rows])
             obj = np.array([r[-1]["best_objective"] for r in rows])
             minutes = np.mean([r[-1]["time/elapsed"] for r in rows]) / 60
-            sem = lambda a: a.std(ddof=1) / np.sqrt(len(a)) if len(a) > 1 else 0.0  # noqa: E731
-            print(f"| {method} | {task} | {len(rows)} | {best.mean():.1f} ± {sem(best):.1f} "
-                  f"({', '.join(f'{b:.0f}' for b in best)}) | {obj.mean():.3f} ± {sem(obj):.3f} "
+            print(f"| {method} | {task} | {len(rows)} | {best.mean():.1f} ± {standard_error(best):.1f} "
+                  f"({', '.join(f'{b:.0f}' for b in best)}) | {obj.mean():.3f} ± {standard_error(obj):.3f} "
                   f"| {minutes:.1f} |")
     from bps.report.curves import find_runs, plot_learning_curves
 

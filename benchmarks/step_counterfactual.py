@@ -58,7 +58,7 @@ from bps.envs.rollout import play_episode
 from bps.gp.fit import HyperparameterBounds
 from bps.gp.model import GradientGP
 from bps.methods.abs import ABS
-from step_outcomes import standard_error
+from bps.report.stats import standard_error
 
 SEED_BASE = 7_000_000
 """The counterfactual episodes' seeds start here, far from any run's own episode seeds."""

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bps.report.stats import standard_error
 from bps.run.records import METRICS_FILE, read_metrics
 
 
@@ -35,11 +36,6 @@ def center_moves(rows: list[dict[str, float]]) -> dict[str, list[float]]:
             kind = "capped" if now["step/capped"] else "uncapped"
             moves[kind].append(after["center_objective"] - now["center_objective"])
     return moves
-
-
-def standard_error(values: np.ndarray) -> float:
-    """The standard error of the mean; NaN for fewer than two values (no spread to estimate)."""
-    return float(values.std(ddof=1) / np.sqrt(len(values))) if len(values) > 1 else float("nan")
 
 
 def summary(values: list[float], fall: float) -> str:

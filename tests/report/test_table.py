@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+import numpy as np
+
 from bps.report.curves import RunData
 from bps.report.table import build_rows, write_table
 
@@ -45,3 +47,11 @@ def test_a_partial_run_counts_only_where_it_got_to(tmp_path):
     assert row.center.n == 2
     md, _ = write_table([row], tmp_path / "t.md", tmp_path / "t.csv")
     assert "201.0 ± 1.0 (n=2)" in md.read_text()
+
+
+def test_one_seed_shows_its_value_without_a_spread(tmp_path):
+    """One seed has no standard error: the table gives its value alone, not '± 0'."""
+    rows = build_rows([run("ars", 0, 100, lambda e: e + 0.5)])
+    assert np.isnan(rows[0].undiscounted[-1].sem)
+    md, _ = write_table(rows, tmp_path / "t.md", tmp_path / "t.csv")
+    assert "100.5 |" in md.read_text() and "±" not in md.read_text()

@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from bps.report.curves import RunData, step_curve
+from bps.report.stats import standard_error
 
 FRACTIONS = (0.25, 0.5, 1.0)
 PAPER = {("mpd", "inverted-pendulum"): 1000.0, ("abs", "inverted-pendulum"): 957.8,
@@ -29,18 +30,19 @@ class Cell(NamedTuple):
     n: int
 
     def text(self, digits: int, seeds: int) -> str:
-        """mean ± SE, with the number of seeds behind it when fewer than `seeds` got there."""
+        """mean ± SE (the mean alone for one seed), with the number of seeds behind it when
+        fewer than `seeds` got there."""
         if self.n == 0:
             return "–"
-        return f"{self.mean:.{digits}f} ± {self.sem:.{digits}f}" + (
-            f" (n={self.n})" if self.n < seeds else "")
+        spread = f" ± {self.sem:.{digits}f}" if self.n > 1 else ""
+        return f"{self.mean:.{digits}f}{spread}" + (f" (n={self.n})" if self.n < seeds else "")
 
 
 def summarize(values: list[float]) -> Cell:
     v = np.array([x for x in values if np.isfinite(x)])
     if len(v) == 0:
         return Cell(float("nan"), float("nan"), 0)
-    return Cell(float(v.mean()), float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else 0.0, len(v))
+    return Cell(float(v.mean()), standard_error(v), len(v))
 
 
 class Row(NamedTuple):
