@@ -188,7 +188,7 @@ def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
 
     rows = []
     for name in ("a", "b"):
-        config = tiny_config("abs", tmp_path / name, episodes=30)
+        config = tiny_config("abs-stacked", tmp_path / name, episodes=30)  # never gated
         Runner(config.replace(abs=dataclasses.replace(config.abs, **options))).run()
         rows.append(strip_times(read_metrics(tmp_path / name)))
     assert rows[0] == rows[1]
@@ -241,11 +241,11 @@ def test_the_weight_gate_gives_a_flat_mean_when_held_out_r2_fails_and_changes_no
     from tests.run.tiny import strip_times
 
     def rows(name, **options):
-        config = tiny_config("abs", tmp_path / name, episodes=30)
+        config = tiny_config("abs-stacked", tmp_path / name, episodes=30)
         Runner(config.replace(abs=dataclasses.replace(config.abs, **options))).run()
         return strip_times(read_metrics(tmp_path / name))
 
-    plain = rows("plain", aggregation="stacked")
+    plain = rows("plain")
     never = rows("never", aggregation="stacked", weight_gate="held-out", gate_r2=-1e300)
     assert all(r.pop("critics/gated", 0.0) == 0.0 for r in never)
     assert never == plain  # a gate that always passes is the stacked run, number for number
@@ -320,7 +320,7 @@ def test_critic_v3_is_abs_with_v2s_critics_and_the_measured_normalizer_v4_adds_t
     from bps.methods.registry import CRITIC_V2
 
     for task in ("swimmer", "hopper"):
-        base, v2 = make_config("abs", task).abs, make_config("abs-critic-v2", task).abs
+        base, v2 = make_config("abs-stacked", task).abs, make_config("abs-critic-v2", task).abs
         v3 = make_config("abs-critic-v3", task).abs
         assert v3 == dataclasses.replace(base, window_normalizer="measured",
                                          **{f: getattr(v2, f) for f in CRITIC_V2})
@@ -429,16 +429,22 @@ def test_abs_fast_changes_only_the_critic_schedule_and_the_validation_states():
     assert fast.replace(abs=base.abs) == base.replace(method="abs-fast")
 
 
-def test_abs_weighs_its_critics_by_stacking_and_keeps_the_softmax_preset():
-    """`abs` (session 10 on) differs from the `abs` of sessions 7–9, `abs-softmax-reset`, in
-    the critics' weights only."""
+def test_abs_is_stacked_and_gated_and_keeps_the_presets_it_replaced():
+    """`abs` (session 20 on) is `abs-gated`; it differs from the `abs` of sessions 10–19,
+    `abs-stacked`, in the weight gate only, and that from the `abs` of sessions 7–9,
+    `abs-softmax-reset`, in the critics' weights only."""
     from bps.configure import make_config
 
     for task in ("swimmer", "hopper"):
-        new, old = make_config("abs", task), make_config("abs-softmax-reset", task)
-        assert new.abs.aggregation == "stacked" and old.abs.aggregation == "softmax"
-        assert new.replace(abs=dataclasses.replace(new.abs, aggregation="softmax")) == \
-            old.replace(method="abs")
+        now, gated = make_config("abs", task), make_config("abs-gated", task)
+        stacked, softmax = make_config("abs-stacked", task), make_config("abs-softmax-reset", task)
+        assert now == gated.replace(method="abs")
+        assert now.abs.weight_gate == "held-out" and stacked.abs.weight_gate == "off"
+        assert now.replace(abs=dataclasses.replace(now.abs, weight_gate="off")) == \
+            stacked.replace(method="abs")
+        assert stacked.abs.aggregation == "stacked" and softmax.abs.aggregation == "softmax"
+        assert stacked.replace(abs=dataclasses.replace(stacked.abs, aggregation="softmax")) == \
+            softmax.replace(method="abs-stacked")
 
 
 def test_window_normalizer_measured_scores_each_datum_under_the_normalizer_it_was_played_under(

@@ -142,7 +142,13 @@ CRITIC_V2: dict[str, Any] = {"twin_target": "mean", "tau": 0.05, "target_every":
                              "critic_lr": 1e-3, "validation_states": 64}
 """abs-critic-v2's critic options, chosen on checkpoints (BENCHMARKS.md, critic quality)."""
 
-CRITIC_V3: dict[str, Any] = {"aggregation": "stacked", **CRITIC_V2, "window_normalizer": "measured"}
+STACKED: dict[str, Any] = {"aggregation": "stacked"}
+"""The critics' weights fitted by non-negative least squares on the window (sessions 10–19's `abs`)."""
+GATED: dict[str, Any] = {**STACKED, "weight_gate": "held-out"}
+"""`abs` from session 20: the stacked weights only while they predict the window held out (the best
+Swimmer learning measured, and above MPD's mean on Hopper too; BENCHMARKS.md, session 20)."""
+
+CRITIC_V3: dict[str, Any] = {**STACKED, **CRITIC_V2, "window_normalizer": "measured"}
 CRITIC_V4: dict[str, Any] = {**CRITIC_V3, "mean_offset": "fitted"}
 CRITIC_V5: dict[str, Any] = {**CRITIC_V4, "reset_count": 2, "weight_gate": "held-out"}
 """The options of abs-critic-v3, -v4 and -v5, each the one before plus what its name adds."""
@@ -175,11 +181,13 @@ _SPECS = [
                        "survival bonus, clipped linear action)",
                factory=_ars, adapt=_ars_original),
     _abs_variant("abs", "ABS with the CPU critic budget, critics weighted by non-negative least "
-                 "squares on the window (stacked, not the paper) and reset of the worst",
-                 {"aggregation": "stacked"}),
-    _abs_variant("abs-gated", "`abs` whose critics keep their weights only while their held-out "
-                 "R² on the window is above 0, else a flat prior mean (not the paper)",
-                 {"aggregation": "stacked", "weight_gate": "held-out"}),
+                 "squares on the window (stacked) that keep their weights only while their "
+                 "held-out R² there is above 0, else a flat prior mean (not the paper), and reset "
+                 "of the worst", GATED),
+    _abs_variant("abs-gated", "the name under which sessions 13–19 ran today's `abs` (the same "
+                 "configuration)", GATED),
+    _abs_variant("abs-stacked", "`abs` of sessions 10–19: stacked weights, never gated, kept so "
+                 "that their results stay reproducible", STACKED),
     _abs_variant(PAPER_ABS, "ABS with the paper's critic weights (softmax of R²) and "
                  "reset: the `abs` of sessions 7–9, kept so that their results stay reproducible"),
     _abs_variant("abs-mean-target", "ABS, CPU budget, TD targets from the twin mean of fast targets "
@@ -206,7 +214,7 @@ _SPECS = [
     _abs_variant("abs-critic-v2", "ABS, CPU budget, twin-mean targets (τ 0.05 every step), Adam "
                  "1e-3, R² on 64 states per policy (BENCHMARKS.md, critic quality)",
                  CRITIC_V2),
-    _abs_variant("abs-critic-v3", "`abs` (stacked weights) with abs-critic-v2's critics and R² of "
+    _abs_variant("abs-critic-v3", "abs-stacked with abs-critic-v2's critics and R² of "
                  "each window policy under the normalizer it was played under: the best Hopper "
                  "R² measured at the CPU budget, below 0.5 (BENCHMARKS.md, session 15)",
                  CRITIC_V3),
