@@ -86,7 +86,7 @@ def main() -> None:
     if "old" in values and len(values["old"]) > 1 and len(values["new"]) > 1:
         t, pval = stats.ttest_ind(values["new"], values["old"], equal_var=False)
         old = values["old"]
-        band = 2 * old.std(ddof=1) / np.sqrt(len(old))
+        band = 2 * standard_error(old)
         inside = abs(values["new"].mean() - old.mean()) <= band
         print(f"Welch's t = {t:.2f}, p = {pval:.2f}; new mean {'inside' if inside else 'OUTSIDE'} "
               f"the old mean ± 2 SE ({old.mean() - band:.3f} … {old.mean() + band:.3f})")

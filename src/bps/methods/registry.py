@@ -184,8 +184,8 @@ _SPECS = [
                  "squares on the window (stacked) that keep their weights only while their "
                  "held-out R² there is above 0, else a flat prior mean (not the paper), and reset "
                  "of the worst", GATED),
-    _abs_variant("abs-gated", "the name under which sessions 13–19 ran today's `abs` (the same "
-                 "configuration)", GATED),
+    _abs_variant("abs-gated", "today's `abs` (the same configuration), the name under which it "
+                 "was measured before it became the default in session 20", GATED),
     _abs_variant("abs-stacked", "`abs` of sessions 10–19: stacked weights, never gated, kept so "
                  "that their results stay reproducible", STACKED),
     _abs_variant(PAPER_ABS, "ABS with the paper's critic weights (softmax of R²) and "
@@ -220,7 +220,7 @@ _SPECS = [
                  CRITIC_V3),
     _abs_variant("abs-critic-v4", "abs-critic-v3 with a fitted offset b in the prior mean "
                  "(m_θ(θ) = Ĵ(θ) + b, least squares with the stacked weights; not the paper): "
-                 "Hopper R² above 0.5 at 600 episodes, learning no better than abs "
+                 "Hopper R² above 0.5 at 600 episodes, learning no better than abs-stacked "
                  "(BENCHMARKS.md, session 16)",
                  CRITIC_V4),
     _abs_variant("abs-critic-v5", "abs-critic-v4 that resets up to 2 critics with R² < 0 at each "
