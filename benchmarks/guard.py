@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from bps.report.stats import standard_error
+from bps.report.stats import mean_and_error, standard_error
 from bps.run.records import FINAL_POLICY, late_median
 
 
@@ -46,8 +46,7 @@ def seed_row(run: Path) -> dict[str, float] | None:
 def describe(name: str, values: np.ndarray) -> str:
     if len(values) == 0:
         return f"{name}: no finished run yet"
-    spread = f" ± {standard_error(values):.3f}" if len(values) > 1 else ""
-    return f"{name}: {values.mean():.3f}{spread} (n = {len(values)})"
+    return f"{name}: {mean_and_error(values)} (n = {len(values)})"
 
 
 def main() -> None:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bps.report.stats import standard_error
+from bps.report.stats import mean_and_error
 
 
 def run_one(method: str, task: str, seed: int, out: Path, extra: list[str]) -> Path:
@@ -55,8 +55,8 @@ def main() -> None:
             best = np.array([r[-1]["best_return"] for r in rows])
             obj = np.array([r[-1]["best_objective"] for r in rows])
             minutes = np.mean([r[-1]["time/elapsed"] for r in rows]) / 60
-            print(f"| {method} | {task} | {len(rows)} | {best.mean():.1f} ± {standard_error(best):.1f} "
-                  f"({', '.join(f'{b:.0f}' for b in best)}) | {obj.mean():.3f} ± {standard_error(obj):.3f} "
+            print(f"| {method} | {task} | {len(rows)} | {mean_and_error(best, 1)} "
+                  f"({', '.join(f'{b:.0f}' for b in best)}) | {mean_and_error(obj)} "
                   f"| {minutes:.1f} |")
     from bps.report.curves import find_runs, plot_learning_curves
 

@@ -58,7 +58,7 @@ from bps.envs.rollout import play_episode
 from bps.gp.fit import HyperparameterBounds
 from bps.gp.model import GradientGP
 from bps.methods.abs import ABS
-from bps.report.stats import standard_error
+from bps.report.stats import mean_and_error
 
 SEED_BASE = 7_000_000
 """The counterfactual episodes' seeds start here, far from any run's own episode seeds."""
@@ -168,7 +168,7 @@ def summarize(paths: list[Path]) -> None:
         pooled[name].extend(diff)
         halves[name].extend(r["J"]["actual"] - r["J"]["half"] for r in rows
                             if r.get("capped") and "half" in r["J"])
-        print(f"| {name} | {seed} | {len(rows)} | {diff.mean():+.4f} ± {standard_error(diff):.4f} | "
+        print(f"| {name} | {seed} | {len(rows)} | {mean_and_error(diff, 4, signed=True)} | "
               f"{np.median(diff):+.4f} | {(diff > 0).mean():.0%} | {moved.mean():+.4f} | "
               f"{np.median(noise):.2f} | "
               f"{np.median(length):.2f} | {np.median(cos):.3f} | "
@@ -184,20 +184,20 @@ def summarize(paths: list[Path]) -> None:
         g, n = np.array(values), len(pooled[name])
         p = wilcoxon(g[g != 0]).pvalue if (g != 0).sum() > 1 else float("nan")
         print(f"\n{name}, gate: over {len(g)} gated steps J(flat) − J(critic) = "
-              f"{g.mean():+.4f} ± {standard_error(g):.4f}, i.e. "
+              f"{mean_and_error(g, 4, signed=True)}, i.e. "
               f"{g.sum() / n:+.5f} per step of all {n}; Wilcoxon p = {p:.2g}")
     for name, values in sorted(halves.items()):
         if not values:  # no capped step, or a file from before session 19
             continue
         h = np.array(values)
-        print(f"\n{name}, capped steps: J(run's step) − J(half of it) = {h.mean():+.4f} ± "
-              f"{standard_error(h):.4f} over {len(h)} capped steps; the whole step better in "
-              f"{(h > 0).mean():.0%}, worse in {(h < 0).mean():.0%}")
+        print(f"\n{name}, capped steps: J(run's step) − J(half of it) = "
+              f"{mean_and_error(h, 4, signed=True)} over {len(h)} capped steps; "
+              f"the whole step better in {(h > 0).mean():.0%}, worse in {(h < 0).mean():.0%}")
     for name, values in sorted(pooled.items()):
         d = np.array(values)
         p = wilcoxon(d[d != 0]).pvalue if (d != 0).sum() > 1 else float("nan")
-        print(f"\n{name}, pooled: J(critic) − J(flat) = {d.mean():+.4f} ± "
-              f"{standard_error(d):.4f} (median {np.median(d):+.4f}) over {len(d)} "
+        print(f"\n{name}, pooled: J(critic) − J(flat) = "
+              f"{mean_and_error(d, 4, signed=True)} (median {np.median(d):+.4f}) over {len(d)} "
               f"steps; critic better in {(d > 0).mean():.0%}, worse in {(d < 0).mean():.0%}; "
               f"Wilcoxon signed-rank p = {p:.2g}")
 

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bps.report.stats import standard_error
+from bps.report.stats import mean_and_error
 from bps.run.records import METRICS_FILE, read_metrics
 
 SPLITS = {"capped": ("step/capped", "capped", "uncapped"),
@@ -49,7 +49,7 @@ def summary(values: list[float], fall: float) -> str:
     x = np.array(values)
     if len(x) == 0:
         return "0 steps"
-    return (f"{len(x)} steps, {x.mean():+.4f} ± {standard_error(x):.4f}, "
+    return (f"{len(x)} steps, {mean_and_error(x, 4, signed=True)}, "
             f"fell by more than {fall:g} after {(x < -fall).mean():.0%}")
 
 
