@@ -103,6 +103,17 @@ def load(path: Path) -> Any:
         return pickle.load(f)["state"].method
 
 
+def validated(m: Any) -> tuple[np.ndarray, PolicyForm]:
+    """The center θ and the policy form (with its normalizer) that a checkpoint's critics were
+    last validated for. A checkpoint is written after the iteration's step, so `m.theta` (and,
+    with observation normalization, `m.normalizer`) already belong to the next iteration, while
+    the critics, their window and Ĵ(θ) (`m.center_return`) are still this one's; the advantage
+    mean keeps what they were scored with. Scoring the critics against `m.theta` judges them for
+    a center they were not trained for (session 21 found scripts that did)."""
+    advantages = m.mean.advantages
+    return advantages.center.double().numpy(), advantages.policy
+
+
 def measure(m: Any, settings: ABSConfig, seed: int, center: np.ndarray, center_return: float,
             center_eps: list, queries: np.ndarray, query_J: np.ndarray, fresh_center: float,
             fd_grad: np.ndarray | None) -> dict[str, Any]:

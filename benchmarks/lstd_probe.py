@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from bps.critics.validation import r_squared
-from critic_quality import load  # the ABS method of a checkpoint
+from critic_quality import load, validated  # a checkpoint's ABS method; its center
 from r2_ceiling import window_predictions
 
 
@@ -27,11 +27,12 @@ class LSTDCritics:
 
     def __init__(self, ens, m, lam, n):
         self.ens, self.critics, self.dtype = ens, ens.critics, ens.dtype
-        buf, pol = m.buffer, m.policy_form()
+        center, pol = validated(m)  # the center the TD heads were validated for
+        buf = m.buffer
         g = torch.Generator().manual_seed(0)
         idx = torch.randint(0, buf.size, (min(n, buf.size),), generator=g)
         b = buf.gather(idx, pol.normalizer, ens.dtype)
-        theta = torch.as_tensor(m.theta, dtype=ens.dtype)
+        theta = torch.as_tensor(center, dtype=ens.dtype)
         env = m.config.env
         with torch.no_grad():
             E = 2 * ens.critics

@@ -48,7 +48,7 @@ from bps.critics.validation import (
 )
 from bps.envs.evaluator import EvalJob, Evaluator
 from bps.policies.linear import LinearPolicy
-from critic_quality import load  # the ABS method of a checkpoint
+from critic_quality import load, validated  # a checkpoint's ABS method; its center
 
 
 def fresh_returns(m: Any, X: np.ndarray, normalizers: list, episodes: int,
@@ -66,8 +66,9 @@ def window_predictions(m: Any, X: np.ndarray, window: int, normalizers: list | N
     """Each critic's prediction of the window's returns (`K x n`), as ABS._validate makes it,
     by the checkpoint's critics or by `ensemble` (anything with CriticEnsemble's `q_mean`)."""
     samples = m.validation_samples if m.config.abs.validation_states > 0 else m.samples
+    center, policy = validated(m)  # not m.theta: the checkpoint has stepped past it
     adv = predict_advantages(m.ensemble if ensemble is None else ensemble, X,
-                             samples[-window:], m.theta, m.policy_form(), normalizers)
+                             samples[-window:], center, policy, normalizers)
     return m.center_return + adv.double().numpy()
 
 

@@ -32,6 +32,7 @@ from bps.critics.validation import (
 )
 from bps.run.checkpoint import load_checkpoint
 from bps.run.records import read_metrics
+from critic_quality import validated  # the center a checkpoint's critics were scored for
 
 STEPS = 1000  # Swimmer's episodes never terminate
 
@@ -52,7 +53,8 @@ def main() -> None:
     first = np.cumsum([0] + counts[:-1])
     window = list(range(len(counts)))[-m.config.bo.window:]
     X, y = np.stack(m.X[-len(window):]), np.array(m.y[-len(window):])
-    policy, ensemble = m.policy_form(), m.ensemble
+    theta, policy = validated(m)  # not m.theta: the checkpoint has stepped past it
+    ensemble = m.ensemble
     samples, starts = [], []
     for j in window:
         episodes = [observations[(first[j] + e) * STEPS:(first[j] + e + 1) * STEPS]
@@ -60,8 +62,8 @@ def main() -> None:
         samples.append(StateSample(np.concatenate(episodes),
                                    np.tile(gamma ** np.arange(STEPS), counts[j]) / counts[j]))
         starts.append(np.stack([e[0] for e in episodes]))
-    A = predict_advantages(ensemble, X, samples, m.theta, policy).double().numpy()
-    center = torch.as_tensor(m.theta, dtype=ensemble.dtype)
+    A = predict_advantages(ensemble, X, samples, theta, policy).double().numpy()
+    center = torch.as_tensor(theta, dtype=ensemble.dtype)
     with torch.no_grad():
         V = np.stack([ensemble.q_mean(o := policy.normalize(s), policy.actions(center, o))
                       .double().numpy().mean(-1) for s in starts], 1)  # K x n

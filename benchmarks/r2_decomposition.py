@@ -1,0 +1,156 @@
+"""Where the window R² of ABS's critics is lost: a decomposition along each policy's own episodes.
+
+ABS validates critic k by predicting each window policy's measured score y_i on that policy's
+own visited states (ALGORITHM §6): ŷ_i = Ĵ(θ) + Σ_t ω_t [Q_k(s_t, π_i(s_t)) − V_k(s_t)], with
+V_k(s) = Q_k(s, π_θ(s)) and ω_t = γ^t/E over x_i's E episodes. On an episode of x_i itself the
+action π_i(s_t) is the one played, a_t, so with the critic's Bellman residual on that transition
+
+    ε_t = Q_k(s_t, a_t) − r_t/scale − γ(1 − terminated_t) V_k(s_{t+1})
+
+the sum telescopes (for every k, exactly):
+
+    ŷ_i − Ĵ(θ) = G_i − V_k(s_0) + γ^T (1 − terminated) V_k(s_T) + Σ_t γ^t ε_t,
+
+G_i = Σ_t γ^t r_t/scale being x_i's measured score y_i. So
+
+    y_i − ŷ_i = [V_k(s_0) − Ĵ(θ)]  −  γ^T V_k(s_T)  −  Σ_t γ^t ε_t,
+                 the anchor          the tail        the Bellman residuals along the episode.
+
+A critic that is Bellman-consistent along the window's own transitions scores near 1 whatever
+the return noise, since y_i's noise cancels. This script measures, on saved checkpoints, how
+large each part is, and the R² the critics would reach with each part removed:
+
+- `as run`: the checkpoint's critics on its stored state samples (`--abs.max-states` states per
+  episode, drawn ∝ γ^t), i.e. the logged critics/r2_k, and with all of the episode's states;
+- `residuals off`: ŷ with Σ γ^t ε_t set to 0 (a Bellman-consistent critic with the same V_k);
+- each of them also with the critic's own best constant added (`own offset`: what a fitted
+  offset removes, the mean of the anchor among it).
+
+Each window policy's full episodes are found in the replay buffer by its sampled states. Medians
+over the checkpoints given (all of them; pass the ones at iteration ≥ 3).
+
+    python benchmarks/r2_decomposition.py CKPT.pkl ... [--out results/r2-decomposition.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from bps.critics.validation import aggregated, critic_weights, predict_advantages, r_squared
+from critic_quality import load, validated  # a checkpoint's ABS method; its center
+
+
+def episodes_of(m: Any) -> tuple[dict[bytes, int], list[tuple[int, int]]]:
+    """The buffer's rows cut into episodes (a row whose s differs from the previous s′ starts
+    one), and a map from an observation row's bytes to its episode."""
+    buf = m.buffer
+    assert buf.size < buf.capacity, "the buffer wrapped around: episodes cannot be recovered"
+    obs = buf._arrays.obs[: buf.size].numpy()
+    nxt = buf._arrays.next_obs[: buf.size].numpy()
+    starts = np.flatnonzero(np.r_[True, np.any(obs[1:] != nxt[:-1], axis=1)])
+    bounds = list(zip(starts, np.r_[starts[1:], buf.size], strict=True))
+    owner = np.repeat(np.arange(len(bounds)), [b - a for a, b in bounds])
+    return {row.tobytes(): int(e) for row, e in zip(obs, owner, strict=True)}, bounds
+
+
+def decompose(m: Any) -> dict[str, Any]:
+    window, env = m.config.bo.window, m.config.env
+    X, y = np.stack(m.X[-window:]), np.array(m.y[-window:])
+    samples = m.samples[-window:]
+    normalizers = m.measured_normalizers[-window:]
+    index, bounds = episodes_of(m)
+    center, policy = validated(m)
+    ens, dtype = m.ensemble, m.ensemble.dtype
+    arrays = m.buffer._arrays
+    theta = torch.as_tensor(center, dtype=dtype)
+    K, n = ens.critics, len(y)
+    parts = {name: np.zeros((K, n)) for name in ("all", "G", "v0", "tail", "residual")}
+    action_gap = 0.0
+    for i, (sample, normalizer) in enumerate(zip(samples, normalizers, strict=True)):
+        own = sorted({index[np.asarray(s, np.float32).tobytes()] for s in sample.states})
+        for e in own:
+            a, b = bounds[e]
+            s_raw = arrays.obs[a:b].double().numpy()
+            s, s_next = policy.normalize(s_raw), policy.normalize(arrays.next_obs[a:b].double().numpy())
+            own_obs = torch.as_tensor(normalizer(s_raw), dtype=dtype)
+            played = arrays.actions[a:b].to(dtype)
+            pi_x = policy.actions_own(torch.as_tensor(X[i], dtype=dtype).expand(b - a, -1), own_obs)
+            action_gap = max(action_gap, float((pi_x - played).abs().max()))
+            discount = env.gamma ** np.arange(b - a) / len(own)
+            with torch.no_grad():
+                v = ens.q_mean(s, policy.actions(theta, s)).double().numpy()
+                v_next = ens.q_mean(s_next, policy.actions(theta, s_next)).double().numpy()
+                q_played = ens.q_mean(s, played).double().numpy()
+                q_own = ens.q_mean(s, pi_x).double().numpy()
+            r = arrays.rewards[a:b].double().numpy() / env.reward_scale
+            done = arrays.terminated[a:b].double().numpy()
+            eps = q_played - r - env.gamma * (1 - done) * v_next
+            parts["all"][:, i] += (q_own - v) @ discount
+            parts["G"][:, i] += r @ discount
+            parts["v0"][:, i] += v[:, 0] / len(own)
+            parts["tail"][:, i] += env.gamma * discount[-1] * (1 - done[-1]) * v_next[:, -1]
+            parts["residual"][:, i] += eps @ discount
+    J = m.center_return
+    sampled = J + predict_advantages(ens, X, samples, center, policy).double().numpy()
+    every = J + parts["all"]
+    identity = every - (J + parts["G"] - parts["v0"] + parts["tail"] + parts["residual"])
+    anchor = parts["v0"] - J
+    consistent = J + parts["G"] - parts["v0"] + parts["tail"]
+    total = float(((y - y.mean()) ** 2).sum())
+
+    def aggregate(P: np.ndarray) -> float:
+        w = critic_weights(y, P, J, m.aggregation)
+        return float(r_squared(y, aggregated(w, P, J, m.aggregation)[None])[0])
+
+    def spread(v: np.ndarray) -> list[float]:  # each critic's Σ(v − v̄)² in units of Σ(y − ȳ)²
+        return (((v - v.mean(1, keepdims=True)) ** 2).sum(1) / total).tolist()
+
+    variants = {"as run": sampled, "all states": every, "residuals off": consistent}
+    variants |= {f"{k}, own offset": P + (y - P).mean(1, keepdims=True)
+                 for k, P in list(variants.items())}
+    return {"iteration": int(m.iteration), "n": n, "std_y": float(y.std()),
+            "G_minus_y": float(np.abs(parts["G"][0] - y).max()),
+            "identity_error": float(np.abs(identity).max()), "action_gap": action_gap,
+            "r2_median": {k: float(np.median(r_squared(y, P))) for k, P in variants.items()},
+            "r2_aggregate": {k: aggregate(P) for k, P in variants.items()},
+            "anchor_mean": anchor.mean(1).tolist(),
+            "spread": {"anchor": spread(anchor), "tail": spread(parts["tail"]),
+                       "residual": spread(parts["residual"])}}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoints", type=Path, nargs="+")
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    rows = []
+    for path in args.checkpoints:
+        row = {"checkpoint": str(path), **decompose(load(path))}
+        rows.append(row)
+        print(f"{path} (iteration {row['iteration']}): identity {row['identity_error']:.1e}, "
+              f"|π_x(s) − a| ≤ {row['action_gap']:.1e}, |G − y| ≤ {row['G_minus_y']:.1e}")
+        print("  median critic R²: " + ", ".join(f"{k} {v:+.3f}" for k, v in row["r2_median"].items()))
+        print("  aggregate R²:     " + ", ".join(f"{k} {v:+.3f}" for k, v in row["r2_aggregate"].items()))
+        print("  spread / Σ(y − ȳ)², median over critics: " + ", ".join(
+            f"{k} {np.median(v):.2f}" for k, v in row["spread"].items()))
+    if len(rows) > 1:
+        print(f"\nMedians over {len(rows)} checkpoints:")
+        for key in ("r2_median", "r2_aggregate"):
+            print(f"  {key}: " + ", ".join(
+                f"{k} {np.median([r[key][k] for r in rows]):+.3f}" for k in rows[0][key]))
+        print("  spread: " + ", ".join(
+            f"{k} {np.median([np.median(r['spread'][k]) for r in rows]):.2f}"
+            for k in rows[0]["spread"]))
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()
