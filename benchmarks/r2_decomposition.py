@@ -24,7 +24,8 @@ large each part is, and the R² the critics would reach with each part removed:
   episode, drawn ∝ γ^t), i.e. the logged critics/r2_k, and with all of the episode's states;
 - `residuals off`: ŷ with Σ γ^t ε_t set to 0 (a Bellman-consistent critic with the same V_k);
 - each of them also with the critic's own best constant added (`own offset`: what a fitted
-  offset removes, the mean of the anchor among it).
+  offset removes, the mean of the anchor among it), and aggregated with the run's weights as
+  it aggregates (`--abs.aggregation`) and with `--abs.mean-offset fitted` (`fitted offset`).
 
 Each window policy's full episodes are found in the replay buffer by its sampled states. Medians
 over the checkpoints given (all of them; pass the ones at iteration ≥ 3).
@@ -42,7 +43,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from bps.critics.validation import aggregated, critic_weights, predict_advantages, r_squared
+from bps.critics.validation import aggregated, fitted_aggregate, predict_advantages, r_squared
 from critic_quality import load, validated  # a checkpoint's ABS method; its center
 
 
@@ -104,21 +105,23 @@ def decompose(m: Any) -> dict[str, Any]:
     consistent = J + parts["G"] - parts["v0"] + parts["tail"]
     total = float(((y - y.mean()) ** 2).sum())
 
-    def aggregate(P: np.ndarray) -> float:
-        w = critic_weights(y, P, J, m.aggregation)
-        return float(r_squared(y, aggregated(w, P, J, m.aggregation)[None])[0])
+    def aggregate(P: np.ndarray, fit_offset: bool) -> float:  # the run's weights (and offset)
+        w, b = fitted_aggregate(y, P, J, m.aggregation, fit_offset)
+        return float(r_squared(y, aggregated(w, P, J, m.aggregation, b)[None])[0])
 
     def spread(v: np.ndarray) -> list[float]:  # each critic's Σ(v − v̄)² in units of Σ(y − ȳ)²
         return (((v - v.mean(1, keepdims=True)) ** 2).sum(1) / total).tolist()
 
     variants = {"as run": sampled, "all states": every, "residuals off": consistent}
-    variants |= {f"{k}, own offset": P + (y - P).mean(1, keepdims=True)
-                 for k, P in list(variants.items())}
-    return {"iteration": int(m.iteration), "n": n, "std_y": float(y.std()),
+    offset = {f"{k}, own offset": P + (y - P).mean(1, keepdims=True) for k, P in variants.items()}
+    # the checkpoint was written after the step, which counted the next iteration in
+    return {"iteration": int(m.iteration) - 1, "n": n, "std_y": float(y.std()),
             "G_minus_y": float(np.abs(parts["G"][0] - y).max()),
             "identity_error": float(np.abs(identity).max()), "action_gap": action_gap,
-            "r2_median": {k: float(np.median(r_squared(y, P))) for k, P in variants.items()},
-            "r2_aggregate": {k: aggregate(P) for k, P in variants.items()},
+            "r2_median": {k: float(np.median(r_squared(y, P)))
+                          for k, P in (variants | offset).items()},
+            "r2_aggregate": {k: aggregate(P, False) for k, P in variants.items()}
+            | {f"{k}, fitted offset": aggregate(P, True) for k, P in variants.items()},
             "anchor_mean": anchor.mean(1).tolist(),
             "spread": {"anchor": spread(anchor), "tail": spread(parts["tail"]),
                        "residual": spread(parts["residual"])}}

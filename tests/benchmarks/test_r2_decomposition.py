@@ -1,6 +1,5 @@
 """benchmarks/r2_decomposition.py: the window R² taken apart along each policy's own episodes."""
 
-import numpy as np
 import pytest
 
 from tests.benchmarks import script
@@ -27,8 +26,12 @@ def test_the_telescoped_parts_add_up_to_each_critics_prediction(checkpoint):
     assert row["G_minus_y"] < 1e-6
     # ŷ − Ĵ(θ) = G − V(s_0) + tail + Σ γ^t ε_t, critic by critic, to float32 rounding
     assert row["identity_error"] < 1e-4
-    # "as run" is the R² the run logged for its critics
-    assert row["r2_median"]["as run"] == pytest.approx(float(np.median(m.r2)), abs=1e-9)
+    # "as run" is the R² the run logged for its critics and their aggregate
+    from bps.run.records import read_metrics
+
+    logged = read_metrics(checkpoint.parent)[-1]
+    assert row["r2_median"]["as run"] == pytest.approx(logged["critics/r2_median"], abs=1e-9)
+    assert row["r2_aggregate"]["as run"] == pytest.approx(logged["critics/r2_aggregate"], abs=1e-9)
 
 
 def test_a_critic_without_bellman_residuals_is_scored_by_its_anchor_alone(checkpoint):
