@@ -1,4 +1,5 @@
-"""benchmarks/r2_decomposition.py: the window R² taken apart along each policy's own episodes."""
+"""benchmarks/r2_decomposition.py: the window R² taken apart along each policy's own episodes; and
+benchmarks/td_probe.py's λ-return targets, which train on those episodes."""
 
 import pytest
 
@@ -40,3 +41,29 @@ def test_a_critic_without_bellman_residuals_is_scored_by_its_anchor_alone(checkp
     # V(s_0) (and of the tail) over the window, so R² = 1 − that spread
     assert row["r2_median"]["residuals off, own offset"] > 0.5
     assert all(s >= 0 for s in row["spread"]["residual"])
+
+
+def test_td_probes_lambda_targets_are_one_step_td_at_0_and_recurse_along_episodes(checkpoint):
+    import torch
+
+    td_probe = script("td_probe")
+    m = td_probe.load(checkpoint)
+    center, policy = td_probe.validated(m)
+    theta, ens, env = torch.as_tensor(center, dtype=torch.float32), m.ensemble, m.config.env
+    n, a = m.buffer.size, m.buffer._arrays
+    view = m.buffer.normalized(policy.normalizer)
+    with torch.no_grad():
+        q = ens.q_mean(view.obs[:n], a.actions[:n]).double()
+        heads = ens.target(torch.cat([view.next_obs[:n], policy.actions(theta, view.next_obs[:n])],
+                                     -1).expand(2 * ens.critics, -1, -1))
+        v = heads.reshape(ens.critics, 2, n).min(1).values.double()
+    one_step = a.rewards[:n].double() / env.reward_scale + env.gamma * (1 - a.terminated[:n].double()) * v
+    y0 = td_probe.lambda_targets(ens, m, policy, theta, 0.0, "min").double()
+    assert torch.allclose(y0, one_step, atol=1e-5)
+    lam = 0.9
+    y = td_probe.lambda_targets(ens, m, policy, theta, lam, "min").double()
+    for start, stop in td_probe.episodes_of(m)[1]:
+        c, d = (y - q)[:, start:stop], (one_step - q)[:, start:stop]
+        # y_t − Q̄_t = δ_t + γλ (y_{t+1} − Q̄_{t+1}), and δ alone on an episode's last row
+        assert torch.allclose(c[:, :-1], d[:, :-1] + env.gamma * lam * c[:, 1:], atol=1e-5)
+        assert torch.allclose(c[:, -1], d[:, -1], atol=1e-5)
