@@ -28,7 +28,9 @@ large each part is, and the R² the critics would reach with each part removed:
   it aggregates (`--abs.aggregation`) and with `--abs.mean-offset fitted` (`fitted offset`).
 
 Each window policy's full episodes are found in the replay buffer by its sampled states. Medians
-over the checkpoints given (all of them; pass the ones at iteration ≥ 3).
+over the checkpoints given (all of them; pass the ones at iteration ≥ 3). Beside them, the median
+critic R² and the stacked held-out R² against the stepped `m.theta`, as the checkpoint probes
+before session 21 scored the critics (`critic_quality.validated` says why that was wrong).
 
     python benchmarks/r2_decomposition.py CKPT.pkl ... [--out results/r2-decomposition.json]
 """
@@ -43,7 +45,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from bps.critics.validation import aggregated, fitted_aggregate, predict_advantages, r_squared
+from bps.critics.validation import (
+    aggregated,
+    fitted_aggregate,
+    held_out_r_squared,
+    predict_advantages,
+    r_squared,
+)
 from critic_quality import load, validated  # a checkpoint's ABS method; its center
 
 
@@ -112,6 +120,8 @@ def decompose(m: Any) -> dict[str, Any]:
     def spread(v: np.ndarray) -> list[float]:  # each critic's Σ(v − v̄)² in units of Σ(y − ȳ)²
         return (((v - v.mean(1, keepdims=True)) ** 2).sum(1) / total).tolist()
 
+    # what the probes before session 21 scored: the same critics against the stepped m.theta
+    stepped = J + predict_advantages(ens, X, samples, m.theta, m.policy_form()).double().numpy()
     variants = {"as run": sampled, "all states": every, "residuals off": consistent}
     offset = {f"{k}, own offset": P + (y - P).mean(1, keepdims=True) for k, P in variants.items()}
     # the checkpoint was written after the step, which counted the next iteration in
@@ -122,6 +132,10 @@ def decompose(m: Any) -> dict[str, Any]:
                           for k, P in (variants | offset).items()},
             "r2_aggregate": {k: aggregate(P, False) for k, P in variants.items()}
             | {f"{k}, fitted offset": aggregate(P, True) for k, P in variants.items()},
+            "stepped_center": {"r2_median": float(np.median(r_squared(y, stepped))),
+                               "stacked_held_out": held_out_r_squared(y, stepped, J, "stacked")},
+            "validated_center": {"r2_median": float(np.median(r_squared(y, sampled))),
+                                 "stacked_held_out": held_out_r_squared(y, sampled, J, "stacked")},
             "anchor_mean": anchor.mean(1).tolist(),
             "spread": {"anchor": spread(anchor), "tail": spread(parts["tail"]),
                        "residual": spread(parts["residual"])}}
@@ -145,6 +159,9 @@ def main() -> None:
     if len(rows) > 1:
         print(f"\nMedians over {len(rows)} checkpoints:")
         for key in ("r2_median", "r2_aggregate"):
+            print(f"  {key}: " + ", ".join(
+                f"{k} {np.median([r[key][k] for r in rows]):+.3f}" for k in rows[0][key]))
+        for key in ("stepped_center", "validated_center"):
             print(f"  {key}: " + ", ".join(
                 f"{k} {np.median([r[key][k] for r in rows]):+.3f}" for k in rows[0][key]))
         print("  spread: " + ", ".join(
