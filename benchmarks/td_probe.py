@@ -31,6 +31,7 @@ import numpy as np
 import torch
 from scipy.signal import lfilter
 
+from bps.critics.targets import TDBatch
 from critic_quality import load, validated  # a checkpoint's ABS method; its center
 from r2_decomposition import decompose, episodes_of
 
@@ -94,20 +95,10 @@ def train(m: Any, s: Schedule, seed: int) -> tuple[Any, float]:
         if targets is not None:
             y = torch.gather(targets, 1, index)
         else:
-            with torch.no_grad():
-                x = torch.cat([b.next_obs, policy.actions(theta, b.next_obs)], -1)
-                heads = ens.target(x.repeat_interleave(2, 0)).reshape(K, 2, -1)
-                v = heads.min(1).values if s.twin == "min" else heads.mean(1)
-                y = b.rewards / env.reward_scale + env.gamma * (1 - b.terminated) * v
-        x = torch.cat([b.obs, b.actions], -1)
-        q = ens.online(x.repeat_interleave(2, 0), ens.generator).reshape(K, 2, s.batch)
-        loss = ((q - y.unsqueeze(1)) ** 2).mean(-1).sum()
-        ens.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        ens.optimizer.step()
-        ens.steps += 1
-        if ens.steps % s.every == 0:
-            ens._polyak(s.tau)
+            one_step = TDBatch(b.obs, b.actions, b.rewards / env.reward_scale,
+                               env.gamma * (1 - b.terminated), b.next_obs)
+            y = ens.td_targets(one_step, theta, policy, s.twin)
+        ens.regress(b.obs, b.actions, y, s.tau, s.every)
     ens.online.eval()
     ens.version += 1
     return ens, time.perf_counter() - start

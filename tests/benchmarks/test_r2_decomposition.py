@@ -67,3 +67,15 @@ def test_td_probes_lambda_targets_are_one_step_td_at_0_and_recurse_along_episode
         # y_t − Q̄_t = δ_t + γλ (y_{t+1} − Q̄_{t+1}), and δ alone on an episode's last row
         assert torch.allclose(c[:, :-1], d[:, :-1] + env.gamma * lam * c[:, 1:], atol=1e-5)
         assert torch.allclose(c[:, -1], d[:, -1], atol=1e-5)
+
+
+@pytest.mark.parametrize("lam", [0.0, 0.9])
+def test_td_probe_trains_a_copy_and_leaves_the_checkpoints_critics_alone(checkpoint, lam):
+    import torch
+
+    td_probe = script("td_probe")
+    m = td_probe.load(checkpoint)
+    before = m.ensemble.online.W1.detach().clone()
+    trained, _ = td_probe.train(m, td_probe.Schedule(3, 8, lam=lam, refresh=2), seed=0)
+    assert torch.equal(m.ensemble.online.W1, before)
+    assert not torch.equal(trained.online.W1, before) and trained.steps == m.ensemble.steps + 3

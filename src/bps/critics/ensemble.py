@@ -140,17 +140,24 @@ class CriticEnsemble:
                 settings: ABSConfig) -> float:
         """One Adam step on Σ_k mean_b (Q_k(s, a) − y)², y = base + discount · twin(Q_targ(s′,
         π_θ(s′))), for the `K x b` minibatch `batch`; then the target schedule. Returns the loss."""
-        K, B = self.critics, batch.obs.shape[1]
         y = self.td_targets(batch, theta, policy, settings.twin_target)
-        x = torch.cat([batch.obs, batch.actions], -1)
+        return self.regress(batch.obs, batch.actions, y, settings.tau, settings.target_every)
+
+    def regress(self, obs: Tensor, actions: Tensor, y: Tensor, tau: float,
+                target_every: int) -> float:
+        """One Adam step on Σ_k mean_b (Q_k(s, a) − y_k)² for targets `y` (`K x b`; both
+        networks of critic k regress onto y_k), then the target schedule (Polyak τ every
+        `target_every` steps). Returns the loss."""
+        K, B = self.critics, obs.shape[1]
+        x = torch.cat([obs, actions], -1)
         q = self.online(x.repeat_interleave(2, 0), self.generator).reshape(K, 2, B)
         loss = ((q - y.unsqueeze(1)) ** 2).mean(-1).sum()  # a sum: members stay independent
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()
         self.steps += 1
-        if self.steps % settings.target_every == 0:
-            self._polyak(settings.tau)
+        if self.steps % target_every == 0:
+            self._polyak(tau)
         return float(loss.detach())
 
     def td_targets(self, batch: TDBatch, theta: Tensor, policy: PolicyForm,
