@@ -5,7 +5,8 @@ along the window's own episodes, which is what the paper's validation R² reward
 (r2_decomposition.py)? From each checkpoint's critics it trains a copy for the center they were
 validated for, with one of the schedules below, then takes the window R² apart again.
 
-- `td`: one-step TD as ABS trains (twin rule, Polyak τ every `every` steps, Adam);
+- `td`: one-step TD as ABS trains (twin rule, Polyak τ every `every` steps, Adam); with τ = 1
+  the target networks are hard copies every `every` steps, rounds of fitted-Q evaluation;
 - `lambda`: the target of each replay row is Q̄(s_t, a_t) + Σ_j (γλ)^j δ_{t+j} along its episode,
   δ_k = r_k/scale + γ(1 − terminated_k) V̄(s_{k+1}) − Q̄(s_k, a_k), from the target networks,
   recomputed for the whole buffer every `refresh` steps. The sum corrects the played actions by
@@ -51,6 +52,7 @@ SCHEDULES = {
     "td 440x64 (abs's Swimmer iteration)": Schedule(440, 64),
     "td 2000x256": Schedule(2000, 256),
     "lambda 0.97, 2000x256": Schedule(2000, 256, lam=0.97),
+    "fqe: hard sync every 250, 2000x256": Schedule(2000, 256, tau=1.0, every=250),
 }
 
 
