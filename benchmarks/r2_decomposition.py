@@ -55,15 +55,20 @@ from bps.critics.validation import (
 from critic_quality import load, validated  # a checkpoint's ABS method; its center
 
 
-def episodes_of(m: Any) -> tuple[dict[bytes, int], list[tuple[int, int]]]:
-    """The buffer's rows cut into episodes (a row whose s differs from the previous s′ starts
-    one), and a map from an observation row's bytes to its episode."""
-    buf = m.buffer
-    assert buf.size < buf.capacity, "the buffer wrapped around: episodes cannot be recovered"
-    obs = buf._arrays.obs[: buf.size].numpy()
-    nxt = buf._arrays.next_obs[: buf.size].numpy()
+def episode_bounds(buffer: Any) -> list[tuple[int, int]]:
+    """The buffer's rows cut into episodes, [start, stop) each: a row whose s differs from the
+    previous row's s′ starts one, so within an episode s′_t is exactly s_{t+1}."""
+    assert buffer.size < buffer.capacity, "the buffer wrapped around: episodes cannot be recovered"
+    obs = buffer._arrays.obs[: buffer.size].numpy()
+    nxt = buffer._arrays.next_obs[: buffer.size].numpy()
     starts = np.flatnonzero(np.r_[True, np.any(obs[1:] != nxt[:-1], axis=1)])
-    bounds = list(zip(starts, np.r_[starts[1:], buf.size], strict=True))
+    return list(zip(starts, np.r_[starts[1:], buffer.size], strict=True))
+
+
+def episodes_of(m: Any) -> tuple[dict[bytes, int], list[tuple[int, int]]]:
+    """`episode_bounds`, and a map from an observation row's bytes to its episode."""
+    bounds = episode_bounds(m.buffer)
+    obs = m.buffer._arrays.obs[: m.buffer.size].numpy()
     owner = np.repeat(np.arange(len(bounds)), [b - a for a, b in bounds])
     return {row.tobytes(): int(e) for row, e in zip(obs, owner, strict=True)}, bounds
 
@@ -86,15 +91,18 @@ def decompose(m: Any) -> dict[str, Any]:
         for e in own:
             a, b = bounds[e]
             s_raw = arrays.obs[a:b].double().numpy()
-            s, s_next = policy.normalize(s_raw), policy.normalize(arrays.next_obs[a:b].double().numpy())
+            s = policy.normalize(s_raw)
+            # s_0 … s_T: the episode's states and its last s′ (every other s′_t is s_{t+1})
+            s_path = policy.normalize(np.concatenate(
+                [s_raw, arrays.next_obs[b - 1 : b].double().numpy()]))
             own_obs = torch.as_tensor(normalizer(s_raw), dtype=dtype)
             played = arrays.actions[a:b].to(dtype)
             pi_x = policy.actions_own(torch.as_tensor(X[i], dtype=dtype).expand(b - a, -1), own_obs)
             action_gap = max(action_gap, float((pi_x - played).abs().max()))
             discount = env.gamma ** np.arange(b - a) / len(own)
             with torch.no_grad():
-                v = ens.q_mean(s, policy.actions(theta, s)).double().numpy()
-                v_next = ens.q_mean(s_next, policy.actions(theta, s_next)).double().numpy()
+                v_path = ens.q_mean(s_path, policy.actions(theta, s_path)).double().numpy()
+                v, v_next = v_path[:, :-1], v_path[:, 1:]
                 q_played = ens.q_mean(s, played).double().numpy()
                 q_own = ens.q_mean(s, pi_x).double().numpy()
             r = arrays.rewards[a:b].double().numpy() / env.reward_scale
@@ -124,17 +132,17 @@ def decompose(m: Any) -> dict[str, Any]:
     stepped = J + predict_advantages(ens, X, samples, m.theta, m.policy_form()).double().numpy()
     variants = {"as run": sampled, "all states": every, "residuals off": consistent}
     offset = {f"{k}, own offset": P + (y - P).mean(1, keepdims=True) for k, P in variants.items()}
+    r2_median = {k: float(np.median(r_squared(y, P))) for k, P in (variants | offset).items()}
     # the checkpoint was written after the step, which counted the next iteration in
     return {"iteration": int(m.iteration) - 1, "n": n, "std_y": float(y.std()),
             "G_minus_y": float(np.abs(parts["G"][0] - y).max()),
             "identity_error": float(np.abs(identity).max()), "action_gap": action_gap,
-            "r2_median": {k: float(np.median(r_squared(y, P)))
-                          for k, P in (variants | offset).items()},
+            "r2_median": r2_median,
             "r2_aggregate": {k: aggregate(P, False) for k, P in variants.items()}
             | {f"{k}, fitted offset": aggregate(P, True) for k, P in variants.items()},
             "stepped_center": {"r2_median": float(np.median(r_squared(y, stepped))),
                                "stacked_held_out": held_out_r_squared(y, stepped, J, "stacked")},
-            "validated_center": {"r2_median": float(np.median(r_squared(y, sampled))),
+            "validated_center": {"r2_median": r2_median["as run"],
                                  "stacked_held_out": held_out_r_squared(y, sampled, J, "stacked")},
             "anchor_mean": anchor.mean(1).tolist(),
             "spread": {"anchor": spread(anchor), "tail": spread(parts["tail"]),
@@ -158,10 +166,7 @@ def main() -> None:
             f"{k} {np.median(v):.2f}" for k, v in row["spread"].items()))
     if len(rows) > 1:
         print(f"\nMedians over {len(rows)} checkpoints:")
-        for key in ("r2_median", "r2_aggregate"):
-            print(f"  {key}: " + ", ".join(
-                f"{k} {np.median([r[key][k] for r in rows]):+.3f}" for k in rows[0][key]))
-        for key in ("stepped_center", "validated_center"):
+        for key in ("r2_median", "r2_aggregate", "stepped_center", "validated_center"):
             print(f"  {key}: " + ", ".join(
                 f"{k} {np.median([r[key][k] for r in rows]):+.3f}" for k in rows[0][key]))
         print("  spread: " + ", ".join(

@@ -34,7 +34,7 @@ from scipy.signal import lfilter
 
 from bps.critics.targets import TDBatch
 from critic_quality import load, validated  # a checkpoint's ABS method; its center
-from r2_decomposition import decompose, episodes_of
+from r2_decomposition import decompose, episode_bounds
 
 
 class Schedule(NamedTuple):
@@ -56,9 +56,10 @@ SCHEDULES = {
 }
 
 
-def lambda_targets(ens: Any, m: Any, policy: Any, theta: torch.Tensor, lam: float,
-                   twin: str) -> torch.Tensor:
-    """Q̄(s_t, a_t) + Σ_j (γλ)^j δ_{t+j} for every buffer row, per critic (`K x n`)."""
+def lambda_targets(ens: Any, m: Any, policy: Any, theta: torch.Tensor, lam: float, twin: str,
+                   episodes: list[tuple[int, int]]) -> torch.Tensor:
+    """Q̄(s_t, a_t) + Σ_j (γλ)^j δ_{t+j} for every buffer row, per critic (`K x n`), along the
+    buffer's `episodes` (`episode_bounds`)."""
     buf, env = m.buffer, m.config.env
     n, a = buf.size, buf._arrays
     view = buf.normalized(policy.normalizer, ens.dtype)
@@ -72,7 +73,7 @@ def lambda_targets(ens: Any, m: Any, policy: Any, theta: torch.Tensor, lam: floa
     r = a.rewards[:n].double().numpy() / env.reward_scale
     delta = r + env.gamma * (1 - a.terminated[:n].double().numpy()) * v - q
     correction = np.zeros_like(delta)
-    for start, stop in episodes_of(m)[1]:  # Σ_j (γλ)^j δ_{t+j} backwards along each episode
+    for start, stop in episodes:  # Σ_j (γλ)^j δ_{t+j} backwards along each episode
         correction[:, start:stop] = lfilter([1.0], [1.0, -env.gamma * lam],
                                             delta[:, start:stop][:, ::-1], axis=1)[:, ::-1]
     return torch.as_tensor(q + correction, dtype=ens.dtype)
@@ -88,10 +89,11 @@ def train(m: Any, s: Schedule, seed: int) -> tuple[Any, float]:
     center, policy = validated(m)
     theta, env, K = torch.as_tensor(center, dtype=ens.dtype), m.config.env, ens.critics
     start, targets = time.perf_counter(), None
+    episodes = episode_bounds(m.buffer) if s.lam > 0 else []
     ens.online.train()
     for step in range(s.steps):
         if s.lam > 0 and step % s.refresh == 0:
-            targets = lambda_targets(ens, m, policy, theta, s.lam, s.twin)
+            targets = lambda_targets(ens, m, policy, theta, s.lam, s.twin, episodes)
         index = m.buffer.sample_torch(ens.sampler, (K, s.batch))
         b = m.buffer.gather(index, policy.normalizer, ens.dtype)
         if targets is not None:

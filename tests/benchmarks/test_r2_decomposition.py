@@ -58,11 +58,12 @@ def test_td_probes_lambda_targets_are_one_step_td_at_0_and_recurse_along_episode
                                      -1).expand(2 * ens.critics, -1, -1))
         v = heads.reshape(ens.critics, 2, n).min(1).values.double()
     one_step = a.rewards[:n].double() / env.reward_scale + env.gamma * (1 - a.terminated[:n].double()) * v
-    y0 = td_probe.lambda_targets(ens, m, policy, theta, 0.0, "min").double()
+    episodes = td_probe.episode_bounds(m.buffer)
+    y0 = td_probe.lambda_targets(ens, m, policy, theta, 0.0, "min", episodes).double()
     assert torch.allclose(y0, one_step, atol=1e-5)
     lam = 0.9
-    y = td_probe.lambda_targets(ens, m, policy, theta, lam, "min").double()
-    for start, stop in td_probe.episodes_of(m)[1]:
+    y = td_probe.lambda_targets(ens, m, policy, theta, lam, "min", episodes).double()
+    for start, stop in episodes:
         c, d = (y - q)[:, start:stop], (one_step - q)[:, start:stop]
         # y_t − Q̄_t = δ_t + γλ (y_{t+1} − Q̄_{t+1}), and δ alone on an episode's last row
         assert torch.allclose(c[:, :-1], d[:, :-1] + env.gamma * lam * c[:, 1:], atol=1e-5)
