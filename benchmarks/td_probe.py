@@ -13,6 +13,15 @@ validated for, with one of the schedules below, then takes the window R² apart 
   the critic's own advantages (Q(λ) with off-policy corrections, Harutyunyan et al. 2016), so
   with exact Q^{π_θ} every δ is 0 in a deterministic simulator and the target is Q^{π_θ} itself,
   for any λ. λ = 0 is one-step TD.
+- `residual`: residual-gradient TD (Baird 1995): the loss (Q(s, a) − r/scale − γ(1 − terminated)
+  Q(s′, π_θ(s′)))², each network its own bootstrap, differentiated through both terms, so it
+  minimizes the squared Bellman residual itself, which in a deterministic simulator is unbiased
+  (the validated networks are the online ones: τ = 1 every step).
+
+Each can sample the whole replay buffer (as ABS does) or only the window policies' own episodes
+(`rows="window"`), the transitions whose residuals the window R² sums; and each can train new
+critics of a given width from scratch (`fresh`) instead of the checkpoint's, to ask whether the
+width (64 here, 256 in the paper) limits what TD reaches.
 
 Not an ABS option: a probe, with its seconds (the refresh of every row is its main cost).
 
@@ -32,9 +41,10 @@ import numpy as np
 import torch
 from scipy.signal import lfilter
 
+from bps.critics.ensemble import CriticEnsemble
 from bps.critics.targets import TDBatch
 from critic_quality import load, validated  # a checkpoint's ABS method; its center
-from r2_decomposition import decompose, episode_bounds
+from r2_decomposition import decompose, episode_bounds, episodes_of
 
 
 class Schedule(NamedTuple):
@@ -46,6 +56,9 @@ class Schedule(NamedTuple):
     every: int = 2
     lr: float = 3e-4
     twin: str = "min"
+    rows: str = "buffer"  # or "window": the window policies' own episodes only
+    loss: str = "td"  # or "residual": residual-gradient TD
+    fresh: int = 0  # > 0: new critics of this width, trained from scratch (not the checkpoint's)
 
 
 SCHEDULES = {
@@ -53,7 +66,42 @@ SCHEDULES = {
     "td 2000x256": Schedule(2000, 256),
     "lambda 0.97, 2000x256": Schedule(2000, 256, lam=0.97),
     "fqe: hard sync every 250, 2000x256": Schedule(2000, 256, tau=1.0, every=250),
+    "td 2000x256, window rows": Schedule(2000, 256, rows="window"),
+    "td 5000x256": Schedule(5000, 256),
+    "td 5000x256, window rows": Schedule(5000, 256, rows="window"),
+    "fqe every 250, 2000x256, window rows": Schedule(2000, 256, tau=1.0, every=250, rows="window"),
+    "td 5000x256, fresh 64 wide": Schedule(5000, 256, fresh=64),
+    "td 5000x256, fresh 256 wide": Schedule(5000, 256, fresh=256),
+    "residual 2000x256, window rows": Schedule(2000, 256, tau=1.0, every=1, rows="window",
+                                               loss="residual", twin="mean"),
+    "lambda 0.97, 2000x256, window rows": Schedule(2000, 256, lam=0.97, rows="window"),
 }
+
+
+def window_rows(m: Any) -> torch.Tensor:
+    """The replay rows of the window policies' own episodes (found by their sampled states)."""
+    index, bounds = episodes_of(m)
+    own = {index[np.asarray(s, np.float32).tobytes()]
+           for sample in m.samples[-m.config.bo.window:] for s in sample.states}
+    return torch.as_tensor(np.concatenate([np.arange(*bounds[e]) for e in sorted(own)]))
+
+
+def residual_step(ens: Any, b: Any, theta: torch.Tensor, policy: Any, env: Any) -> float:
+    """One Adam step of residual-gradient TD on the `K x B` batch `b`, then a hard target copy."""
+    K, B = ens.critics, b.obs.shape[1]
+    x = torch.cat([b.obs, b.actions], -1).repeat_interleave(2, 0)
+    x_next = torch.cat([b.next_obs, policy.actions(theta, b.next_obs)], -1).repeat_interleave(2, 0)
+    q = ens.online(x, ens.generator).reshape(K, 2, B)
+    q_next = ens.online(x_next, ens.generator).reshape(K, 2, B)
+    discount = env.gamma * (1 - b.terminated)
+    residual = q - (b.rewards / env.reward_scale).unsqueeze(1) - discount.unsqueeze(1) * q_next
+    loss = (residual ** 2).mean(-1).sum()
+    ens.optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    ens.optimizer.step()
+    ens.steps += 1
+    ens._polyak(1.0)
+    return float(loss.detach())
 
 
 def lambda_targets(ens: Any, m: Any, policy: Any, theta: torch.Tensor, lam: float, twin: str,
@@ -82,6 +130,10 @@ def lambda_targets(ens: Any, m: Any, policy: Any, theta: torch.Tensor, lam: floa
 def train(m: Any, s: Schedule, seed: int) -> tuple[Any, float]:
     """A copy of the checkpoint's critics after `s.steps` steps for its validated center."""
     ens = copy.deepcopy(m.ensemble)
+    if s.fresh:
+        a = m.config.abs
+        ens = CriticEnsemble(a.critics, m.spec.obs_dim, m.spec.act_dim, s.fresh, a.dropout, s.lr,
+                             seed, ens.dtype)
     ens.sampler.manual_seed(seed)
     ens.generator.manual_seed(seed + 7)
     ens.lr = s.lr
@@ -90,12 +142,19 @@ def train(m: Any, s: Schedule, seed: int) -> tuple[Any, float]:
     theta, env, K = torch.as_tensor(center, dtype=ens.dtype), m.config.env, ens.critics
     start, targets = time.perf_counter(), None
     episodes = episode_bounds(m.buffer) if s.lam > 0 else []
+    rows = window_rows(m) if s.rows == "window" else None
     ens.online.train()
     for step in range(s.steps):
         if s.lam > 0 and step % s.refresh == 0:
             targets = lambda_targets(ens, m, policy, theta, s.lam, s.twin, episodes)
-        index = m.buffer.sample_torch(ens.sampler, (K, s.batch))
+        if rows is None:
+            index = m.buffer.sample_torch(ens.sampler, (K, s.batch))
+        else:
+            index = rows[torch.randint(0, len(rows), (K, s.batch), generator=ens.sampler)]
         b = m.buffer.gather(index, policy.normalizer, ens.dtype)
+        if s.loss == "residual":
+            residual_step(ens, b, theta, policy, env)
+            continue
         if targets is not None:
             y = torch.gather(targets, 1, index)
         else:
@@ -112,14 +171,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("checkpoints", type=Path, nargs="+")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--schedules", nargs="+", choices=list(SCHEDULES), default=list(SCHEDULES),
+                        metavar="NAME", help="which of SCHEDULES to run (default: all)")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     torch.set_num_threads(1)
     rows = []
     for path in args.checkpoints:
         m = load(path)
-        for name, schedule in SCHEDULES.items():
-            ens, seconds = train(m, schedule, args.seed)
+        for name in args.schedules:
+            ens, seconds = train(m, SCHEDULES[name], args.seed)
             trained = copy.copy(m)
             trained.ensemble = ens
             d = decompose(trained)
@@ -128,14 +189,17 @@ def main() -> None:
                                                                   "spread")}})
             print(f"{path.name} {name}: {seconds:.0f} s, critic R² "
                   f"{d['r2_median']['as run']:+.3f}, aggregate {d['r2_aggregate']['as run']:+.3f} "
-                  f"(fitted offset {d['r2_aggregate']['as run, fitted offset']:+.3f}), residual "
-                  f"spread {np.median(d['spread']['residual']):.2f}", flush=True)
+                  f"(fitted offset {d['r2_aggregate']['as run, fitted offset']:+.3f}, all states "
+                  f"{d['r2_aggregate']['all states, fitted offset']:+.3f}), spread: residual "
+                  f"{np.median(d['spread']['residual']):.2f}, anchor "
+                  f"{np.median(d['spread']['anchor']):.2f}", flush=True)
     print("\nMedians over the checkpoints:")
-    for name in SCHEDULES:
+    for name in args.schedules:
         mine = [r for r in rows if r["schedule"] == name]
         print(f"  {name}: critic R² {np.median([r['r2_median']['as run'] for r in mine]):+.3f}, "
               f"aggregate {np.median([r['r2_aggregate']['as run'] for r in mine]):+.3f}, "
               f"fitted offset {np.median([r['r2_aggregate']['as run, fitted offset'] for r in mine]):+.3f}, "
+              f"all states {np.median([r['r2_aggregate']['all states, fitted offset'] for r in mine]):+.3f}, "
               f"residual spread {np.median([np.median(r['spread']['residual']) for r in mine]):.2f}, "
               f"{np.median([r['seconds'] for r in mine]):.0f} s")
     if args.out:

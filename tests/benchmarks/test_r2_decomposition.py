@@ -80,3 +80,62 @@ def test_td_probe_trains_a_copy_and_leaves_the_checkpoints_critics_alone(checkpo
     trained, _ = td_probe.train(m, td_probe.Schedule(3, 8, lam=lam, refresh=2), seed=0)
     assert torch.equal(m.ensemble.online.W1, before)
     assert not torch.equal(trained.online.W1, before) and trained.steps == m.ensemble.steps + 3
+
+
+def test_td_probes_window_rows_are_the_newest_rows_of_the_windows_episodes(checkpoint):
+    import numpy as np
+
+    td_probe = script("td_probe")
+    m = td_probe.load(checkpoint)
+    rows = td_probe.window_rows(m).numpy()
+    # the window is the newest data, so its episodes are the newest rows of the buffer
+    size = m.buffer.size
+    assert np.array_equal(rows, np.arange(size - len(rows), size))
+    _, bounds = td_probe.episodes_of(m)
+    starts = {a for a, _ in bounds}
+    assert rows[0] in starts and len(rows) < size
+
+
+def test_a_residual_gradient_step_lowers_the_squared_bellman_residual_of_its_batch(checkpoint):
+    import copy
+
+    import torch
+
+    td_probe = script("td_probe")
+    m = td_probe.load(checkpoint)
+    center, policy = td_probe.validated(m)
+    theta, env = torch.as_tensor(center, dtype=torch.float32), m.config.env
+    ens = copy.deepcopy(m.ensemble)
+    ens.online.eval()  # no dropout: the same loss before and after
+    ens.lr = 1e-4
+    ens.reset_optimizer()
+    b = m.buffer.gather(m.buffer.sample_torch(ens.sampler, (ens.critics, 64)), policy.normalizer)
+
+    def loss():
+        x = torch.cat([b.obs, b.actions], -1).repeat_interleave(2, 0)
+        xn = torch.cat([b.next_obs, policy.actions(theta, b.next_obs)], -1).repeat_interleave(2, 0)
+        with torch.no_grad():
+            q, qn = (ens.online(v).reshape(ens.critics, 2, -1) for v in (x, xn))
+        r = (b.rewards / env.reward_scale).unsqueeze(1)
+        return float(((q - r - env.gamma * (1 - b.terminated).unsqueeze(1) * qn) ** 2).mean(-1).sum())
+
+    before = loss()
+    assert td_probe.residual_step(ens, b, theta, policy, env) == pytest.approx(before, rel=1e-5)
+    assert loss() < before
+    # the validated (target) networks are the online ones after the step
+    pairs = zip(ens.target.parameters(), ens.online.parameters(), strict=True)
+    assert all(torch.equal(p, q) for p, q in pairs)
+
+
+@pytest.mark.parametrize("schedule", [dict(fresh=16), dict(rows="window", loss="residual", tau=1.0,
+                                                           every=1)])
+def test_td_probe_trains_fresh_or_residual_critics_on_a_copy(checkpoint, schedule):
+    import torch
+
+    td_probe = script("td_probe")
+    m = td_probe.load(checkpoint)
+    before = m.ensemble.online.W1.detach().clone()
+    trained, _ = td_probe.train(m, td_probe.Schedule(3, 8, **schedule), seed=0)
+    assert torch.equal(m.ensemble.online.W1, before)
+    assert trained.online.W1.shape[-1] == schedule.get("fresh", before.shape[-1])
+    assert trained.steps == (3 if "fresh" in schedule else m.ensemble.steps + 3)
