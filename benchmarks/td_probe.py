@@ -26,6 +26,11 @@ width (64 here, 256 in the paper) limits what TD reaches.
 Not an ABS option: a probe, with its seconds (the refresh of every row is its main cost).
 
     python benchmarks/td_probe.py CKPT.pkl ... [--out results/td-probe.json]
+    python benchmarks/td_probe.py --from-json A.json ... --plot frontier.png [--exact EXACT.json]
+
+The plot is the frontier: each schedule's median aggregate R² against its median seconds, with
+the goal (0.5) and, from exact_critic.py's JSON of the same run, what Q^{π_θ} itself scores
+(stacked weights, median over the probed checkpoints' iterations).
 """
 
 from __future__ import annotations
@@ -67,6 +72,7 @@ SCHEDULES = {
     "lambda 0.97, 2000x256": Schedule(2000, 256, lam=0.97),
     "fqe: hard sync every 250, 2000x256": Schedule(2000, 256, tau=1.0, every=250),
     "td 2000x256, window rows": Schedule(2000, 256, rows="window"),
+    "td 2000x256, twin mean, tau 0.05/1": Schedule(2000, 256, tau=0.05, every=1, twin="mean"),
     "td 5000x256": Schedule(5000, 256),
     "td 5000x256, window rows": Schedule(5000, 256, rows="window"),
     "fqe every 250, 2000x256, window rows": Schedule(2000, 256, tau=1.0, every=250, rows="window"),
@@ -167,16 +173,47 @@ def train(m: Any, s: Schedule, seed: int) -> tuple[Any, float]:
     return ens, time.perf_counter() - start
 
 
+def plot(rows: list[dict[str, Any]], exact: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    for name in dict.fromkeys(r["schedule"] for r in rows):
+        mine = [r for r in rows if r["schedule"] == name]
+        x = float(np.median([r["seconds"] for r in mine]))
+        y = float(np.median([r["r2_aggregate"]["as run"] for r in mine]))
+        ax.scatter(x, y)
+        ax.annotate(name, (x, y), fontsize=7, xytext=(4, 2), textcoords="offset points")
+    iterations = {r["iteration"] for r in rows}
+    same = [e["stacked"] for e in exact if e["iteration"] in iterations]
+    if same:
+        ax.axhline(float(np.median(same)), color="tab:green", ls="--",
+                   label=f"exact critic Q^π (stacked), median of {len(same)} checkpoints")
+    ax.axhline(0.5, color="tab:red", ls=":", label="issue 14's goal")
+    ax.set_xscale("log")
+    ax.set_xlabel("critic training seconds on the checkpoint (median, one core)")
+    ax.set_ylabel("aggregated window R², as run (median)")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("checkpoints", type=Path, nargs="+")
+    parser.add_argument("checkpoints", type=Path, nargs="*")
+    parser.add_argument("--from-json", type=Path, nargs="+", default=[])
+    parser.add_argument("--plot", type=Path)
+    parser.add_argument("--exact", type=Path, help="exact_critic.py's JSON of the same run")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--schedules", nargs="+", choices=list(SCHEDULES), default=list(SCHEDULES),
                         metavar="NAME", help="which of SCHEDULES to run (default: all)")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    rows = []
+    rows = [r for f in args.from_json for r in json.loads(f.read_text())]
     for path in args.checkpoints:
         m = load(path)
         for name in args.schedules:
@@ -194,7 +231,7 @@ def main() -> None:
                   f"{np.median(d['spread']['residual']):.2f}, anchor "
                   f"{np.median(d['spread']['anchor']):.2f}", flush=True)
     print("\nMedians over the checkpoints:")
-    for name in args.schedules:
+    for name in dict.fromkeys(r["schedule"] for r in rows):
         mine = [r for r in rows if r["schedule"] == name]
         print(f"  {name}: critic R² {np.median([r['r2_median']['as run'] for r in mine]):+.3f}, "
               f"aggregate {np.median([r['r2_aggregate']['as run'] for r in mine]):+.3f}, "
@@ -205,6 +242,8 @@ def main() -> None:
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(rows, indent=1))
+    if args.plot:
+        plot(rows, json.loads(args.exact.read_text()) if args.exact else [], args.plot)
 
 
 if __name__ == "__main__":
