@@ -73,6 +73,12 @@ SCHEDULES = {
     "fqe: hard sync every 250, 2000x256": Schedule(2000, 256, tau=1.0, every=250),
     "td 2000x256, window rows": Schedule(2000, 256, rows="window"),
     "td 2000x256, twin mean, tau 0.05/1": Schedule(2000, 256, tau=0.05, every=1, twin="mean"),
+    "td 1000x256, window rows": Schedule(1000, 256, rows="window"),
+    "td 2000x128, window rows": Schedule(2000, 128, rows="window"),
+    "td 1000x128, window rows": Schedule(1000, 128, rows="window"),
+    "td 520x64 (abs's Hopper iteration)": Schedule(520, 64),
+    "td 520x64, window rows": Schedule(520, 64, rows="window"),
+    "td 520x256, window rows": Schedule(520, 256, rows="window"),
     "td 5000x256": Schedule(5000, 256),
     "td 5000x256, window rows": Schedule(5000, 256, rows="window"),
     "fqe every 250, 2000x256, window rows": Schedule(2000, 256, tau=1.0, every=250, rows="window"),
@@ -195,7 +201,7 @@ def plot(rows: list[dict[str, Any]], exact: list[dict[str, Any]], path: Path) ->
     ax.set_xscale("log")
     ax.set_xlabel("critic training seconds on the checkpoint (median, one core)")
     ax.set_ylabel("aggregated window R², as run (median)")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="center left")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)

@@ -215,7 +215,15 @@ class ABSConfig(FillsNewFields):
     of the current center and its nearby queries) instead of the whole buffer. The paper: 0
     (uniform replay). Needs minibatch_indices=torch."""
     recent_transitions: int = 50_000
-    """How many of the newest transitions count as recent (recent_fraction)."""
+    """How many of the newest transitions count as recent (recent_fraction), with
+    recent_rows=newest."""
+    recent_rows: Literal["newest", "window"] = "newest"
+    """What counts as recent (recent_fraction): the `recent_transitions` newest transitions, or
+    the window's: the episodes of the last --bo.window data, which the GP and the R² validation
+    see (the newest transitions too, however many they are; not the paper). With
+    recent_fraction = 1 every TD minibatch comes from the window's own episodes, whose Bellman
+    residuals the window R² sums: on four Swimmer checkpoints at 2,000 TD steps of 256 that lifted
+    the median aggregate R² from 0.39 to 0.54 (BENCHMARKS.md, session 22)."""
     center_return_fraction: float = 0.0
     """Share of each TD minibatch taken from the current center's own rollouts with Monte-Carlo
     targets Σ_t' γ^(t'−t) r/scale, bootstrapped by the target networks only where an episode was
@@ -347,6 +355,9 @@ class Config:
         need(c.minibatch_indices == "torch" or c.recent_fraction == c.center_return_fraction == 0,
              "abs.recent_fraction and abs.center_return_fraction need "
              "--abs.minibatch-indices torch (the numpy path keeps the old numbers)")
+        need(c.recent_rows == "newest" or c.recent_fraction > 0,
+             "abs.recent_rows=window says which transitions are recent, so it needs "
+             "--abs.recent-fraction > 0 (1: every TD minibatch from the window's episodes)")
         need(not requires.differentiable_squash or self.policy.squash == "tanh",
              f"{self.method} needs policy.squash=tanh (got {self.policy.squash!r}): its critics "
              "differentiate through the policy, and a clipped action has no gradient where it "

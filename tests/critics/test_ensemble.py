@@ -306,3 +306,23 @@ def test_q_mean_with_other_heads_averages_their_twins_per_critic():
     assert q.shape == (3, 2, 9)
     torch.testing.assert_close(q, expected)
     torch.testing.assert_close(ens.q_mean(obs, actions, networks=ens.target), ens.q_mean(obs, actions))
+
+
+def test_train_draws_its_recent_rows_from_the_count_it_is_given():
+    buf = buffer(n=500)
+    s = settings(16, minibatch_indices="torch", recent_fraction=1.0, recent_transitions=400)
+    drawn = []
+    original = buf.sample_torch
+
+    def spy(*args, **kwargs):
+        index = original(*args, **kwargs)
+        drawn.append(index)
+        return index
+
+    buf.sample_torch = spy
+    ens = CriticEnsemble(2, 3, 2, 8, 0.0, 1e-2, seed=0)
+    ens.train(5, buf, problem(np.zeros((2, 3))), s, np.random.default_rng(0), recent=25)
+    assert all(((i >= 475) & (i < 500)).all() for i in drawn) and len(drawn) == 5
+    ens.train(5, buf, problem(np.zeros((2, 3))), s, np.random.default_rng(0))  # the setting's 400
+    assert not all(((i >= 475) & (i < 500)).all() for i in drawn[5:])
+    assert all(((i >= 100) & (i < 500)).all() for i in drawn[5:])

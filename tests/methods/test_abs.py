@@ -174,6 +174,7 @@ def saved_window(folder):
 
 @pytest.mark.parametrize("options", [
     {"minibatch_indices": "torch", "center_return_fraction": 0.25, "recent_fraction": 0.25},
+    {"minibatch_indices": "torch", "recent_fraction": 1.0, "recent_rows": "window"},
     {"validation_states": 8, "reset_grace": 1, "tau": 1.0, "target_every": 5},
     {"aggregation": "stacked"},
     {"aggregation": "flat"},
@@ -527,3 +528,28 @@ def test_critic_turn_compares_the_step_with_the_flat_prior_step_of_the_same_gp(g
     assert metrics["step/data_gradient_norm"] == pytest.approx(np.linalg.norm(data), rel=1e-6)
     if not any(g):  # a flat prior mean: nothing turned
         assert metrics["step/cosine_with_flat_prior"] == pytest.approx(1.0)
+
+
+def test_recent_rows_window_are_the_windows_own_episodes(tmp_path):
+    from bps.run import Runner
+    from bps.run.checkpoint import load_checkpoint
+    from tests.benchmarks import script
+
+    config = tiny_config("abs", tmp_path, episodes=40)
+    Runner(config.replace(abs=dataclasses.replace(
+        config.abs, minibatch_indices="torch", recent_fraction=1.0, recent_rows="window"))).run()
+    m = load_checkpoint(tmp_path).method
+    assert len(m.transitions) == m.config.bo.window
+    # the newest rows that hold the window's episodes, found by their sampled states
+    rows = script("td_probe").window_rows(m)
+    assert m.recent_transitions() == len(rows) < m.buffer.size
+
+
+def test_recent_rows_window_without_a_recent_share_is_refused():
+    from bps.configure import make_config
+    from bps.errors import ConfigError
+
+    config = make_config("abs", "swimmer")
+    bad = config.replace(abs=dataclasses.replace(config.abs, recent_rows="window"))
+    with pytest.raises(ConfigError, match="recent_rows=window.*--abs.recent-fraction"):
+        bad.validate(get_method("abs").requires)

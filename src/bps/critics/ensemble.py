@@ -101,14 +101,17 @@ class CriticEnsemble:
 
     # --- training --------------------------------------------------------------------------------
     def train(self, steps: int, buffer: ReplayBuffer, problem: TDProblem, settings: ABSConfig,
-              rng: np.random.Generator, center_returns: CenterReturns | None = None) -> float:
+              rng: np.random.Generator, center_returns: CenterReturns | None = None,
+              recent: int | None = None) -> float:
         """`steps` TD steps on minibatches from `buffer`; returns the mean TD loss per network.
 
         `problem` says whose Q is estimated (the center θ, its policy form and the MDP's γ and
         reward scale); `settings` how (batch, targets, twin rule, sampling; ABSConfig's fields).
         With `settings.center_return_fraction` > 0, that share of each minibatch comes from
-        `center_returns` (the center's own rollouts) with Monte-Carlo targets.
+        `center_returns` (the center's own rollouts) with Monte-Carlo targets. `recent` (default
+        `settings.recent_transitions`) is how many of the newest rows `recent_fraction` draws from.
         """
+        recent = settings.recent_transitions if recent is None else recent
         if steps <= 0 or buffer.size == 0:
             return float("nan")
         self.version += 1
@@ -124,7 +127,7 @@ class CriticEnsemble:
                 index = buffer.sample(rng, (K, B))
             else:
                 index = buffer.sample_torch(self.sampler, (K, B - m), settings.recent_fraction,
-                                            settings.recent_transitions)
+                                            recent)
             b = buffer.gather(index, problem.policy.normalizer, self.dtype)
             step = TDBatch(b.obs, b.actions, b.rewards / problem.reward_scale,
                            problem.gamma * (1.0 - b.terminated), b.next_obs)

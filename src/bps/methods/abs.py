@@ -93,6 +93,7 @@ class ABS(LocalBO):
         self.samples: list[StateSample] = []  # aligned with self.X: each point's own states
         self.validation_samples: list[StateSample] = []  # the same, for R² (validation_states)
         self.measured_normalizers: list[Normalizer] = []  # aligned: each was played under
+        self.transitions: list[int] = []  # aligned: each datum's transitions (recent_rows)
         self.center_returns: CenterReturns | None = None
         self.reset_age = np.full(a.critics, NEVER_RESET)  # centers since each was re-initialized
         self.center_sample: StateSample | None = None
@@ -124,6 +125,7 @@ class ABS(LocalBO):
                          next_serial=len(state["samples"]), computed_for=None,
                          window_advantages={}, advantages=None)
         state.setdefault("deferred_steps", 0)
+        state.setdefault("transitions", None)  # unknown before recent_rows: recent_transitions
         state.setdefault("offset", 0.0)
         state.setdefault("scores", state["r2"])  # before critic_score: anchored, the R² itself
         if "measured_normalizers" not in state:  # older checkpoints: today's is all they know
@@ -175,9 +177,11 @@ class ABS(LocalBO):
                     StateSample.from_episodes(group, a.validation_states, self.rng))
             self.serials.append(self.next_serial)
             self.measured_normalizers.append(self.normalizer)
+            if self.transitions is not None:
+                self.transitions.append(sum(e.length for e in group))
             self.next_serial += 1
         for history in (self.samples, self.validation_samples, self.serials,
-                        self.measured_normalizers):
+                        self.measured_normalizers, self.transitions or []):
             del history[: -self.config.bo.window]
         if role == "center":
             self.center_sample, self.center_return = self.samples[-1], mean_objective(episodes[0])
@@ -232,10 +236,18 @@ class ABS(LocalBO):
         start = time.perf_counter()
         problem = TDProblem(self.theta, self.policy_form(), env.gamma, env.reward_scale)
         loss = self.ensemble.train(steps, self.buffer, problem, self.config.abs, self.rng,
-                                   self.center_returns)
+                                   self.center_returns, self.recent_transitions())
         self.metrics["critics/loss"] = loss
         self.metrics["critics/td_steps"] = self.metrics.get("critics/td_steps", 0) + steps
         self._add_time("time/critic_training", start)
+
+    def recent_transitions(self) -> int:
+        """How many of the newest transitions count as recent: the window's own with
+        recent_rows=window (all of its data's episodes), else recent_transitions."""
+        a = self.config.abs
+        if a.recent_rows == "window" and self.transitions is not None:
+            return sum(self.transitions[-self.config.bo.window:])
+        return a.recent_transitions
 
     def _validate(self) -> None:
         """R² of every critic on the window (each policy on its own states), then the weights
