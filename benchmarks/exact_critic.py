@@ -73,20 +73,18 @@ class Simulator:
         self.u.set_state(qpos, np.asarray(obs[nq - self.skip:], np.float64))
         return self.u._get_obs()
 
-    def score(self, policy: LinearPolicy, obs: np.ndarray, steps: int, env_config: Any
-              ) -> tuple[float, int, bool, np.ndarray]:
-        """Σ_t γ^t (r_t − bonus)/scale of `policy` from state `obs` for up to `steps` steps; the
-        steps played, whether it terminated, and the last observation."""
+    def score(self, policy: LinearPolicy, obs: np.ndarray, steps: int, env_config: Any) -> float:
+        """Σ_t γ^t (r_t − bonus)/scale of `policy` from state `obs`, for up to `steps` steps."""
         self.env.reset(seed=0)
         o, act = self.set(obs), policy.actor()
         total, discount, c = 0.0, 1.0, env_config
-        for t in range(steps):
+        for _ in range(steps):
             o, r, terminated, _, _ = self.u.step(act(o))
             total += discount * (float(r) - c.survival_bonus) / c.reward_scale
             discount *= c.gamma
             if terminated:
-                return total, t + 1, True, o
-        return total, steps, False, o
+                break
+        return total
 
 
 def exact_predictions(m: Any, sim: Simulator, horizon: int) -> dict[str, Any]:
@@ -106,15 +104,14 @@ def exact_predictions(m: Any, sim: Simulator, horizon: int) -> dict[str, Any]:
         for e in own:
             start, stop = bounds[e]
             s0 = a.obs[start].double().numpy()
-            G = float((env.gamma ** np.arange(stop - start)
-                       * a.rewards[start:stop].double().numpy()).sum() / env.reward_scale)
-            replayed, _, _, _ = sim.score(pi_i, s0, stop - start, env)
-            replay_error = max(replay_error, abs(replayed - G))
-            V0 = sim.score(pi_center, s0, horizon, env)[0]
+            rewards = a.rewards[start:stop].double().numpy() - env.survival_bonus  # as y counts them
+            G = float((env.gamma ** np.arange(stop - start) * rewards).sum() / env.reward_scale)
+            replay_error = max(replay_error, abs(sim.score(pi_i, s0, stop - start, env) - G))
+            V0 = sim.score(pi_center, s0, horizon, env)
             tail = 0.0
             if not bool(a.terminated[stop - 1]):
                 sT = a.next_obs[stop - 1].double().numpy()
-                tail = env.gamma ** (stop - start) * sim.score(pi_center, sT, horizon, env)[0]
+                tail = env.gamma ** (stop - start) * sim.score(pi_center, sT, horizon, env)
             predicted[i] += (G - V0 + tail) / len(own)
             v0.append(V0)
     J = float(m.center_return)
