@@ -448,6 +448,15 @@ def test_abs_is_stacked_and_gated_and_keeps_the_presets_it_replaced():
             softmax.replace(method="abs-stacked")
 
 
+def test_abs_window_is_abs_with_window_replay():
+    from bps.configure import make_config
+
+    for task in ("swimmer", "hopper"):
+        now, window = make_config("abs", task), make_config("abs-window", task)
+        assert window.replace(method="abs") == now.replace(abs=dataclasses.replace(
+            now.abs, minibatch_indices="torch", recent_fraction=1.0, recent_rows="window"))
+
+
 def test_window_normalizer_measured_scores_each_datum_under_the_normalizer_it_was_played_under(
         tmp_path):
     """Each datum keeps the normalizer of its iteration; without normalization `measured` gives

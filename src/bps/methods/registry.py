@@ -153,6 +153,10 @@ CRITIC_V4: dict[str, Any] = {**CRITIC_V3, "mean_offset": "fitted"}
 CRITIC_V5: dict[str, Any] = {**CRITIC_V4, "reset_count": 2, "weight_gate": "held-out"}
 """The options of abs-critic-v3, -v4 and -v5, each the one before plus what its name adds."""
 
+WINDOW_REPLAY: dict[str, Any] = {"minibatch_indices": "torch", "recent_fraction": 1.0,
+                                 "recent_rows": "window"}
+"""Every TD minibatch from the window's own episodes (session 22: Hopper's acceptance run at 0.55)."""
+
 PAPER_ABS = "abs-softmax-reset"
 """The paper's ABS with BPS's CPU budget, the method the Fig. 4 arms ablate."""
 
@@ -228,6 +232,10 @@ _SPECS = [
                  "is above 0, else the flat mean with its offset (a candidate default; not the "
                  "paper; BENCHMARKS.md, session 19)",
                  CRITIC_V5),
+    _abs_variant("abs-window", "`abs` whose critics train on the window's own episodes only "
+                 "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
+                 "window R² above 0.5 at 600 episodes and 7× its simulation, Swimmer's not "
+                 "(BENCHMARKS.md, session 22)", {**GATED, **WINDOW_REPLAY}),
     _abs_variant("abs-fast", "ABS with the critics fixed between an iteration's queries (their "
                  "TD steps after the last one) and R² on 64 states: 7–9× its simulation on "
                  "Hopper, but below abs-paper on 3 of 3 guard seeds (BENCHMARKS.md)",
