@@ -4,18 +4,8 @@ import numpy as np
 import pytest
 
 from tests.benchmarks import script
-from tests.run.tiny import tiny_config
 
 exact_critic = script("exact_critic")
-
-
-@pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory):
-    from bps.run import Runner
-
-    out = tmp_path_factory.mktemp("abs")
-    Runner(tiny_config("abs", out, episodes=40)).run()  # InvertedPendulum: falls and time limits
-    return out / "checkpoint.pkl"
 
 
 @pytest.mark.parametrize("task", ["swimmer", "hopper"])

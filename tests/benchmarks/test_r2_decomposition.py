@@ -4,18 +4,8 @@ benchmarks/td_probe.py's λ-return targets, which train on those episodes."""
 import pytest
 
 from tests.benchmarks import script
-from tests.run.tiny import tiny_config
 
 r2_decomposition = script("r2_decomposition")
-
-
-@pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory):
-    from bps.run import Runner
-
-    out = tmp_path_factory.mktemp("abs")
-    Runner(tiny_config("abs", out, episodes=40)).run()  # InvertedPendulum: falls and time limits
-    return out / "checkpoint.pkl"
 
 
 def test_the_telescoped_parts_add_up_to_each_critics_prediction(checkpoint):
