@@ -185,13 +185,13 @@ def plot(rows: list[dict[str, Any]], exact: list[dict[str, Any]], path: Path) ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    for name in dict.fromkeys(r["schedule"] for r in rows):
+    fig, ax = plt.subplots(figsize=(10, 4.8))
+    markers = "osD^v<>phXP*"
+    for i, name in enumerate(dict.fromkeys(r["schedule"] for r in rows)):
         mine = [r for r in rows if r["schedule"] == name]
         x = float(np.median([r["seconds"] for r in mine]))
         y = float(np.median([r["r2_aggregate"]["as run"] for r in mine]))
-        ax.scatter(x, y)
-        ax.annotate(name, (x, y), fontsize=7, xytext=(4, 2), textcoords="offset points")
+        ax.scatter(x, y, marker=markers[i % len(markers)], label=name)
     iterations = {r["iteration"] for r in rows}
     same = [e["stacked"] for e in exact if e["iteration"] in iterations]
     if same:
@@ -201,7 +201,7 @@ def plot(rows: list[dict[str, Any]], exact: list[dict[str, Any]], path: Path) ->
     ax.set_xscale("log")
     ax.set_xlabel("critic training seconds on the checkpoint (median, one core)")
     ax.set_ylabel("aggregated window R², as run (median)")
-    ax.legend(fontsize=7, loc="center left")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
