@@ -48,7 +48,7 @@ from bps.critics.validation import aggregated, fitted_aggregate, held_out_r_squa
 from bps.envs.make import make_env
 from bps.policies.linear import LinearPolicy
 from critic_quality import load, validated  # a checkpoint's ABS method; its center
-from r2_decomposition import episodes_of
+from r2_decomposition import episodes_of, own_episodes
 
 
 class Simulator:
@@ -99,7 +99,7 @@ def exact_predictions(m: Any, sim: Simulator, horizon: int) -> dict[str, Any]:
     predicted, replay_error, v0 = np.zeros(len(y)), 0.0, []
     for i, (sample, normalizer) in enumerate(zip(m.samples[-window:],
                                                  m.measured_normalizers[-window:], strict=True)):
-        own = sorted({index[np.asarray(s, np.float32).tobytes()] for s in sample.states})
+        own = own_episodes(index, sample)
         pi_i = LinearPolicy(X[i], normalizer, low, high, squash)
         for e in own:
             start, stop = bounds[e]

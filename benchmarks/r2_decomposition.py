@@ -73,6 +73,11 @@ def episodes_of(m: Any) -> tuple[dict[bytes, int], list[tuple[int, int]]]:
     return {row.tobytes(): int(e) for row, e in zip(obs, owner, strict=True)}, bounds
 
 
+def own_episodes(index: dict[bytes, int], sample: Any) -> list[int]:
+    """The episodes (`episodes_of`'s numbers) that a window datum's sampled states came from."""
+    return sorted({index[np.asarray(s, np.float32).tobytes()] for s in sample.states})
+
+
 def decompose(m: Any) -> dict[str, Any]:
     window, env = m.config.bo.window, m.config.env
     X, y = np.stack(m.X[-window:]), np.array(m.y[-window:])
@@ -87,7 +92,7 @@ def decompose(m: Any) -> dict[str, Any]:
     parts = {name: np.zeros((K, n)) for name in ("all", "G", "v0", "tail", "residual")}
     action_gap = 0.0
     for i, (sample, normalizer) in enumerate(zip(samples, normalizers, strict=True)):
-        own = sorted({index[np.asarray(s, np.float32).tobytes()] for s in sample.states})
+        own = own_episodes(index, sample)
         for e in own:
             a, b = bounds[e]
             s_raw = arrays.obs[a:b].double().numpy()

@@ -49,7 +49,7 @@ from scipy.signal import lfilter
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.targets import TDBatch
 from critic_quality import load, validated  # a checkpoint's ABS method; its center
-from r2_decomposition import decompose, episode_bounds, episodes_of
+from r2_decomposition import decompose, episode_bounds, episodes_of, own_episodes
 
 
 class Schedule(NamedTuple):
@@ -88,13 +88,15 @@ SCHEDULES = {
                                                loss="residual", twin="mean"),
     "lambda 0.97, 2000x256, window rows": Schedule(2000, 256, lam=0.97, rows="window"),
 }
+SESSION_21 = ["td 440x64 (abs's Swimmer iteration)", "td 2000x256", "lambda 0.97, 2000x256",
+              "fqe: hard sync every 250, 2000x256"]
+"""What runs without --schedules: session 21's table (results/r2-decomposition/td-probe-swimmer-s1.*)."""
 
 
 def window_rows(m: Any) -> torch.Tensor:
     """The replay rows of the window policies' own episodes (found by their sampled states)."""
     index, bounds = episodes_of(m)
-    own = {index[np.asarray(s, np.float32).tobytes()]
-           for sample in m.samples[-m.config.bo.window:] for s in sample.states}
+    own = {e for sample in m.samples[-m.config.bo.window:] for e in own_episodes(index, sample)}
     return torch.as_tensor(np.concatenate([np.arange(*bounds[e]) for e in sorted(own)]))
 
 
@@ -214,8 +216,8 @@ def main() -> None:
     parser.add_argument("--plot", type=Path)
     parser.add_argument("--exact", type=Path, help="exact_critic.py's JSON of the same run")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--schedules", nargs="+", choices=list(SCHEDULES), default=list(SCHEDULES),
-                        metavar="NAME", help="which of SCHEDULES to run (default: all)")
+    parser.add_argument("--schedules", nargs="+", choices=list(SCHEDULES), default=SESSION_21,
+                        metavar="NAME", help="which of SCHEDULES to run (default: session 21's four)")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     torch.set_num_threads(1)
