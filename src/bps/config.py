@@ -191,6 +191,14 @@ class ABSConfig(FillsNewFields):
     td_steps_query: int = 20
     """Training steps for each policy tried (the paper: 5,000), spent when query_training
     says."""
+    td_samples_per_transition: float = 0.0
+    """0 (the paper): each datum buys the fixed td_steps_center or td_steps_query. > 0 (not the
+    paper): every datum after the first fit buys ceil(this × its transitions / batch_size) TD
+    steps, an update-to-data ratio counted in sampled transitions: the critics' training then
+    grows with what was simulated, so it costs about the same multiple of the simulation on a
+    task of 1,000-step episodes (Swimmer) as on one whose episodes end early (Hopper), and it
+    grows as a Hopper policy learns to stay up. `abs`'s budget is about 2 on Swimmer and 9 on
+    Hopper."""
     query_training: Literal["each-query", "last-query"] = "each-query"
     """When the critics take the training steps of an iteration's queries: after each query
     (the paper), or all after the last query, before the step. With last-query the critics stay

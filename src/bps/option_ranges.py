@@ -78,6 +78,7 @@ RANGES: dict[str, Range] = {
     "abs.td_steps_first": NON_NEGATIVE,
     "abs.td_steps_center": NON_NEGATIVE,
     "abs.td_steps_query": NON_NEGATIVE,
+    "abs.td_samples_per_transition": NON_NEGATIVE,  # 0: the fixed steps
     "abs.max_states": NON_NEGATIVE,  # 0: all states
     "abs.replay_capacity": AT_LEAST_ONE,
     "abs.step_lr": POSITIVE,

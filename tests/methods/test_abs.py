@@ -1,6 +1,7 @@
 """ABS's own pieces: the capped step, the new-center reset, and the behaviour modes."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -561,4 +562,45 @@ def test_recent_rows_window_without_a_recent_share_is_refused():
     config = make_config("abs", "swimmer")
     bad = config.replace(abs=dataclasses.replace(config.abs, recent_rows="window"))
     with pytest.raises(ConfigError, match="recent_rows=window.*--abs.recent-fraction"):
+        bad.validate(get_method("abs").requires)
+
+
+@pytest.mark.parametrize("query_training", ["each-query", "last-query"])
+def test_td_samples_per_transition_buys_steps_in_proportion_to_each_datums_transitions(
+        query_training):
+    """Every datum but the first fit trains ceil(r · its transitions / batch) TD steps, r the
+    samples per transition, whatever its role, instead of the fixed center and query steps."""
+    from bps.envs.evaluator import EvalJob, Evaluator
+
+    r = 3.5
+    m = build_with(td_samples_per_transition=r, query_training=query_training)
+    a = m.config.abs
+    expected, bought, deferred = [], [], 0
+    with Evaluator(m.config.env, 1) as evaluator:
+        for t in range(3 + 2 * m.config.bo.queries):  # iteration 0, then two more
+            request = m.ask()
+            steps = m.ensemble.steps
+            results = evaluator([EvalJob(p, tuple(range(t * 10, t * 10 + request.episodes)))
+                                 for p in request.policies])
+            first = t == 0
+            m.tell(results)
+            transitions = sum(e.length for group in results for e in group)
+            wanted = a.td_steps_first if first else math.ceil(r * transitions / a.batch_size)
+            if query_training == "last-query" and request.role == "query":
+                deferred += wanted
+                wanted, deferred = (deferred, 0) if request.ends_iteration else (0, deferred)
+            expected.append(wanted)
+            bought.append(m.ensemble.steps - steps)
+    assert bought == expected and sum(bought) > a.td_steps_first
+    assert len({b for b in bought if b}) > 2  # the episodes' lengths vary: so do the steps
+
+
+def test_td_samples_per_transition_is_off_by_default_and_refuses_a_negative_ratio():
+    from bps.configure import make_config
+    from bps.errors import ConfigError
+
+    config = make_config("abs", "hopper")
+    assert config.abs.td_samples_per_transition == 0
+    bad = config.replace(abs=dataclasses.replace(config.abs, td_samples_per_transition=-1.0))
+    with pytest.raises(ConfigError, match="abs.td_samples_per_transition"):
         bad.validate(get_method("abs").requires)

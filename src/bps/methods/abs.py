@@ -8,6 +8,7 @@ their Adam states are reset and the worst one is re-initialized if its R² < 0.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -41,6 +42,14 @@ from bps.methods.local_bo import LocalBO
 from bps.policies.linear import LinearPolicy
 from bps.policies.normalizer import Normalizer
 from bps.policies.torch_form import PolicyForm
+
+
+def td_steps_for(episodes: list[list[Episode]], samples_per_transition: float,
+                 batch_size: int) -> int:
+    """TD steps that sample `samples_per_transition` transitions (in minibatches of
+    `batch_size`) for each transition the episodes added: --abs.td-samples-per-transition."""
+    transitions = sum(e.length for group in episodes for e in group)
+    return math.ceil(samples_per_transition * transitions / batch_size)
 
 
 @contextmanager
@@ -195,8 +204,11 @@ class ABS(LocalBO):
             steps = a.td_steps_first if self.iteration == 0 else a.td_steps_center
         elif role == "design":
             steps = a.td_steps_center
-        else:
+        else:  # a query
             steps = a.td_steps_query
+        if a.td_samples_per_transition > 0 and not (role == "center" and self.iteration == 0):
+            steps = td_steps_for(episodes, a.td_samples_per_transition, a.batch_size)
+        if role == "query":
             if a.query_training == "last-query":  # all the queries' steps after the last one
                 assert self.pending is not None, "observe() answers the pending request"
                 self.deferred_steps += steps
