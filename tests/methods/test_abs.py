@@ -332,6 +332,25 @@ def test_critic_v3_is_abs_with_v2s_critics_and_the_measured_normalizer_v4_adds_t
         assert v5 == dataclasses.replace(v4, reset_count=2, weight_gate="held-out")
 
 
+def test_critic_v6_is_v5_without_its_second_reset_with_swimmers_td_budget_over_it():
+    """On Hopper (and any task without abs_critics) abs-critic-v6 is abs-critic-v4 gated as
+    `abs`; on Swimmer it is `abs` with a fitted offset and 2,000 TD steps of 128 per iteration
+    (session 22's runs, which it repeats number for number), its normalizer rule aside, which
+    does nothing on a task without normalization."""
+    from bps.configure import make_config
+
+    for task in ("hopper", "half-cheetah", "Pendulum-v1"):
+        v5, v6 = make_config("abs-critic-v5", task).abs, make_config("abs-critic-v6", task).abs
+        assert v6 == dataclasses.replace(v5, reset_count=1)
+    swimmer, now = make_config("abs-critic-v6", "swimmer"), make_config("abs", "swimmer")
+    assert not swimmer.env.normalize_observations
+    assert swimmer.abs == dataclasses.replace(
+        now.abs, mean_offset="fitted", window_normalizer="measured", batch_size=128,
+        td_steps_first=800, td_steps_center=800, td_steps_query=100)
+    assert make_config("abs-critic-v6", "swimmer-v5").abs == swimmer.abs
+    assert make_config("abs-critic-v4", "swimmer").abs.batch_size == now.abs.batch_size == 64
+
+
 @pytest.mark.parametrize("method", ["abs-paper", "abs-paper-budget", "abs-released"])
 def test_paper_protocol_variants_train_after_each_query_and_score_every_kept_state(method):
     from bps.configure import make_config

@@ -100,14 +100,15 @@ def _paper(config: Config, preset: TaskPreset) -> Config:
     return paper_protocol(config)
 
 
-def _abs_adapt(overrides: dict[str, Any],
-               protocol: bool = False) -> Callable[[Config, TaskPreset], Config]:
+def _abs_adapt(overrides: dict[str, Any], protocol: bool = False,
+               per_task: bool = False) -> Callable[[Config, TaskPreset], Config]:
     def adapt(config: Config, preset: TaskPreset) -> Config:
         config = paper_protocol(config) if protocol else config
         # every query is re-evaluated: ABS's test R² (the paper's Fig. 2) is computed on them all,
         # and in the background it costs ABS next to nothing (its critics take longer)
         run = dataclasses.replace(config.run, eval_candidates="all")
-        changes = {**(ABS_PAPER_PROTOCOL if protocol else {}), **overrides}
+        changes = {**(ABS_PAPER_PROTOCOL if protocol else {}), **overrides,
+                   **(dict(preset.abs_critics) if per_task else {})}
         return config.replace(abs=dataclasses.replace(config.abs, step_lr=preset.abs_lr, **changes),
                               run=run)
 
@@ -153,6 +154,10 @@ CRITIC_V4: dict[str, Any] = {**CRITIC_V3, "mean_offset": "fitted"}
 CRITIC_V5: dict[str, Any] = {**CRITIC_V4, "reset_count": 2, "weight_gate": "held-out"}
 """The options of abs-critic-v3, -v4 and -v5, each the one before plus what its name adds."""
 
+CRITIC_V6: dict[str, Any] = {**CRITIC_V4, "weight_gate": "held-out"}
+"""abs-critic-v6's shared options: abs-critic-v4's critics, gated as `abs` (abs-critic-v5 without
+its second reset); a task preset's `abs_critics` go over them (Swimmer's TD budget)."""
+
 WINDOW_REPLAY: dict[str, Any] = {"minibatch_indices": "torch", "recent_fraction": 1.0,
                                  "recent_rows": "window"}
 """Every TD minibatch from the window's own episodes (session 22: Hopper's acceptance run at 0.55)."""
@@ -162,9 +167,12 @@ PAPER_ABS = "abs-softmax-reset"
 
 
 def _abs_variant(name: str, summary: str, overrides: dict[str, Any] | None = None,
-                 ablation_of: str | None = None, paper_protocol: bool = False) -> MethodSpec:
+                 ablation_of: str | None = None, paper_protocol: bool = False,
+                 per_task: bool = False) -> MethodSpec:
+    """An ABS configuration: `overrides` of ABSConfig on every task, then, with `per_task`, the
+    task preset's own `abs_critics` over them."""
     return MethodSpec(name=name, summary=summary, factory=_abs,
-                      adapt=_abs_adapt(overrides or {}, paper_protocol),
+                      adapt=_abs_adapt(overrides or {}, paper_protocol, per_task),
                       requires=LOCAL_BO_WITH_CRITICS, uses_critics=True, ablation_of=ablation_of)
 
 
@@ -232,6 +240,12 @@ _SPECS = [
                  "is above 0, else the flat mean with its offset (a candidate default; not the "
                  "paper; BENCHMARKS.md, session 19)",
                  CRITIC_V5),
+    _abs_variant("abs-critic-v6", "`abs` with abs-critic-v4's critics (twin-mean targets, τ 0.05 "
+                 "every step, Adam 1e-3, R² on 64 states under each policy's own normalizer, a "
+                 "fitted offset) and, per task, the TD budget its window R² needs (Swimmer: "
+                 "2,000 TD steps of 128 per iteration with abs's targets; not the paper): window "
+                 "R² above 0.5 on Hopper's 3 seeds and Swimmer's acceptance seed at 600 / 400 "
+                 "episodes (BENCHMARKS.md, session 23)", CRITIC_V6, per_task=True),
     _abs_variant("abs-window", "`abs` whose critics train on the window's own episodes only "
                  "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
                  "window R² above 0.5 at 600 episodes and 7× its simulation, Swimmer's not "
