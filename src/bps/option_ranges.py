@@ -82,6 +82,7 @@ RANGES: dict[str, Range] = {
     "abs.max_states": NON_NEGATIVE,  # 0: all states
     "abs.replay_capacity": AT_LEAST_ONE,
     "abs.step_lr": POSITIVE,
+    "abs.step_cap": POSITIVE,
     "abs.threads": NON_NEGATIVE,  # 0: torch's default
     "abs.recent_fraction": Range(0, 1),
     "abs.recent_transitions": AT_LEAST_ONE,

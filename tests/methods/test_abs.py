@@ -34,18 +34,24 @@ def test_worst_critic_is_reinitialized_only_in_paper_mode(mode, changes):
     assert torch.equal(before, m.ensemble.online.W1.detach())
 
 
-def test_step_is_capped_at_the_upper_lengthscale_bound():
-    m = build("abs")
+@pytest.mark.parametrize("cap", [1.0, 0.4])
+def test_step_is_capped_at_the_step_cap_times_the_upper_lengthscale_bound(cap):
+    m = build_with(step_cap=cap)
     rng = np.random.default_rng(0)
     d = m.theta.shape[0]
     X = 0.01 * rng.standard_normal((6, d))
     gp = GradientGP(X, 50 * X.sum(-1), ZeroMean(), Hyperparameters(np.full(d, 0.05), 1.0, 1e-3, 0.0))
     theta, metrics = m.step(gp, np.zeros(d))
     b = m.config.bo.lengthscale_bounds[1]
-    assert metrics["step/capped"] == 1.0
-    assert np.mean(np.abs(theta)) == pytest.approx(b)
+    assert metrics["step/capped"] == 1.0 and metrics["step/mean_abs_uncapped"] > b
+    assert np.mean(np.abs(theta)) == pytest.approx(cap * b)
     expected = gp.ascent(np.zeros(d)).direction
     np.testing.assert_allclose(theta / np.linalg.norm(theta), expected / np.linalg.norm(expected))
+    # a step below the cap is lr·Σ′⁻¹μ′ itself
+    m = build_with(step_cap=10 * metrics["step/mean_abs_uncapped"] / b)
+    theta, metrics = m.step(gp, np.zeros(d))
+    assert metrics["step/capped"] == 0.0
+    np.testing.assert_allclose(theta, m.config.abs.step_lr * expected)
 
 
 @pytest.mark.parametrize("method", ["abs-softmax-reset", "abs-released"])

@@ -161,11 +161,12 @@ class ABS(LocalBO):
         return MPDAcquisition(gp, theta)
 
     def step(self, gp: GradientGP, theta: np.ndarray) -> tuple[np.ndarray, Metrics]:
-        """Δ = lr·Σ′⁻¹μ′; if mean_j |Δ_j| > b (the upper lengthscale bound), rescale it to b."""
+        """Δ = lr·Σ′⁻¹μ′; if mean_j |Δ_j| > c·b (b the upper lengthscale bound, c the step cap,
+        the paper: 1), rescale it to c·b."""
         posterior = gp.gradient_posterior(theta)
         ascent = gp.ascent(theta, posterior)
         delta = self.config.abs.step_lr * ascent.direction
-        b = self.config.bo.lengthscale_bounds[1]
+        b = self.config.abs.step_cap * self.config.bo.lengthscale_bounds[1]
         size = float(np.mean(np.abs(delta)))
         if size > b:
             delta *= b / size
