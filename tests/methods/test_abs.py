@@ -355,6 +355,9 @@ def test_critic_v6_is_v5_without_its_second_reset_with_swimmers_td_budget_over_i
         td_steps_first=800, td_steps_center=800, td_steps_query=100)
     assert make_config("abs-critic-v6", "swimmer-v5").abs == swimmer.abs
     assert make_config("abs-critic-v4", "swimmer").abs.batch_size == now.abs.batch_size == 64
+    for task in ("hopper", "swimmer"):
+        v6, v7 = make_config("abs-critic-v6", task).abs, make_config("abs-critic-v7", task).abs
+        assert v6.step_cap == 1.0 and v7 == dataclasses.replace(v6, step_cap=0.5)
 
 
 @pytest.mark.parametrize("method", ["abs-paper", "abs-paper-budget", "abs-released"])

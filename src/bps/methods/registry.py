@@ -158,6 +158,11 @@ CRITIC_V6: dict[str, Any] = {**CRITIC_V4, "weight_gate": "held-out"}
 """abs-critic-v6's shared options: abs-critic-v4's critics, gated as `abs` (abs-critic-v5 without
 its second reset); a task preset's `abs_critics` go over them (Swimmer's TD budget)."""
 
+CRITIC_V7: dict[str, Any] = {**CRITIC_V6, "step_cap": 0.5}
+"""abs-critic-v7: abs-critic-v6 whose steps stop at half the upper lengthscale bound (session 23:
+v6's accurate critics shrink the GP's noise, its steps hit the cap, and Hopper seed 0 stood
+still at its design's best point, as abs-critic-v4's and -v5's had)."""
+
 WINDOW_REPLAY: dict[str, Any] = {"minibatch_indices": "torch", "recent_fraction": 1.0,
                                  "recent_rows": "window"}
 """Every TD minibatch from the window's own episodes (session 22: Hopper's acceptance run at 0.55)."""
@@ -246,6 +251,10 @@ _SPECS = [
                  "2,000 TD steps of 128 per iteration with abs's targets; not the paper): window "
                  "R² above 0.5 on Hopper's 3 seeds and Swimmer's acceptance seed at 600 / 400 "
                  "episodes (BENCHMARKS.md, session 23)", CRITIC_V6, per_task=True),
+    _abs_variant("abs-critic-v7", "abs-critic-v6 whose steps stop at half the upper lengthscale "
+                 "bound (--abs.step-cap 0.5; not the paper): its accurate critics make the GP sure "
+                 "of the gradient, and full-length capped steps stalled Hopper (BENCHMARKS.md, "
+                 "session 23)", CRITIC_V7, per_task=True),
     _abs_variant("abs-window", "`abs` whose critics train on the window's own episodes only "
                  "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
                  "window R² above 0.5 at 600 episodes and 7× its simulation, Swimmer's not "
