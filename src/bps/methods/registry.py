@@ -249,12 +249,12 @@ _SPECS = [
                  "every step, Adam 1e-3, R² on 64 states under each policy's own normalizer, a "
                  "fitted offset) and, per task, the TD budget its window R² needs (Swimmer: "
                  "2,000 TD steps of 128 per iteration with abs's targets; not the paper): window "
-                 "R² above 0.5 on Hopper's 3 seeds and Swimmer's acceptance seed at 600 / 400 "
-                 "episodes (BENCHMARKS.md, session 23)", CRITIC_V6, per_task=True),
+                 "R² above 0.5 on Hopper's 3 seeds and on Swimmer's seeds 0 and 1 (not 2) at 600 / "
+                 "400 episodes, the candidate default (BENCHMARKS.md, session 23)", CRITIC_V6, per_task=True),
     _abs_variant("abs-critic-v7", "abs-critic-v6 whose steps stop at half the upper lengthscale "
                  "bound (--abs.step-cap 0.5; not the paper): its accurate critics make the GP sure "
-                 "of the gradient, and full-length capped steps stalled Hopper (BENCHMARKS.md, "
-                 "session 23)", CRITIC_V7, per_task=True),
+                 "of the gradient, and full-length capped steps stalled Hopper seed 0; seeds 1 and "
+                 "2 then stalled instead (a study preset; BENCHMARKS.md, session 23)", CRITIC_V7, per_task=True),
     _abs_variant("abs-window", "`abs` whose critics train on the window's own episodes only "
                  "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
                  "window R² above 0.5 at 600 episodes and 7× its simulation, Swimmer's not "
