@@ -216,8 +216,8 @@ class ABSConfig(FillsNewFields):
     """The largest step, as mean_j |Δ_j| in units of the upper lengthscale bound b: a longer
     step is rescaled to it (the paper: 1, a step of b). Δ = lr·Σ′⁻¹μ′ grows as the GP grows
     sure of the gradient, and with critics that predict the window well its fitted noise and
-    signal shrink: on Hopper seeds 1 and 2 abs-critic-v6 capped 55–69 % of its steps, against
-    24–48 % for `abs`, and sessions 19–20 measured that capped steps lose on average. Half the
+    signal shrink: on Hopper seeds 1 and 2 abs-critic-v6 capped 57–71 % of its steps, against
+    25–50 % for `abs`, and sessions 19–20 measured that capped steps lose on average. Half the
     cap released a stalled Hopper seed and stalled two others (BENCHMARKS.md, session 23). Not
     the paper below 1."""
     threads: int = 1

@@ -37,3 +37,14 @@ def test_episodes_keeps_the_iterations_that_ended_within_the_budget():
     rows = [{"iteration": i, "episodes": e} for i, e in enumerate([40, 120, 399, 400, 401])]
     assert [r["iteration"] for r in acceptance.within(rows, 400)] == [0, 1, 2, 3]
     assert acceptance.within(rows, None) == rows
+
+
+def test_fit_summary_counts_the_open_gate_on_scored_iterations_and_the_capped_steps():
+    rows = [{"iteration": i, "critics/gated": g, "gp/noise": n, "gp/outputscale": 10 * n,
+             "step/capped": c, "best_objective": 0.1 * i}
+            for i, (g, n, c) in enumerate([(1.0, 9.0, 1.0), (1.0, 0.1, 0.0), (0.0, 0.3, 1.0),
+                                           (1.0, 0.2, 1.0), (0.0, 0.4, 0.0), (0.0, 0.5, 0.0)])]
+    f = acceptance.fit_summary(rows)
+    assert math.isclose(f["open"], 2 / 3)  # iterations 3, 4, 5
+    assert math.isclose(f["noise"], 0.3) and math.isclose(f["outputscale"], 3.0)  # iteration 0 left out
+    assert math.isclose(f["capped"], 2 / 5) and math.isclose(f["best"], 0.5)
