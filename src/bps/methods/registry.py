@@ -254,7 +254,8 @@ _SPECS = [
     _abs_variant("abs-critic-v7", "abs-critic-v6 whose steps stop at half the upper lengthscale "
                  "bound (--abs.step-cap 0.5; not the paper): its accurate critics make the GP sure "
                  "of the gradient, and full-length capped steps stalled Hopper seed 0; seeds 1 and "
-                 "2 then stalled instead (a study preset; BENCHMARKS.md, session 23)", CRITIC_V7, per_task=True),
+                 "2 then stalled instead (a study preset; BENCHMARKS.md, session 23)", CRITIC_V7,
+                 per_task=True),
     _abs_variant("abs-window", "`abs` whose critics train on the window's own episodes only "
                  "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
                  "window R² above 0.5 at 600 episodes and 7× its simulation, Swimmer's not "
