@@ -197,8 +197,8 @@ class ABSConfig(FillsNewFields):
     steps, an update-to-data ratio counted in sampled transitions: the critics' training then
     grows with what was simulated, so it costs about the same multiple of the simulation on a
     task of 1,000-step episodes (Swimmer) as on one whose episodes end early (Hopper), and it
-    grows as a Hopper policy learns to stay up. `abs`'s budget is about 2 on Swimmer and 9 on
-    Hopper."""
+    grows as a Hopper policy learns to stay up. `abs`'s fixed steps are about 2 on Swimmer and
+    3–12 on Hopper, less as its episodes lengthen."""
     query_training: Literal["each-query", "last-query"] = "each-query"
     """When the critics take the training steps of an iteration's queries: after each query
     (the paper), or all after the last query, before the step. With last-query the critics stay
