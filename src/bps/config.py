@@ -215,11 +215,10 @@ class ABSConfig(FillsNewFields):
     step_cap: float = 1.0
     """The largest step, as mean_j |Δ_j| in units of the upper lengthscale bound b: a longer
     step is rescaled to it (the paper: 1, a step of b). Δ = lr·Σ′⁻¹μ′ grows as the GP grows
-    sure of the gradient, and with critics that predict the window well its fitted noise and
-    signal shrink: on Hopper seeds 1 and 2 abs-critic-v6 capped 57–71 % of its steps, against
-    25–50 % for `abs`, and sessions 19–20 measured that capped steps lose on average. Half the
-    cap released a stalled Hopper seed and stalled two others (BENCHMARKS.md, session 23). Not
-    the paper below 1."""
+    sure of the gradient. Capped steps lose against half their length with common seeds
+    (sessions 19 and 23); on Hopper abs-critic-v6 capped 32–71 % of its steps, `abs` 21–50 %.
+    Half the cap released a stalled Hopper seed and stalled two others (BENCHMARKS.md, session
+    23). Not the paper below 1."""
     threads: int = 1
     """Threads for the critics (0: torch's default; 1 is as fast here, see BENCHMARKS.md)."""
     minibatch_indices: Literal["numpy", "torch"] = "numpy"

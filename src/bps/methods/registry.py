@@ -160,8 +160,8 @@ its second reset); a task preset's `abs_critics` go over them (Swimmer's TD budg
 
 CRITIC_V7: dict[str, Any] = {**CRITIC_V6, "step_cap": 0.5}
 """abs-critic-v7: abs-critic-v6 whose steps stop at half the upper lengthscale bound (session 23:
-v6's accurate critics shrink the GP's noise, its steps hit the cap, and Hopper seed 0 stood
-still at its design's best point, as abs-critic-v4's and -v5's had)."""
+v6 capped up to 71 % of its Hopper steps, capped steps lose against their half, and Hopper seed 0
+stood still at its design's best point, as abs-critic-v4's and -v5's had)."""
 
 WINDOW_REPLAY: dict[str, Any] = {"minibatch_indices": "torch", "recent_fraction": 1.0,
                                  "recent_rows": "window"}
@@ -252,9 +252,9 @@ _SPECS = [
                  "R² above 0.5 on Hopper's 3 seeds and on Swimmer's seeds 0 and 1 (not 2) at 600 / "
                  "400 episodes, the candidate default (BENCHMARKS.md, session 23)", CRITIC_V6, per_task=True),
     _abs_variant("abs-critic-v7", "abs-critic-v6 whose steps stop at half the upper lengthscale "
-                 "bound (--abs.step-cap 0.5; not the paper): its accurate critics make the GP sure "
-                 "of the gradient, and full-length capped steps stalled Hopper seed 0; seeds 1 and "
-                 "2 then stalled instead (a study preset; BENCHMARKS.md, session 23)", CRITIC_V7,
+                 "bound (--abs.step-cap 0.5; not the paper): v6 capped up to 71 % of its Hopper steps "
+                 "and stalled on seed 0, which this released; seeds 1 and 2 then stalled "
+                 "instead (a study preset; BENCHMARKS.md, session 23)", CRITIC_V7,
                  per_task=True),
     _abs_variant("abs-window", "`abs` whose critics train on the window's own episodes only "
                  "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
