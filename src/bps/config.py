@@ -212,6 +212,11 @@ class ABSConfig(FillsNewFields):
     """Transitions kept for training the critics."""
     step_lr: float = 0.0025
     """Step size of the current policy along the most probable uphill direction [lr]."""
+    acquisition_mean: Literal["advantage", "flat"] = "advantage"
+    """The prior mean the acquisition sees when it picks the queries: the advantage mean (the
+    paper; ∇m enters μ′), or the same GP's mean frozen at m(θ), flat as in MPD, so the critics
+    shape only the GP's fit and the step (a diagnostic, not the paper: it tells whether the
+    critics act on a run through the queries they pick)."""
     step_cap: float = 1.0
     """The largest step, as mean_j |Δ_j| in units of the upper lengthscale bound b: a longer
     step is rescaled to it (the paper: 1, a step of b). Δ = lr·Σ′⁻¹μ′ grows as the GP grows

@@ -632,3 +632,36 @@ def test_td_samples_per_transition_is_off_by_default_and_refuses_a_negative_rati
     bad = config.replace(abs=dataclasses.replace(config.abs, td_samples_per_transition=-1.0))
     with pytest.raises(ConfigError, match="abs.td_samples_per_transition"):
         bad.validate(get_method("abs").requires)
+
+
+def test_a_flat_acquisition_mean_scores_queries_as_the_same_gp_with_its_mean_frozen_at_theta():
+    """acquisition_mean=flat: α(z) is MPD's on the GP whose prior mean is the constant m(θ), so it
+    differs from the advantage mean's wherever ∇m ≠ 0, and the posterior at θ is the same."""
+    from bps.acquisition.gradient_information import MPDAcquisition
+
+    class Tilted:  # m(x) = 0.3 + w·x, ∇m = w
+        learns_constant = False
+
+        def __init__(self, w):
+            self.w = w
+
+        def __call__(self, X):
+            return 0.3 + np.atleast_2d(X) @ self.w
+
+        def gradient(self, x):
+            return self.w
+
+    rng = np.random.default_rng(1)
+    m = build_with(acquisition_mean="flat")
+    d = m.theta.shape[0]
+    X = 0.01 * rng.standard_normal((8, d))
+    theta = X[0]
+    gp = GradientGP(X, rng.standard_normal(8), Tilted(rng.standard_normal(d)),
+                    Hyperparameters(np.full(d, 0.02), 1.0, 1e-2, 0.1))
+    Z = theta + 0.01 * rng.standard_normal((5, d))
+    flat = m.acquisition(gp, theta)
+    advantage = build_with().acquisition(gp, theta)
+    frozen = GradientGP(X, gp.y, ZeroMean(), gp.hypers._replace(constant=0.1 + 0.3 + theta @ gp.mean.w))
+    np.testing.assert_allclose(flat(Z), MPDAcquisition(frozen, theta)(Z), rtol=1e-10)
+    assert not np.allclose(flat(Z), advantage(Z))
+    np.testing.assert_allclose(flat.posterior.covariance, advantage.posterior.covariance)

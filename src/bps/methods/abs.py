@@ -64,6 +64,13 @@ def torch_threads(threads: int) -> Iterator[None]:
         torch.set_num_threads(previous)
 
 
+def flat_prior(gp: GradientGP, theta: np.ndarray) -> GradientGP:
+    """The same GP (data, hyperparameters) with its prior mean frozen at m(θ): a flat mean as in
+    MPD, so ∇m = 0."""
+    flat_level = gp.hypers.constant + float(gp.mean(theta[None])[0])
+    return GradientGP(gp.X, gp.y, ZeroMean(), gp.hypers._replace(constant=flat_level))
+
+
 def critic_turn(gp: GradientGP, theta: np.ndarray, posterior: GradientPosterior,
                 direction: np.ndarray) -> Metrics:
     """How the prior mean steers the step at θ: |∇m(θ)| against the data's part |∂K·α| of
@@ -71,9 +78,7 @@ def critic_turn(gp: GradientGP, theta: np.ndarray, posterior: GradientPosterior,
     the one the same GP (data, hyperparameters) gives with its prior mean frozen at m(θ), a
     flat mean as in MPD. A cosine near 1: the critics barely turned the step; below 0: they
     reversed it."""
-    flat_level = gp.hypers.constant + float(gp.mean(theta[None])[0])
-    flat = GradientGP(gp.X, gp.y, ZeroMean(), gp.hypers._replace(constant=flat_level))
-    flat_direction = flat.ascent(theta).direction
+    flat_direction = flat_prior(gp, theta).ascent(theta).direction
     data = gp.grad_cross(theta) @ gp.alpha
     prior = posterior.mean - data  # ∇m(θ), without differentiating the critics again
     norms = float(np.linalg.norm(direction)) * float(np.linalg.norm(flat_direction))
@@ -158,6 +163,9 @@ class ABS(LocalBO):
         return self.mean
 
     def acquisition(self, gp: GradientGP, theta: np.ndarray) -> GradientInformation:
+        """MPD's acquisition on the GP, or on its flat-prior twin (acquisition_mean=flat)."""
+        if self.config.abs.acquisition_mean == "flat":
+            gp = flat_prior(gp, theta)
         return MPDAcquisition(gp, theta)
 
     def step(self, gp: GradientGP, theta: np.ndarray) -> tuple[np.ndarray, Metrics]:
