@@ -210,23 +210,26 @@ class ABS(LocalBO):
                     env.reward_scale, self.policy_form())
             if self.iteration > 0:
                 self._reset()
-            steps = a.td_steps_first if self.iteration == 0 else a.td_steps_center
-        elif role == "design":
-            steps = a.td_steps_center
-        else:  # a query
-            steps = a.td_steps_query
-        if a.td_samples_per_transition > 0 and not (role == "center" and self.iteration == 0):
-            steps = td_steps_for(episodes, a.td_samples_per_transition, a.batch_size)
-        if role == "query":
-            if a.query_training == "last-query":  # all the queries' steps after the last one
-                assert self.pending is not None, "observe() answers the pending request"
-                self.deferred_steps += steps
-                if self.pending.ends_iteration:
-                    steps, self.deferred_steps = self.deferred_steps, 0
-                else:
-                    steps = 0
+        steps = self._steps_bought(role, episodes)
+        if role == "query" and a.query_training == "last-query":  # all after the last query
+            assert self.pending is not None, "observe() answers the pending request"
+            self.deferred_steps += steps
+            if self.pending.ends_iteration:
+                steps, self.deferred_steps = self.deferred_steps, 0
+            else:
+                steps = 0
         self._train(steps)
         self._validate()
+
+    def _steps_bought(self, role: str, episodes: list[list[Episode]]) -> int:
+        """The TD steps a datum buys: the first fit's, else, with td_samples_per_transition, in
+        proportion to its transitions, else the fixed steps of its role."""
+        a = self.config.abs
+        if role == "center" and self.iteration == 0:
+            return a.td_steps_first
+        if a.td_samples_per_transition > 0:
+            return td_steps_for(episodes, a.td_samples_per_transition, a.batch_size)
+        return a.td_steps_query if role == "query" else a.td_steps_center
 
     def policy_form(self) -> PolicyForm:
         """The policies' squashed action as the critics see it, under the current normalizer."""
