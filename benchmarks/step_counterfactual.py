@@ -32,6 +32,13 @@ Since session 19 each line also holds whether the run's step was capped to the l
 bound, and J at half the run's step ("half", the same seeds); the summary gives J(step) −
 J(half of it) over the capped steps: whether the cap's length itself cost the run.
 
+Since session 24, a run with a fitted offset (`--abs.mean-offset fitted`, e.g.
+`abs-critic-v6`) also refits two anchored arms, the paper's m_θ(θ) = Ĵ(θ) on the same window
+and critics: "anchored" (the weights refitted with b = 0, gated by their own held-out R² where
+the run gates) and "anchored_flat" (m_θ = Ĵ(θ)). The summary then gives J(offset) −
+J(anchored) per seed, with the two fits' output scales, noises and step lengths: whether the
+offset itself changes the GP's confidence and the step.
+
 This asks what the critics did to the step the run took, one iteration at a time: whether
 their prior mean, through the fit and through ∇m, made the next center better or worse than a
 flat prior on the same data. It does not replay the diverging trajectories (that is the flat
@@ -45,14 +52,17 @@ import dataclasses
 import json
 import tempfile
 from collections import defaultdict
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 from scipy.stats import wilcoxon
 
 import bps
 from bps.critics.advantage_mean import AdvantageMean
+from bps.critics.validation import fitted_aggregate, held_out_r_squared
 from bps.envs.make import make_env
 from bps.envs.rollout import play_episode
 from bps.gp.fit import HyperparameterBounds
@@ -69,6 +79,35 @@ def flat_mean(method: ABS) -> AdvantageMean:
     return AdvantageMean(method.ensemble, np.zeros_like(method.weights), method.theta,
                          method.center_return, method.center_sample, method.policy_form(),
                          advantages=method.advantages)
+
+
+def anchored_means(method: ABS) -> dict[str, AdvantageMean]:
+    """For a run with a fitted offset (`--abs.mean-offset fitted`): the prior means it would
+    have had with the paper's anchor m_θ(θ) = Ĵ(θ) on the same window and critics, i.e. the
+    weights refitted with b = 0 (and gated by their own held-out R² where the run gates), and
+    the anchored flat mean Ĵ(θ). Empty for a run without the offset."""
+    a = method.config.abs
+    if a.mean_offset != "fitted":
+        return {}
+    window = method.config.bo.window
+    y = np.array(method.y[-window:])
+    predictions = method.center_return + torch.stack(
+        [method.window_advantages[s] for s in method.serials[-window:]], 1).double().numpy()
+    weights, _ = fitted_aggregate(y, predictions, method.center_return, method.aggregation,
+                                  False, a.critic_score)
+    if a.weight_gate == "held-out" and not held_out_r_squared(
+            y, predictions, method.center_return, method.aggregation, False,
+            a.critic_score) > a.gate_r2:
+        weights = np.zeros_like(weights)
+    assert method.center_sample is not None
+    mean = partial(AdvantageMean, method.ensemble, center=method.theta,
+                   center_return=method.center_return, sample=method.center_sample,
+                   policy=method.policy_form(), advantages=method.advantages)
+    return {"anchored": mean(weights=weights), "anchored_flat": mean(weights=np.zeros_like(weights))}
+
+
+def cosine(u: np.ndarray, v: np.ndarray) -> float:
+    return float(u @ v) / max(float(np.linalg.norm(u) * np.linalg.norm(v)), 1e-300)
 
 
 def hypers(gp: GradientGP) -> dict[str, float]:
@@ -94,11 +133,13 @@ class Counterfactual:
                  theta: np.ndarray) -> tuple[np.ndarray, dict]:
         actual, metrics = step(method, gp, theta)
         bo, it = method.config.bo, method.iteration
-        fits, steps = {}, {}
-        for arm, mean in (("critic", gp.mean), ("flat", flat_mean(method))):
+        fits, steps, capped = {}, {}, {}
+        means = {"critic": gp.mean, "flat": flat_mean(method), **anchored_means(method)}
+        for arm, mean in means.items():
             rng = np.random.default_rng([self.seed, it, 11])  # the same starts for both
             fits[arm] = method.fit_window(mean, bo.gp_restarts, gp.hypers, rng)
-            steps[arm] = step(method, fits[arm], theta)[0]
+            steps[arm], arm_metrics = step(method, fits[arm], theta)
+            capped[arm] = float(arm_metrics["step/capped"])
         d_critic, d_flat = steps["critic"] - theta, steps["flat"] - theta
         box = HyperparameterBounds.from_data(bo.lengthscale_bounds, 1.0, method.window_noise_std(),
                                              False, bo.noise_floor).noise
@@ -106,14 +147,17 @@ class Counterfactual:
         row = {"seed": self.seed, "iteration": it, "noise_box": list(box), "held_out_r2": held_out,
                "capped": metrics["step/capped"],
                "actual": {"noise": float(gp.hypers.noise), "step": float(np.linalg.norm(actual - theta))},
-               **{arm: {**hypers(fits[arm]), "step": float(np.linalg.norm(steps[arm] - theta))}
+               **{arm: {**hypers(fits[arm]), "step": float(np.linalg.norm(steps[arm] - theta)),
+                       "capped": capped[arm]}
                   for arm in fits},
-               "cosine_critic_flat": float(d_critic @ d_flat)
-               / max(float(np.linalg.norm(d_critic) * np.linalg.norm(d_flat)), 1e-300),
+               "cosine_critic_flat": cosine(d_critic, d_flat),
+               **({"cosine_critic_anchored": cosine(d_critic, steps["anchored"] - theta)}
+                  if "anchored" in steps else {}),
                "J": {"center": self.objective(method, theta, it),
                      "actual": self.objective(method, actual, it),
                      "critic": self.objective(method, steps["critic"], it),
-                     "flat": self.objective(method, steps["flat"], it),
+                     **{arm: self.objective(method, steps[arm], it) for arm in steps
+                        if arm != "critic"},
                      "half": self.objective(method, theta + (actual - theta) / 2, it)}}
         with self.log.open("a") as f:
             f.write(json.dumps(row) + "\n")
@@ -193,6 +237,7 @@ def summarize(paths: list[Path]) -> None:
         print(f"\n{name}, capped steps: J(run's step) − J(half of it) = "
               f"{mean_and_error(h, 4, signed=True)} over {len(h)} capped steps; "
               f"the whole step better in {(h > 0).mean():.0%}, worse in {(h < 0).mean():.0%}")
+    anchored_table(groups)
     for name, values in sorted(pooled.items()):
         d = np.array(values)
         p = wilcoxon(d[d != 0]).pvalue if (d != 0).sum() > 1 else float("nan")
@@ -200,6 +245,42 @@ def summarize(paths: list[Path]) -> None:
               f"{mean_and_error(d, 4, signed=True)} (median {np.median(d):+.4f}) over {len(d)} "
               f"steps; critic better in {(d > 0).mean():.0%}, worse in {(d < 0).mean():.0%}; "
               f"Wilcoxon signed-rank p = {p:.2g}")
+
+
+def anchored_table(groups: dict[tuple[str, int], list[dict]]) -> None:
+    """The fitted offset against the paper's anchor, on the runs that logged both arms: per
+    seed, J(critic) − J(anchored) and J(flat) − J(anchored flat), and the anchored refits'
+    output scale, noise and step length relative to the run's own (offset) refits."""
+    rows_by_run = {key: [r for r in rows if "anchored" in r] for key, rows in groups.items()}
+    if not any(rows_by_run.values()):
+        return
+    print("\n| run | seed | steps | J(offset) − J(anchored), critics | the same, flat | "
+          "outputscale offset / anchored | noise offset / anchored | step length offset / "
+          "anchored | cosine offset, anchored | steps capped: offset / anchored |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    pooled: dict[str, list[float]] = defaultdict(list)
+    for (name, seed), rows in sorted(rows_by_run.items()):
+        if not rows:
+            continue
+        critic = np.array([r["J"]["critic"] - r["J"]["anchored"] for r in rows])
+        flat = np.array([r["J"]["flat"] - r["J"]["anchored_flat"] for r in rows])
+        pooled[name].extend(critic)
+
+        def ratio(field: str, a: str = "critic", b: str = "anchored",
+                  rows: list[dict] = rows) -> float:
+            return float(np.median([r[a][field] / max(r[b][field], 1e-300) for r in rows]))
+
+        print(f"| {name} | {seed} | {len(rows)} | {mean_and_error(critic, 4, signed=True)} | "
+              f"{mean_and_error(flat, 4, signed=True)} | {ratio('outputscale'):.2f} | "
+              f"{ratio('noise'):.2f} | {ratio('step'):.2f} | "
+              f"{np.median([r['cosine_critic_anchored'] for r in rows]):.3f} | "
+              f"{np.mean([r['critic']['capped'] for r in rows]):.0%} / "
+              f"{np.mean([r['anchored']['capped'] for r in rows]):.0%} |")
+    for name, values in sorted(pooled.items()):
+        d = np.array(values)
+        p = wilcoxon(d[d != 0]).pvalue if (d != 0).sum() > 1 else float("nan")
+        print(f"\n{name}, pooled: J(offset) − J(anchored) = {mean_and_error(d, 4, signed=True)} "
+              f"over {len(d)} steps; Wilcoxon p = {p:.2g}")
 
 
 def main() -> None:
