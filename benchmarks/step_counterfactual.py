@@ -35,9 +35,10 @@ J(half of it) over the capped steps: whether the cap's length itself cost the ru
 Since session 24, a run with a fitted offset (`--abs.mean-offset fitted`, e.g.
 `abs-critic-v6`) also refits two anchored arms, the paper's m_θ(θ) = Ĵ(θ) on the same window
 and critics: "anchored" (the weights refitted with b = 0, gated by their own held-out R² where
-the run gates) and "anchored_flat" (m_θ = Ĵ(θ)). The summary then gives J(offset) −
-J(anchored) per seed, with the two fits' output scales, noises and step lengths: whether the
-offset itself changes the GP's confidence and the step.
+the run gates) and "flat_offset" (the flat mean with the run's offset, Ĵ(θ) + the window's
+mean residual; the "flat" arm is always Ĵ(θ), without it). The summary then gives J(offset) −
+J(anchored) per seed, with and without the critics, and the two critic fits' output scales,
+noises and step lengths: whether the offset itself changes the GP's confidence and the step.
 
 This asks what the critics did to the step the run took, one iteration at a time: whether
 their prior mean, through the fit and through ∇m, made the next center better or worse than a
@@ -81,11 +82,12 @@ def flat_mean(method: ABS) -> AdvantageMean:
                          advantages=method.advantages)
 
 
-def anchored_means(method: ABS) -> dict[str, AdvantageMean]:
-    """For a run with a fitted offset (`--abs.mean-offset fitted`): the prior means it would
-    have had with the paper's anchor m_θ(θ) = Ĵ(θ) on the same window and critics, i.e. the
-    weights refitted with b = 0 (and gated by their own held-out R² where the run gates), and
-    the anchored flat mean Ĵ(θ). Empty for a run without the offset."""
+def offset_arms(method: ABS) -> dict[str, AdvantageMean]:
+    """For a run with a fitted offset (`--abs.mean-offset fitted`): "anchored", the prior mean
+    it would have had on the same window and critics with the paper's anchor m_θ(θ) = Ĵ(θ) (the
+    weights refitted with b = 0, gated by their own held-out R² where the run gates), and
+    "flat_offset", the flat mean with the run's offset, Ĵ(θ) + the window's mean residual (the
+    run's own mean when its gate closes). Empty for a run without the offset."""
     a = method.config.abs
     if a.mean_offset != "fitted":
         return {}
@@ -99,11 +101,12 @@ def anchored_means(method: ABS) -> dict[str, AdvantageMean]:
             y, predictions, method.center_return, method.aggregation, False,
             a.critic_score) > a.gate_r2:
         weights = np.zeros_like(weights)
+    none, offset = fitted_aggregate(y, predictions, method.center_return, "flat", True)
     assert method.center_sample is not None
     mean = partial(AdvantageMean, method.ensemble, center=method.theta,
                    center_return=method.center_return, sample=method.center_sample,
                    policy=method.policy_form(), advantages=method.advantages)
-    return {"anchored": mean(weights=weights), "anchored_flat": mean(weights=np.zeros_like(weights))}
+    return {"anchored": mean(weights=weights), "flat_offset": mean(weights=none, offset=offset)}
 
 
 def cosine(u: np.ndarray, v: np.ndarray) -> float:
@@ -134,7 +137,7 @@ class Counterfactual:
         actual, metrics = step(method, gp, theta)
         bo, it = method.config.bo, method.iteration
         fits, steps, capped = {}, {}, {}
-        means = {"critic": gp.mean, "flat": flat_mean(method), **anchored_means(method)}
+        means = {"critic": gp.mean, "flat": flat_mean(method), **offset_arms(method)}
         for arm, mean in means.items():
             rng = np.random.default_rng([self.seed, it, 11])  # the same starts for both
             fits[arm] = method.fit_window(mean, bo.gp_restarts, gp.hypers, rng)
@@ -263,7 +266,8 @@ def anchored_table(groups: dict[tuple[str, int], list[dict]]) -> None:
         if not rows:
             continue
         critic = np.array([r["J"]["critic"] - r["J"]["anchored"] for r in rows])
-        flat = np.array([r["J"]["flat"] - r["J"]["anchored_flat"] for r in rows])
+        flat = np.array([r["J"]["flat_offset"] - r["J"]["flat"] for r in rows
+                         if "flat_offset" in r["J"]])  # not logged on session 24's first run
         pooled[name].extend(critic)
 
         def ratio(field: str, a: str = "critic", b: str = "anchored",
@@ -271,7 +275,8 @@ def anchored_table(groups: dict[tuple[str, int], list[dict]]) -> None:
             return float(np.median([r[a][field] / max(r[b][field], 1e-300) for r in rows]))
 
         print(f"| {name} | {seed} | {len(rows)} | {mean_and_error(critic, 4, signed=True)} | "
-              f"{mean_and_error(flat, 4, signed=True)} | {ratio('outputscale'):.2f} | "
+              f"{mean_and_error(flat, 4, signed=True) if len(flat) else '–'} | "
+              f"{ratio('outputscale'):.2f} | "
               f"{ratio('noise'):.2f} | {ratio('step'):.2f} | "
               f"{np.median([r['cosine_critic_anchored'] for r in rows]):.3f} | "
               f"{np.mean([r['critic']['capped'] for r in rows]):.0%} / "

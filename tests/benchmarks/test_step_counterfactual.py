@@ -29,10 +29,11 @@ def test_the_summary_pairs_each_step_and_compares_capped_steps_with_their_halves
     assert "J(critic) − J(flat) = +0.0000" in out and "over 3 steps" in out
 
 
-def test_the_anchored_arms_are_the_prior_means_the_same_window_gives_without_the_offset(tmp_path):
-    """anchored_means of a run with a fitted offset = what ABS's own validation computes on the
-    same window with `--abs.mean-offset none` (weights, gate and all); m_θ(θ) = Ĵ(θ) for both
-    arms, and a run without the offset gets no such arms."""
+def test_the_offset_arms_are_the_prior_means_the_same_window_gives_with_and_without_it(tmp_path):
+    """offset_arms of a run with a fitted offset: "anchored" = what ABS's own validation computes
+    on the same window with `--abs.mean-offset none` (weights, gate and all), m_θ(θ) = Ĵ(θ);
+    "flat_offset" = the flat mean through the window's mean score; a run without the offset
+    gets no such arms."""
     import dataclasses
 
     import numpy as np
@@ -49,35 +50,39 @@ def test_the_anchored_arms_are_the_prior_means_the_same_window_gives_without_the
         m.config = m.config.replace(abs=dataclasses.replace(
             m.config.abs, mean_offset="fitted", weight_gate="held-out", gate_r2=gate_r2))
         m._validate()
-        arms = step_counterfactual.anchored_means(m)
+        arms = step_counterfactual.offset_arms(m)
         m.config = m.config.replace(abs=dataclasses.replace(m.config.abs, mean_offset="none"))
         m._validate()
-        assert m.offset == 0.0 and step_counterfactual.anchored_means(m) == {}
+        assert m.offset == 0.0 and step_counterfactual.offset_arms(m) == {}
         np.testing.assert_array_equal(arms["anchored"].w.numpy(), m.mean.w.numpy())
         assert m.weights.any() == (gate_r2 < 0)
-        assert not arms["anchored_flat"].w.any()
-        for arm in arms.values():
-            assert arm.offset == 0.0
-            np.testing.assert_allclose(arm(m.theta[None]), [m.center_return], atol=1e-12)
+        assert arms["anchored"].offset == 0.0
+        np.testing.assert_allclose(arms["anchored"](m.theta[None]), [m.center_return],
+                                   atol=1e-12)
+        # the flat mean with the offset passes through the window's mean score
+        flat = arms["flat_offset"]
+        assert not flat.w.any()
+        window = np.array(m.y[-m.config.bo.window:])
+        np.testing.assert_allclose(flat(m.theta[None]), [window.mean()], atol=1e-12)
 
 
 def test_the_summary_compares_the_offset_with_the_anchor_where_both_were_logged(tmp_path, capsys):
-    def row(i, critic, anchored, flat, anchored_flat):
+    def row(i, critic, anchored, flat, flat_offset):
         arm = {"noise": 0.1, "outputscale": 0.2, "step": 0.2, "capped": 1.0}
         return {"seed": 0, "iteration": i, "held_out_r2": None, "capped": 1.0,
                 "actual": arm, "critic": arm, "flat": arm, "cosine_critic_flat": 1.0,
                 "anchored": {**arm, "outputscale": 0.4, "step": 0.1, "capped": 0.0},
-                "anchored_flat": arm, "cosine_critic_anchored": 0.5,
+                "flat_offset": arm, "cosine_critic_anchored": 0.5,
                 "J": {"center": 0.5, "actual": critic, "critic": critic, "flat": flat,
-                      "half": critic, "anchored": anchored, "anchored_flat": anchored_flat}}
+                      "half": critic, "anchored": anchored, "flat_offset": flat_offset}}
 
     path = tmp_path / "run.jsonl"
-    path.write_text("".join(json.dumps(row(i, 0.5, 0.6 + i / 10, 0.5, 0.5)) + "\n"
+    path.write_text("".join(json.dumps(row(i, 0.5, 0.6 + i / 10, 0.5, 0.45 + i / 10)) + "\n"
                             for i in range(2)))
     step_counterfactual.summarize([path])
     out = capsys.readouterr().out
-    # J(offset) − J(anchored) = −0.1, −0.2; the flat pair is level; the offset's fit has half
+    # J(offset) − J(anchored) = −0.1, −0.2; flat: −0.05, +0.05; the offset's fit has half
     # the anchored output scale and twice its step, capped in both steps against none
-    assert "| run | 0 | 2 | -0.1500 ± 0.0500 | +0.0000 ± 0.0000 | 0.50 | 1.00 | 2.00 | 0.500 | " \
+    assert "| run | 0 | 2 | -0.1500 ± 0.0500 | +0.0000 ± 0.0500 | 0.50 | 1.00 | 2.00 | 0.500 | " \
            "100% / 0% |" in out
     assert "J(offset) − J(anchored) = -0.1500 ± 0.0500 over 2 steps" in out
