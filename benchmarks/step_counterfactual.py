@@ -58,7 +58,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from scipy.stats import wilcoxon
 
 import bps
@@ -91,15 +90,11 @@ def offset_arms(method: ABS) -> dict[str, AdvantageMean]:
     a = method.config.abs
     if a.mean_offset != "fitted":
         return {}
-    window = method.config.bo.window
-    y = np.array(method.y[-window:])
-    predictions = method.center_return + torch.stack(
-        [method.window_advantages[s] for s in method.serials[-window:]], 1).double().numpy()
+    y, predictions = method.window_scores()
     weights, _ = fitted_aggregate(y, predictions, method.center_return, method.aggregation,
                                   False, a.critic_score)
-    if a.weight_gate == "held-out" and not held_out_r_squared(
-            y, predictions, method.center_return, method.aggregation, False,
-            a.critic_score) > a.gate_r2:
+    if method.gates and method.gate_closes(held_out_r_squared(
+            y, predictions, method.center_return, method.aggregation, False, a.critic_score)):
         weights = np.zeros_like(weights)
     none, offset = fitted_aggregate(y, predictions, method.center_return, "flat", True)
     assert method.center_sample is not None
@@ -107,6 +102,11 @@ def offset_arms(method: ABS) -> dict[str, AdvantageMean]:
                    center_return=method.center_return, sample=method.center_sample,
                    policy=method.policy_form(), advantages=method.advantages)
     return {"anchored": mean(weights=weights), "flat_offset": mean(weights=none, offset=offset)}
+
+
+def signed_rank_p(d: np.ndarray) -> float:
+    """Wilcoxon's signed-rank p of paired differences `d` (zeros dropped); NaN below two."""
+    return float(wilcoxon(d[d != 0]).pvalue) if (d != 0).sum() > 1 else float("nan")
 
 
 def cosine(u: np.ndarray, v: np.ndarray) -> float:
@@ -139,7 +139,7 @@ class Counterfactual:
         fits, steps, capped = {}, {}, {}
         means = {"critic": gp.mean, "flat": flat_mean(method), **offset_arms(method)}
         for arm, mean in means.items():
-            rng = np.random.default_rng([self.seed, it, 11])  # the same starts for both
+            rng = np.random.default_rng([self.seed, it, 11])  # the same starts for every arm
             fits[arm] = method.fit_window(mean, bo.gp_restarts, gp.hypers, rng)
             steps[arm], arm_metrics = step(method, fits[arm], theta)
             capped[arm] = float(arm_metrics["step/capped"])
@@ -229,7 +229,7 @@ def summarize(paths: list[Path]) -> None:
                   f"J(flat) − J(critic) there {gate.mean() if len(gate) else float('nan'):+.4f} |")
     for name, values in sorted(gated.items()):
         g, n = np.array(values), len(pooled[name])
-        p = wilcoxon(g[g != 0]).pvalue if (g != 0).sum() > 1 else float("nan")
+        p = signed_rank_p(g)
         print(f"\n{name}, gate: over {len(g)} gated steps J(flat) − J(critic) = "
               f"{mean_and_error(g, 4, signed=True)}, i.e. "
               f"{g.sum() / n:+.5f} per step of all {n}; Wilcoxon p = {p:.2g}")
@@ -243,7 +243,7 @@ def summarize(paths: list[Path]) -> None:
     anchored_table(groups)
     for name, values in sorted(pooled.items()):
         d = np.array(values)
-        p = wilcoxon(d[d != 0]).pvalue if (d != 0).sum() > 1 else float("nan")
+        p = signed_rank_p(d)
         print(f"\n{name}, pooled: J(critic) − J(flat) = "
               f"{mean_and_error(d, 4, signed=True)} (median {np.median(d):+.4f}) over {len(d)} "
               f"steps; critic better in {(d > 0).mean():.0%}, worse in {(d < 0).mean():.0%}; "
@@ -251,9 +251,9 @@ def summarize(paths: list[Path]) -> None:
 
 
 def anchored_table(groups: dict[tuple[str, int], list[dict]]) -> None:
-    """The fitted offset against the paper's anchor, on the runs that logged both arms: per
-    seed, J(critic) − J(anchored) and J(flat) − J(anchored flat), and the anchored refits'
-    output scale, noise and step length relative to the run's own (offset) refits."""
+    """The fitted offset against the paper's anchor, on the runs that logged the offset arms: per
+    seed, J(critic) − J(anchored) and J(flat_offset) − J(flat), and the run's own (offset)
+    refits' output scale, noise and step length relative to the anchored ones."""
     rows_by_run = {key: [r for r in rows if "anchored" in r] for key, rows in groups.items()}
     if not any(rows_by_run.values()):
         return
@@ -283,7 +283,7 @@ def anchored_table(groups: dict[tuple[str, int], list[dict]]) -> None:
               f"{np.mean([r['anchored']['capped'] for r in rows]):.0%} |")
     for name, values in sorted(pooled.items()):
         d = np.array(values)
-        p = wilcoxon(d[d != 0]).pvalue if (d != 0).sum() > 1 else float("nan")
+        p = signed_rank_p(d)
         print(f"\n{name}, pooled: J(offset) − J(anchored) = {mean_and_error(d, 4, signed=True)} "
               f"over {len(d)} steps; Wilcoxon p = {p:.2g}")
 

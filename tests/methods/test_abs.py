@@ -173,10 +173,7 @@ def saved_window(folder):
     from bps.run.checkpoint import load_checkpoint
 
     m = load_checkpoint(folder).method
-    window = m.config.bo.window
-    predictions = m.center_return + torch.stack(
-        [m.window_advantages[s] for s in m.serials[-window:]], 1).double().numpy()
-    return m, np.array(m.y[-window:]), predictions
+    return (m, *m.window_scores())
 
 
 @pytest.mark.parametrize("options", [

@@ -273,12 +273,30 @@ class ABS(LocalBO):
             return sum(self.transitions[-self.config.bo.window:])
         return a.recent_transitions
 
+    def window_scores(self) -> tuple[np.ndarray, np.ndarray]:
+        """The window's scores `y` (`n`) and each critic's predictions of them, Ĵ(θ) + A_k(x_i)
+        on x_i's own states (`K x n`), from the advantages the last validation kept."""
+        window = self.config.bo.window
+        predictions = self.center_return + torch.stack(
+            [self.window_advantages[s] for s in self.serials[-window:]], 1).double().numpy()
+        return np.array(self.y[-window:]), predictions
+
+    @property
+    def gates(self) -> bool:
+        """The weight gate is on (`--abs.weight-gate held-out`; the flat rule has nothing to gate)."""
+        return self.config.abs.weight_gate == "held-out" and self.aggregation != "flat"
+
+    def gate_closes(self, held_out_r2: float) -> bool:
+        """The critics must pass: the gate closes unless the held-out R² is above `gate_r2`, so
+        a window too small to hold a point out (NaN) fails."""
+        return not held_out_r2 > self.config.abs.gate_r2
+
     def _validate(self) -> None:
         """R² of every critic on the window (each policy on its own states), then the weights
         and the advantage mean for the current center."""
         start = time.perf_counter()
         window = self.config.bo.window
-        X, y = np.stack(self.X[-window:]), np.array(self.y[-window:])
+        X = np.stack(self.X[-window:])
         samples = self.validation_samples if self.config.abs.validation_states > 0 else self.samples
         samples, serials = samples[-window:], self.serials[-window:]
         policy = self.policy_form()
@@ -298,8 +316,7 @@ class ABS(LocalBO):
                                      self.theta, policy, normalizers)
             self.window_advantages.update(zip([serials[i] for i in new], adv.T, strict=True))
         self.window_advantages = {s: self.window_advantages[s] for s in serials}
-        predictions = self.center_return + torch.stack(
-            [self.window_advantages[s] for s in serials], 1).double().numpy()
+        y, predictions = self.window_scores()
         a = self.config.abs
         self.r2 = r_squared(y, predictions)
         self.scores = critic_scores(y, predictions, a.critic_score)
@@ -307,12 +324,11 @@ class ABS(LocalBO):
         weights, offset = fitted_aggregate(y, predictions, self.center_return, self.aggregation,
                                            fit_offset, a.critic_score)
         self.weights, self.offset = weights, offset
-        gate = a.weight_gate == "held-out" and self.aggregation != "flat"
-        if gate or self.aggregation == "stacked" or fit_offset:  # fitted to the window: held out
+        if self.gates or self.aggregation == "stacked" or fit_offset:  # fitted: held out
             self.metrics["critics/r2_aggregate_held_out"] = held_out_r_squared(
                 y, predictions, self.center_return, self.aggregation, fit_offset, a.critic_score)
-        if gate:  # the critics must pass; a window too small to hold a point out (NaN) fails
-            gated = not self.metrics["critics/r2_aggregate_held_out"] > a.gate_r2
+        if self.gates:
+            gated = self.gate_closes(self.metrics["critics/r2_aggregate_held_out"])
             if gated:  # the flat rule's fit: m_θ = Ĵ(θ), plus the mean residual with an offset
                 self.weights, self.offset = fitted_aggregate(y, predictions, self.center_return,
                                                              "flat", fit_offset)
