@@ -11,8 +11,17 @@ For each group of run folders: the per-seed best discounted objective (`best_obj
 best return of the last record, whether the run finished (only finished runs are compared),
 and for ABS the median aggregated validation R² over iterations ≥ 3 and, with the weight gate,
 the share of iterations whose step used a flat prior mean; then mean ± standard
-error, and Welch's t and two-sided p between the groups' best discounted objectives.
+error, and Welch's t and two-sided p between the groups' best discounted objectives, with the
+permutation test's p of the difference of means beside it (exact up to 200,000 splits of the
+pooled seeds, else 200,000 seeded random ones): Welch's t assumes near-normal means, which a
+bimodal task with 5–15 seeds does not give.
 "Within the band" means the new mean lies inside the old mean ± 2 standard errors.
+
+With `--plateau T` (Swimmer's ~50-return local optimum lies at 0.40–0.54, the seeds that leave
+it reach 0.69–0.99), each group also counts its seeds above T, and Fisher's exact test says
+whether the two groups leave the plateau at different rates. On a bimodal task that count, not
+the mean, is what separates methods, and with 5–15 seeds a group's mean moves by a whole
+escape.
 """
 
 from __future__ import annotations
@@ -49,10 +58,39 @@ def describe(name: str, values: np.ndarray) -> str:
     return f"{name}: {mean_and_error(values)} (n = {len(values)})"
 
 
+PERMUTATIONS = 200_000
+
+
+def permutation_p(new: np.ndarray, old: np.ndarray) -> float:
+    """Two-sided p of mean(new) − mean(old) under relabelling of the pooled seeds: twice the
+    smaller one-sided share of relabellings at least as extreme."""
+    def difference(a: np.ndarray, b: np.ndarray, axis: int) -> np.ndarray:
+        return np.mean(a, axis=axis) - np.mean(b, axis=axis)
+
+    return float(stats.permutation_test((new, old), difference, vectorized=True,
+                                        n_resamples=PERMUTATIONS, alternative="two-sided",
+                                        rng=np.random.default_rng(0)).pvalue)
+
+
+def plateau_counts(values: dict[str, np.ndarray], threshold: float) -> str:
+    """Each group's seeds above `threshold`, and Fisher's exact two-sided p between two groups."""
+    above = {name: int((v > threshold).sum()) for name, v in values.items()}
+    lines = [f"{name}: {above[name]} of {len(v)} seeds above {threshold:g}"
+             for name, v in values.items()]
+    if len(values) == 2:
+        table = [[above[name], len(v) - above[name]] for name, v in values.items()]
+        lines.append(f"Fisher's exact p = {stats.fisher_exact(table).pvalue:.2f} "
+                     "(null hypothesis: both leave the plateau at one rate)")
+    return "\n".join(lines)
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--new", type=Path, nargs="*", default=[])
     p.add_argument("--old", type=Path, nargs="*", default=[])
+    p.add_argument("--plateau", type=float, default=None,
+                   help="count the seeds above this best discounted objective (Swimmer: 0.6) and "
+                        "compare the groups' counts by Fisher's exact test")
     for group in ("new", "old"):
         p.add_argument(f"--{group}-values", type=float, nargs="*", default=[],
                        help=f"per-seed best discounted objectives of {group} runs not on disk "
@@ -82,6 +120,8 @@ def main() -> None:
             values[name] = np.concatenate([values.get(name, np.array([])), extra])
     for name, v in values.items():
         print(describe(name, v))
+    if args.plateau is not None:
+        print(plateau_counts(values, args.plateau))
     if "old" in values and len(values["old"]) > 1 and len(values["new"]) > 1:
         t, pval = stats.ttest_ind(values["new"], values["old"], equal_var=False)
         old = values["old"]
@@ -89,6 +129,8 @@ def main() -> None:
         inside = abs(values["new"].mean() - old.mean()) <= band
         print(f"Welch's t = {t:.2f}, p = {pval:.2f}; new mean {'inside' if inside else 'OUTSIDE'} "
               f"the old mean ± 2 SE ({old.mean() - band:.3f} … {old.mean() + band:.3f})")
+        print(f"permutation test of the difference of means: p = "
+              f"{permutation_p(values['new'], old):.3f}")
 
 
 if __name__ == "__main__":

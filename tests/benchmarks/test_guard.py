@@ -38,3 +38,36 @@ def test_folders_and_values_make_one_group_and_unfinished_runs_are_left_out(tmp_
     assert f"Welch's t = {t:.2f}, p = {p:.2f}" in out
     assert "| a-s2 | 0.100 |" in out and "| no |" in out  # listed, not counted
     assert "| a-s0 | 0.900 | 1.0 | 50 / 100 | yes | 0.35 | – |" in out  # R² over iterations ≥ 3
+
+
+def test_plateau_counts_the_seeds_above_it_and_fisher_matches_the_hypergeometric_tail():
+    # 8 of 15 against 2 of 15: the two-sided p of Fisher's test sums the hypergeometric
+    # probabilities of every table with these margins that is no more likely than this one
+    out = guard("--new-values", *[0.9] * 8, *[0.45] * 7, "--old-values", *[0.95] * 2, *[0.4] * 13,
+                "--plateau", 0.6)
+    assert "new: 8 of 15 seeds above 0.6" in out and "old: 2 of 15 seeds above 0.6" in out
+    tables = stats.hypergeom(30, 10, 15)
+    observed = tables.pmf(8)
+    p = sum(tables.pmf(k) for k in range(11) if tables.pmf(k) <= observed * (1 + 1e-7))
+    assert f"Fisher's exact p = {p:.2f}" in out
+    assert 0.04 < p < 0.06  # the count differs; the means' t-test is printed beside it
+
+
+def test_plateau_is_optional():
+    assert "Fisher" not in guard("--new-values", 0.9, 0.5, "--old-values", 0.4, 0.5)
+
+
+def test_permutation_p_is_twice_the_smaller_share_of_relabellings_as_extreme():
+    from itertools import combinations
+
+    import numpy as np
+
+    new, old = [0.9, 0.5, 0.7, 0.8], [0.4, 0.5, 0.45]
+    pooled = np.array(new + old)
+    observed = np.mean(new) - np.mean(old)
+    splits = [np.mean(pooled[list(c)]) - np.mean(np.delete(pooled, list(c)))
+              for c in combinations(range(7), 4)]  # all 35: the exact test
+    splits = np.array(splits)  # two-sided: twice the smaller one-sided share
+    tol = 1e-12
+    p = 2 * min(np.mean(splits >= observed - tol), np.mean(splits <= observed + tol))
+    assert f"p = {p:.3f}" in guard("--new-values", *new, "--old-values", *old)
