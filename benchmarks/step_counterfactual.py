@@ -53,6 +53,7 @@ import dataclasses
 import json
 import tempfile
 from collections import defaultdict
+from collections.abc import Sequence
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -61,6 +62,7 @@ import numpy as np
 from scipy.stats import wilcoxon
 
 import bps
+from bps.configure import config_from_options
 from bps.critics.advantage_mean import AdvantageMean
 from bps.critics.validation import fitted_aggregate, held_out_r_squared
 from bps.envs.make import make_env
@@ -167,8 +169,17 @@ class Counterfactual:
         return actual, metrics
 
 
-def run_seed(method: str, task: str, seed: int, episodes: int, rollouts: int, log: Path) -> None:
-    config = bps.make_config(method, task, episodes=episodes, workers=1, seed=seed)
+def run_config(method: str, task: str, seed: int, episodes: int,
+               options: Sequence[str] = ()) -> bps.Config:
+    """The run's configuration: one worker; `options` are `bps run`'s (e.g. ["--bo.queries",
+    "4"]), applied over the method's preset."""
+    return config_from_options(method, task, ["--episodes", str(episodes), "--workers", "1",
+                                              "--seed", str(seed), *options])
+
+
+def run_seed(method: str, task: str, seed: int, episodes: int, rollouts: int, log: Path,
+             options: Sequence[str] = ()) -> None:
+    config = run_config(method, task, seed, episodes, options)
     counterfactual = Counterfactual(make_env(config.env), rollouts, seed, log)
     original = ABS.step
 
@@ -184,9 +195,9 @@ def run_seed(method: str, task: str, seed: int, episodes: int, rollouts: int, lo
     finally:
         ABS.step = original  # type: ignore[method-assign]
     with log.open("a") as f:  # the run's own outcome, to check it against its sweep
-        f.write(json.dumps({"seed": seed, "run": {k: last[k] for k in
-                                                  ("episodes", "best_objective", "best_return")}})
-                + "\n")
+        f.write(json.dumps({"seed": seed, "options": list(options),
+                            "run": {k: last[k] for k in
+                                    ("episodes", "best_objective", "best_return")}}) + "\n")
 
 
 def summarize(paths: list[Path]) -> None:
@@ -298,6 +309,8 @@ def main() -> None:
                    help="common-seed episodes per measured policy and iteration")
     p.add_argument("--out", type=Path, help="JSON lines, appended per iteration")
     p.add_argument("--summary", type=Path, nargs="+", help="summarize these files and stop")
+    p.add_argument("options", nargs="*", help="after --: `bps run` options over the method's "
+                   "preset, e.g. -- --bo.queries 4 --bo.window 15")
     args = p.parse_args()
     if args.summary:
         summarize(args.summary)
@@ -306,7 +319,8 @@ def main() -> None:
         p.error("--out is required to run")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     for seed in args.seeds:
-        run_seed(args.method, args.task, seed, args.episodes, args.rollouts, args.out)
+        run_seed(args.method, args.task, seed, args.episodes, args.rollouts, args.out,
+                 args.options)
     summarize([args.out])
 
 

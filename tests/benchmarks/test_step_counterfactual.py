@@ -86,3 +86,13 @@ def test_the_summary_compares_the_offset_with_the_anchor_where_both_were_logged(
     assert "| run | 0 | 2 | -0.1500 ± 0.0500 | +0.0000 ± 0.0500 | 0.50 | 1.00 | 2.00 | 0.500 | " \
            "100% / 0% |" in out
     assert "J(offset) − J(anchored) = -0.1500 ± 0.0500 over 2 steps" in out
+
+
+def test_bps_run_options_go_over_the_preset_and_the_run_keeps_one_worker():
+    step_counterfactual = script("step_counterfactual")
+    config = step_counterfactual.run_config("abs-critic-v6", "hopper", 3, 600,
+                                            ["--bo.queries", "4", "--bo.window", "15"])
+    assert (config.bo.queries, config.bo.window) == (4, 15)
+    assert (config.run.seed, config.run.episodes, config.run.workers) == (3, 600, 1)
+    assert config.abs.mean_offset == "fitted"  # the preset's own options stay
+    assert step_counterfactual.run_config("abs", "hopper", 0, 600).bo.queries == 16
