@@ -105,6 +105,14 @@ class BOConfig(FillsNewFields):
     """GIBO: step size along the estimated gradient's direction [lr]."""
     noise_floor: float = 1e-4
     """Smallest noise and signal size the model may assume (deterministic tasks would give 0)."""
+    take_back: float = 0.0
+    """Go back to the previous center when the new one's measured objective (the mean of its E
+    rollouts) falls more than this many standard errors below the previous center's; the
+    fallen center's rollouts stay in the window as data, and ABS's next step is capped at half
+    the length for each take-back in a row. The standard error of the fall is σ̂·√(2/E), σ̂
+    the window's mean center-rollout spread. 0: off, every step is kept (the paper; MPD and
+    GIBO too). Not the paper: v6's stalled Hopper seeds fell after capped steps and never
+    came back (BENCHMARKS.md, session 25)."""
 
 
 @dataclass(frozen=True)

@@ -64,6 +64,7 @@ RANGES: dict[str, Range] = {
     "bo.mpd_max_steps": AT_LEAST_ONE,
     "bo.gibo_lr": POSITIVE,
     "bo.noise_floor": POSITIVE,
+    "bo.take_back": NON_NEGATIVE,  # 0: off
     "ars.step_size": POSITIVE,
     "ars.noise": POSITIVE,
     "ars.directions": AT_LEAST_ONE,

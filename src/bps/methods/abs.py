@@ -112,6 +112,8 @@ class ABS(LocalBO):
         self.reset_age = np.full(a.critics, NEVER_RESET)  # centers since each was re-initialized
         self.center_sample: StateSample | None = None
         self.center_return = 0.0
+        # the kept center's sample, return and returns, for a take-back (--bo.take-back)
+        self.kept_center_data: tuple[StateSample, float, CenterReturns | None] | None = None
         self.r2 = np.zeros(a.critics)  # each critic's R² on the window (the paper's)
         self.scores = np.zeros(a.critics)  # the same as critic_score measures it (reset rule)
         self.weights = aggregation_weights(self.r2, "mean" if self.aggregation == "stacked"
@@ -144,7 +146,8 @@ class ABS(LocalBO):
         state.setdefault("scores", state["r2"])  # before critic_score: anchored, the R² itself
         if "measured_normalizers" not in state:  # older checkpoints: today's is all they know
             state["measured_normalizers"] = [state["normalizer"]] * len(state["samples"])
-        self.__dict__.update(state)
+        state.setdefault("kept_center_data", None)
+        super().__setstate__(state)
 
     def ask(self) -> Request:
         with torch_threads(self.config.abs.threads):
@@ -170,11 +173,12 @@ class ABS(LocalBO):
 
     def step(self, gp: GradientGP, theta: np.ndarray) -> tuple[np.ndarray, Metrics]:
         """Δ = lr·Σ′⁻¹μ′; if mean_j |Δ_j| > c·b (b the upper lengthscale bound, c the step cap,
-        the paper: 1), rescale it to c·b."""
+        the paper: 1), rescale it to c·b; after k take-backs in a row, to c·b/2ᵏ."""
         posterior = gp.gradient_posterior(theta)
         ascent = gp.ascent(theta, posterior)
         delta = self.config.abs.step_lr * ascent.direction
-        b = self.config.abs.step_cap * self.config.bo.lengthscale_bounds[1]
+        # halved for each take-back in a row (--bo.take-back), the paper's cap otherwise
+        b = self.config.abs.step_cap * self.config.bo.lengthscale_bounds[1] / 2**self.taken_back
         size = float(np.mean(np.abs(delta)))
         if size > b:
             delta *= b / size
@@ -201,15 +205,19 @@ class ABS(LocalBO):
         for history in (self.samples, self.validation_samples, self.serials,
                         self.measured_normalizers, self.transitions or []):
             del history[: -self.config.bo.window]
-        if role == "center":
+        if role == "center" and self.center_was_taken_back:  # m_θ stays the kept center's
+            assert self.kept_center_data is not None, "a kept center comes before a take-back"
+            self.center_sample, self.center_return, self.center_returns = self.kept_center_data
+        elif role == "center":
             self.center_sample, self.center_return = self.samples[-1], mean_objective(episodes[0])
             if a.center_return_fraction > 0:
                 env = self.config.env
                 self.center_returns = CenterReturns.from_episodes(
                     episodes[0], self.spec.action_low, self.spec.action_high, env.gamma,
                     env.reward_scale, self.policy_form())
-            if self.iteration > 0:
-                self._reset()
+            self.kept_center_data = (self.center_sample, self.center_return, self.center_returns)
+        if role == "center" and self.iteration > 0:
+            self._reset()
         steps = self._steps_bought(role, episodes)
         if role == "query" and a.query_training == "last-query":  # all after the last query
             assert self.pending is not None, "observe() answers the pending request"

@@ -7,6 +7,10 @@
                  step the center on this GP; update the normalizer with this iteration's
                  query states (so the next center is played with it)
 
+With --bo.take-back κ > 0 (not the paper) a center whose measured objective fell more than κ
+standard errors below the previous center's is not kept: the iteration goes on from the previous
+center, with the fallen one's rollouts in the window as data.
+
 Subclasses give the mean function, the acquisition and the step.
 """
 
@@ -14,6 +18,7 @@ from __future__ import annotations
 
 import time
 from abc import abstractmethod
+from typing import Any
 
 import numpy as np
 
@@ -41,6 +46,14 @@ class LocalBO(Method):
         self.query_states: list[list[Episode]] = []
         self.metrics: Metrics = {}
         self.pending: Request | None = None
+        self.kept_center: tuple[np.ndarray, float] | None = None  # θ and objective (take_back)
+        self.taken_back = 0  # take-backs in a row: the last centers that fell
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Checkpoints from before --bo.take-back: no center kept yet."""
+        state.setdefault("kept_center", None)
+        state.setdefault("taken_back", 0)
+        self.__dict__.update(state)
 
     # --- what subclasses provide -------------------------------------------------------
     @abstractmethod
@@ -94,6 +107,8 @@ class LocalBO(Method):
                                      if request_role == "center" else None)
         for history in (self.X, self.y, self.center_noise):
             del history[: -self.config.bo.window]
+        if request_role == "center":
+            self.judge_center(self.y[-1])
         self.observe(request_role, thetas, episodes)
         if request_role != "center":
             self.query_states.extend(episodes)
@@ -109,6 +124,27 @@ class LocalBO(Method):
             if self.queries_done < self.config.bo.queries:
                 return {}
         return self._end_iteration()
+
+    def judge_center(self, objective: float) -> None:
+        """--bo.take-back: keep the center just measured, or go back to the last kept one if it
+        fell more than κ standard errors below it (the window keeps the fallen center's data)."""
+        kappa, kept = self.config.bo.take_back, self.kept_center
+        if kappa > 0 and kept is not None:
+            error = self.window_noise_std() * np.sqrt(2 / self.config.bo.center_rollouts)
+            fall = (kept[1] - objective) / error
+            self.metrics["center/fall"] = float(fall)
+            if fall > kappa:
+                self.theta = kept[0].copy()
+                self.taken_back += 1
+                self.metrics["center/taken_back"] = 1.0
+                return
+            self.metrics["center/taken_back"] = 0.0
+        self.kept_center, self.taken_back = (self.theta.copy(), objective), 0
+
+    @property
+    def center_was_taken_back(self) -> bool:
+        """The center just measured fell and the iteration goes on from the previous one."""
+        return self.metrics.get("center/taken_back", 0.0) == 1.0
 
     # --- internals ---------------------------------------------------------------------
     def _fit_gp(self, after_query: bool) -> GradientGP:

@@ -335,6 +335,8 @@ class Runner:
             s.candidates.extend(request.policies)
             s.estimates.extend(Estimate.of(g) for g in results)
         metrics = method.tell(results)
+        if request.plays_center:  # the center the iteration goes on from (--bo.take-back)
+            s.center = method.center
         self._add_time("time/loop", time.perf_counter() - start)
         if request.ends_iteration:
             self._close_iteration(evaluator, writer, iteration, metrics, None)

@@ -1,0 +1,109 @@
+"""--bo.take-back κ: a new center that fell more than κ standard errors below the last kept one is
+given up, and the iteration goes on from the kept center (not the paper)."""
+
+import dataclasses
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from bps.methods.abs import ABS
+from bps.methods.mpd import MPD
+from bps.run import RunInterrupted, Runner
+from bps.run.records import read_metrics
+from tests.methods.helpers import spec
+from tests.run.tiny import strip_times, tiny_config
+
+
+def with_take_back(config, kappa):
+    return config.replace(bo=dataclasses.replace(config.bo, take_back=kappa))
+
+
+def test_a_fall_beyond_kappa_standard_errors_goes_back_and_a_smaller_one_is_kept(tmp_path):
+    config = with_take_back(tiny_config("mpd", tmp_path / "r"), 2.0)
+    method = MPD(config, spec(), seed=0)
+    E = config.bo.center_rollouts
+    method.center_noise = [0.1, None, 0.3]  # σ̂ = 0.2: the fall's standard error is 0.2·√(2/E)
+    error = 0.2 * np.sqrt(2 / E)
+    kept, fallen, next_one = np.full(2, 0.5), np.full(2, 0.7), np.full(2, 0.9)
+    method.theta = kept.copy()
+    method.judge_center(1.0)  # the first center is always kept
+    assert method.kept_center is not None and method.taken_back == 0
+    method.theta = fallen.copy()
+    method.judge_center(1.0 - 2.5 * error)
+    assert np.array_equal(method.theta, kept) and method.taken_back == 1
+    assert method.center_was_taken_back
+    assert method.metrics["center/fall"] == pytest.approx(2.5)
+    method.metrics = {}
+    method.theta = next_one.copy()
+    method.judge_center(1.0 - 1.5 * error)  # within κ: kept, and it is the new reference
+    assert np.array_equal(method.theta, next_one) and method.taken_back == 0
+    assert not method.center_was_taken_back
+    assert method.kept_center[1] == pytest.approx(1.0 - 1.5 * error)
+
+
+def test_kappa_zero_keeps_every_center_and_logs_nothing(tmp_path):
+    method = MPD(tiny_config("mpd", tmp_path / "r"), spec(), seed=0)
+    method.center_noise = [0.1]
+    method.judge_center(1.0)
+    method.theta = np.full(2, 0.7)
+    method.judge_center(-5.0)
+    assert np.array_equal(method.theta, np.full(2, 0.7)) and "center/fall" not in method.metrics
+
+
+def test_abs_goes_on_from_the_kept_center_with_its_prior_mean_and_a_halved_cap(tmp_path,
+                                                                               monkeypatch):
+    """At every step after a take-back the center is the kept one, m_θ(θ) = Ĵ(θ) is its
+    measured objective (the paper's property, at the kept center), the step is capped at b/2ᵏ
+    after k take-backs in a row, and the runner re-evaluates the kept center."""
+    config = with_take_back(tiny_config("abs", tmp_path / "r", episodes=60), 1e-6)
+    original_step, original_scorer = ABS.step, ABS.evaluation_scorer
+    seen, scored = [], []
+
+    def step(self, gp, theta):
+        assert np.array_equal(theta, self.kept_center[0])
+        assert self.center_return == pytest.approx(self.kept_center[1])
+        assert float(self.mean(theta[None])[0]) == pytest.approx(self.center_return, abs=1e-9)
+        new_theta, metrics = original_step(self, gp, theta)
+        cap = config.abs.step_cap * config.bo.lengthscale_bounds[1] / 2**self.taken_back
+        assert np.mean(np.abs(new_theta - theta)) <= cap * (1 + 1e-9)
+        seen.append(self.taken_back)
+        return new_theta, metrics
+
+    def evaluation_scorer(self, candidates):
+        scored.append((candidates[0].theta.copy(), self.kept_center[0].copy()))
+        return original_scorer(self, candidates)
+
+    monkeypatch.setattr(ABS, "step", step)
+    monkeypatch.setattr(ABS, "evaluation_scorer", evaluation_scorer)
+    Runner(config).run()
+    rows = [r for r in read_metrics(tmp_path / "r") if "partial" not in r]
+    assert any(k > 0 for k in seen), "this tiny run should give up a center at least once"
+    assert sum(r.get("center/taken_back", 0) for r in rows) == sum(k > 0 for k in seen)
+    for center, kept in scored[1:]:  # from iteration 1 on, the center played is the kept one
+        assert np.array_equal(center, kept)
+
+
+def test_a_take_back_run_resumes_to_the_uninterrupted_numbers(tmp_path, monkeypatch):
+    full = with_take_back(tiny_config("abs", tmp_path / "full", episodes=50), 1e-6)
+    Runner(full).run()
+    cut = with_take_back(tiny_config("abs", tmp_path / "cut", episodes=50), 1e-6)
+    runner = Runner(cut)
+    original, count = ABS.tell, [0]
+
+    def tell(self, episodes):
+        out = original(self, episodes)
+        count[0] += 1
+        if count[0] == 12:
+            os.kill(os.getpid(), signal.SIGINT)
+        return out
+
+    monkeypatch.setattr(ABS, "tell", tell)
+    with pytest.raises(RunInterrupted):
+        runner.run()
+    monkeypatch.undo()
+    Runner(cut, resume=True).run()
+    rows = strip_times(read_metrics(tmp_path / "full"))
+    assert any(r.get("center/taken_back") for r in rows)
+    assert strip_times(read_metrics(tmp_path / "cut")) == rows
