@@ -113,6 +113,11 @@ class BOConfig(FillsNewFields):
     the window's mean center-rollout spread. 0: off, every step is kept (the paper; MPD and
     GIBO too). Not the paper: v6's stalled Hopper seeds fell after capped steps and never
     came back (BENCHMARKS.md, session 25)."""
+    take_back_limit: int = 1
+    """--bo.take-back: at most this many take-backs in a row; the center after them is kept
+    whatever it measures. The kept center's measurement ages: a lucky one stays the bar, and
+    with observation normalization the same θ is another policy under the updated normalizer
+    (without the limit, Hopper gave up 37 of 50 centers, and its steps shrank to 0)."""
 
 
 @dataclass(frozen=True)

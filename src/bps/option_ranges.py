@@ -65,6 +65,7 @@ RANGES: dict[str, Range] = {
     "bo.gibo_lr": POSITIVE,
     "bo.noise_floor": POSITIVE,
     "bo.take_back": NON_NEGATIVE,  # 0: off
+    "bo.take_back_limit": AT_LEAST_ONE,
     "ars.step_size": POSITIVE,
     "ars.noise": POSITIVE,
     "ars.directions": AT_LEAST_ONE,

@@ -41,6 +41,14 @@ def test_a_fall_beyond_kappa_standard_errors_goes_back_and_a_smaller_one_is_kept
     assert np.array_equal(method.theta, next_one) and method.taken_back == 0
     assert not method.center_was_taken_back
     assert method.kept_center[1] == pytest.approx(1.0 - 1.5 * error)
+    method.metrics = {}
+    method.judge_center(0.0)  # a fall of many errors: given up ...
+    assert method.center_was_taken_back and method.taken_back == 1
+    method.metrics = {}
+    method.theta = fallen.copy()
+    method.judge_center(-1.0)  # ... but at most take_back_limit = 1 in a row: this one stays
+    assert not method.center_was_taken_back and np.array_equal(method.theta, fallen)
+    assert method.taken_back == 0 and method.kept_center[1] == -1.0
 
 
 def test_kappa_zero_keeps_every_center_and_logs_nothing(tmp_path):

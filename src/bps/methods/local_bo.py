@@ -127,13 +127,14 @@ class LocalBO(Method):
 
     def judge_center(self, objective: float) -> None:
         """--bo.take-back: keep the center just measured, or go back to the last kept one if it
-        fell more than κ standard errors below it (the window keeps the fallen center's data)."""
+        fell more than κ standard errors below it and fewer than `take_back_limit` centers in a
+        row were given up (the window keeps the fallen center's data)."""
         kappa, kept = self.config.bo.take_back, self.kept_center
         if kappa > 0 and kept is not None:
             error = self.window_noise_std() * np.sqrt(2 / self.config.bo.center_rollouts)
             fall = (kept[1] - objective) / error
             self.metrics["center/fall"] = float(fall)
-            if fall > kappa:
+            if fall > kappa and self.taken_back < self.config.bo.take_back_limit:
                 self.theta = kept[0].copy()
                 self.taken_back += 1
                 self.metrics["center/taken_back"] = 1.0
