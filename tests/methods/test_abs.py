@@ -355,6 +355,11 @@ def test_critic_v6_is_v5_without_its_second_reset_with_swimmers_td_budget_over_i
     for task in ("hopper", "swimmer"):
         v6, v7 = make_config("abs-critic-v6", task).abs, make_config("abs-critic-v7", task).abs
         assert v6.step_cap == 1.0 and v7 == dataclasses.replace(v6, step_cap=0.5)
+    for task in ("hopper", "swimmer", "Pendulum-v1"):  # v8 is v6 with a take-back, and only that
+        v6, v8 = make_config("abs-critic-v6", task), make_config("abs-critic-v8", task)
+        assert v6.bo.take_back == 0.0 and v8.bo.take_back == 2.0
+        assert v8 == v6.replace(method="abs-critic-v8",
+                                bo=dataclasses.replace(v6.bo, take_back=2.0))
 
 
 @pytest.mark.parametrize("method", ["abs-paper", "abs-paper-budget", "abs-released"])

@@ -100,10 +100,12 @@ def _paper(config: Config, preset: TaskPreset) -> Config:
     return paper_protocol(config)
 
 
-def _abs_adapt(overrides: dict[str, Any], protocol: bool = False,
-               per_task: bool = False) -> Callable[[Config, TaskPreset], Config]:
+def _abs_adapt(overrides: dict[str, Any], protocol: bool = False, per_task: bool = False,
+               bo: dict[str, Any] | None = None) -> Callable[[Config, TaskPreset], Config]:
     def adapt(config: Config, preset: TaskPreset) -> Config:
         config = paper_protocol(config) if protocol else config
+        if bo:
+            config = config.replace(bo=dataclasses.replace(config.bo, **bo))
         # every query is re-evaluated: ABS's test R² (the paper's Fig. 2) is computed on them all,
         # and in the background it costs ABS next to nothing (its critics take longer)
         run = dataclasses.replace(config.run, eval_candidates="all")
@@ -163,6 +165,11 @@ CRITIC_V7: dict[str, Any] = {**CRITIC_V6, "step_cap": 0.5}
 v6 capped up to 71 % of its Hopper steps, capped steps lose against their half, and Hopper seed 0
 stood still at its design's best point, as abs-critic-v4's and -v5's had)."""
 
+TAKE_BACK: dict[str, Any] = {"take_back": 2.0}
+"""abs-critic-v8's BOConfig change: a center that fell more than 2 standard errors below the last
+kept one is given up, at most once in a row (session 25: v6's stalled Hopper seeds fell after
+capped steps and never came back)."""
+
 WINDOW_REPLAY: dict[str, Any] = {"minibatch_indices": "torch", "recent_fraction": 1.0,
                                  "recent_rows": "window"}
 """Every TD minibatch from the window's own episodes (session 22: Hopper's acceptance run at 0.55)."""
@@ -173,11 +180,11 @@ PAPER_ABS = "abs-softmax-reset"
 
 def _abs_variant(name: str, summary: str, overrides: dict[str, Any] | None = None,
                  ablation_of: str | None = None, paper_protocol: bool = False,
-                 per_task: bool = False) -> MethodSpec:
+                 per_task: bool = False, bo: dict[str, Any] | None = None) -> MethodSpec:
     """An ABS configuration: `overrides` of ABSConfig on every task, then, with `per_task`, the
-    task preset's own `abs_critics` over them."""
+    task preset's own `abs_critics` over them; `bo`: BOConfig fields it sets."""
     return MethodSpec(name=name, summary=summary, factory=_abs,
-                      adapt=_abs_adapt(overrides or {}, paper_protocol, per_task),
+                      adapt=_abs_adapt(overrides or {}, paper_protocol, per_task, bo),
                       requires=LOCAL_BO_WITH_CRITICS, uses_critics=True, ablation_of=ablation_of)
 
 
@@ -256,6 +263,11 @@ _SPECS = [
                  "and stalled on seed 0, which this released; seeds 1 and 2 then stalled "
                  "instead (a study preset; BENCHMARKS.md, session 23)", CRITIC_V7,
                  per_task=True),
+    _abs_variant("abs-critic-v8", "abs-critic-v6 that gives up a new center whose measured "
+                 "objective fell more than 2 standard errors below the last kept one, at most "
+                 "once in a row (--bo.take-back 2; not the paper): Hopper seed 4, where v6 stood "
+                 "at 0.421 through 3,500 episodes, passed 0.85 within 1,100 (a study preset; "
+                 "BENCHMARKS.md, session 25)", CRITIC_V6, per_task=True, bo=TAKE_BACK),
     _abs_variant("abs-window", "`abs` whose critics train on the window's own episodes only "
                  "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
                  "window R² above 0.5 at 600 episodes and 7× its simulation, Swimmer's not "
