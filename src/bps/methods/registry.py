@@ -265,8 +265,9 @@ _SPECS = [
                  per_task=True),
     _abs_variant("abs-critic-v8", "abs-critic-v6 that gives up a new center whose measured "
                  "objective fell more than 2 standard errors below the last kept one, at most "
-                 "once in a row (--bo.take-back 2; not the paper): Hopper seed 4, where v6 stood "
-                 "at 0.421 through 3,500 episodes, passed 0.85 within 1,100 (a study preset; "
+                 "once in a row (--bo.take-back 2; not the paper): at 2,000 Hopper episodes above "
+                 "v6's 5,000-episode values on v6's three stalled seeds (0.835 against 0.520), "
+                 "but seed 1 stood at 0.43; Swimmer unchanged on 2 seeds (a study preset; "
                  "BENCHMARKS.md, session 25)", CRITIC_V6, per_task=True, bo=TAKE_BACK),
     _abs_variant("abs-window", "`abs` whose critics train on the window's own episodes only "
                  "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
