@@ -106,8 +106,8 @@ class BOConfig(FillsNewFields):
     noise_floor: float = 1e-4
     """Smallest noise and signal size the model may assume (deterministic tasks would give 0)."""
     take_back: float = 0.0
-    """Go back to the previous center when the new one's measured objective (the mean of its E
-    rollouts) falls more than this many standard errors below the previous center's; the
+    """Go back to the last kept center when the new one's measured objective (the mean of its E
+    rollouts) falls more than this many standard errors below the kept center's; the
     fallen center's rollouts stay in the window as data, and ABS's next step is capped at half
     the length for each take-back in a row. The standard error of the fall is σ̂·√(2/E), σ̂
     the window's mean center-rollout spread. 0: off, every step is kept (the paper; MPD and

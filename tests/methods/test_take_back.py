@@ -13,7 +13,7 @@ from bps.methods.mpd import MPD
 from bps.run import RunInterrupted, Runner
 from bps.run.records import read_metrics
 from tests.methods.helpers import spec
-from tests.run.tiny import strip_times, tiny_config
+from tests.run.tiny import stop_after, strip_times, tiny_config
 
 
 def with_take_back(config, kappa):
@@ -98,16 +98,7 @@ def test_a_take_back_run_resumes_to_the_uninterrupted_numbers(tmp_path, monkeypa
     Runner(full).run()
     cut = with_take_back(tiny_config("abs", tmp_path / "cut", episodes=50), 1e-6)
     runner = Runner(cut)
-    original, count = ABS.tell, [0]
-
-    def tell(self, episodes):
-        out = original(self, episodes)
-        count[0] += 1
-        if count[0] == 12:
-            os.kill(os.getpid(), signal.SIGINT)
-        return out
-
-    monkeypatch.setattr(ABS, "tell", tell)
+    stop_after(monkeypatch, ABS, 12, lambda: os.kill(os.getpid(), signal.SIGINT))
     with pytest.raises(RunInterrupted):
         runner.run()
     monkeypatch.undo()

@@ -17,7 +17,7 @@ from bps.run import RunInterrupted, Runner
 from bps.run.records import read_config, read_metrics
 from bps.run.runner import is_resumable
 from tests.fixtures.failing_env import FAIL_WHILE
-from tests.run.tiny import strip_times, tiny_config
+from tests.run.tiny import stop_after, strip_times, tiny_config
 
 OPTIONS = ["--episodes", "40", "--bo.window", "6", "--bo.queries", "2", "--bo.gp-restarts", "4",
            "--bo.acquisition-restarts", "4", "--env.max-episode-steps", "60",
@@ -60,25 +60,12 @@ def test_interrupted_cli_run_resumes_from_its_folder_to_the_uninterrupted_number
     assert read_config(cut).run.episodes == 40  # the stored budget, not the preset's 1,000
 
 
-def _stop_after(monkeypatch, method_cls, tells, action):
-    original, count = method_cls.tell, [0]
-
-    def tell(self, episodes):
-        out = original(self, episodes)
-        count[0] += 1
-        if count[0] == tells:
-            action()
-        return out
-
-    monkeypatch.setattr(method_cls, "tell", tell)
-
-
 @pytest.mark.parametrize("method", ["mpd", "abs"])
 def test_a_stop_in_the_first_iteration_leaves_a_folder_that_bps_resume_restarts(
         tmp_path, monkeypatch, capsys, method):
     Runner(tiny_config(method, tmp_path / "full")).run()
     runner = Runner(tiny_config(method, tmp_path / "cut"))
-    _stop_after(monkeypatch, type(runner.state.method), 1,
+    stop_after(monkeypatch, type(runner.state.method), 1,
                 lambda: os.kill(os.getpid(), signal.SIGINT))
     with pytest.raises(RunInterrupted) as stopped:
         runner.run()
@@ -115,7 +102,7 @@ def test_bps_run_resume_still_works_and_resume_can_change_the_budget_only(tmp_pa
                                                                           capsys):
     Runner(tiny_config("ars", tmp_path / "full", episodes=36)).run()
     runner = Runner(tiny_config("ars", tmp_path / "cut", episodes=24))
-    _stop_after(monkeypatch, type(runner.state.method), 2,
+    stop_after(monkeypatch, type(runner.state.method), 2,
                 lambda: os.kill(os.getpid(), signal.SIGTERM))
     with pytest.raises(RunInterrupted):
         runner.run()
@@ -146,7 +133,7 @@ def test_an_environment_that_fails_mid_run_leaves_a_folder_that_resumes_once_fix
 
     Runner(config(tmp_path / "full")).run()
     runner = Runner(config(tmp_path / "cut"))
-    _stop_after(monkeypatch, type(runner.state.method), 4, lambda: marker.write_text(""))
+    stop_after(monkeypatch, type(runner.state.method), 4, lambda: marker.write_text(""))
     with pytest.raises(RolloutError) as failed:
         runner.run()
     message = str(failed.value)

@@ -20,3 +20,17 @@ def tiny_config(method: str, out, seed: int = 0, episodes: int = 40, workers: in
 
 def strip_times(rows):
     return [{k: v for k, v in r.items() if not k.startswith("time/")} for r in rows]
+
+
+def stop_after(monkeypatch, method_cls, tells, action):
+    """Call `action` (e.g. send SIGINT) right after the method's `tells`-th tell()."""
+    original, count = method_cls.tell, [0]
+
+    def tell(self, episodes):
+        out = original(self, episodes)
+        count[0] += 1
+        if count[0] == tells:
+            action()
+        return out
+
+    monkeypatch.setattr(method_cls, "tell", tell)

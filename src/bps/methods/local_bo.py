@@ -8,7 +8,7 @@
                  query states (so the next center is played with it)
 
 With --bo.take-back κ > 0 (not the paper) a center whose measured objective fell more than κ
-standard errors below the previous center's is not kept: the iteration goes on from the previous
+standard errors below the last kept center's is not kept: the iteration goes on from the kept
 center, with the fallen one's rollouts in the window as data.
 
 Subclasses give the mean function, the acquisition and the step.
@@ -144,8 +144,9 @@ class LocalBO(Method):
 
     @property
     def center_was_taken_back(self) -> bool:
-        """The center just measured fell and the iteration goes on from the previous one."""
-        return self.metrics.get("center/taken_back", 0.0) == 1.0
+        """The center just measured fell and the iteration goes on from the last kept one (a
+        kept center resets the count of take-backs in a row)."""
+        return self.taken_back > 0
 
     # --- internals ---------------------------------------------------------------------
     def _fit_gp(self, after_query: bool) -> GradientGP:
