@@ -118,6 +118,13 @@ class BOConfig(FillsNewFields):
     whatever it measures. The kept center's measurement ages: a lucky one stays the bar, and
     with observation normalization the same θ is another policy under the updated normalizer
     (without the limit, Hopper gave up 37 of 50 centers, and its steps shrank to 0)."""
+    take_back_recheck: bool = False
+    """--bo.take-back: before a fallen center is given up, play the last kept center E more times
+    (learning episodes, under the current normalizer) and judge the fallen one against that
+    fresh measurement, which then is the kept center's; the window keeps both. Not the paper:
+    it answers the aging of the kept measurement that take_back_limit only bounds (session 26:
+    Hopper seed 1 of abs-critic-v8 fell from 0.42 to 0.05 on the center after a take-back and
+    never came back)."""
 
 
 @dataclass(frozen=True)
@@ -381,6 +388,9 @@ class Config:
              f"(bo.queries + 1 = {b.queries + 1}); the paper uses 3·(N+1)")
         need(a.top_b <= a.directions,
              f"ars.top_b must lie in [1, ars.directions={a.directions}], got {a.top_b}")
+        need(not b.take_back_recheck or b.take_back > 0,
+             "bo.take_back_recheck plays the kept center again before a fallen one is given up, "
+             "so it needs --bo.take-back κ > 0 (e.g. 2)")
         c = config.abs
         need(c.recent_fraction + c.center_return_fraction <= 1,
              "abs.recent_fraction and abs.center_return_fraction must sum to at most 1, got "

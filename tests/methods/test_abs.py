@@ -360,6 +360,9 @@ def test_critic_v6_is_v5_without_its_second_reset_with_swimmers_td_budget_over_i
         assert v6.bo.take_back == 0.0 and v8.bo.take_back == 2.0
         assert v8 == v6.replace(method="abs-critic-v8",
                                 bo=dataclasses.replace(v6.bo, take_back=2.0))
+        v9 = make_config("abs-critic-v9", task)
+        assert v9 == v6.replace(method="abs-critic-v9", bo=dataclasses.replace(
+            v6.bo, take_back=2.0, take_back_recheck=True, take_back_limit=3))
 
 
 @pytest.mark.parametrize("method", ["abs-paper", "abs-paper-budget", "abs-released"])

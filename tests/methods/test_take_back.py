@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from bps.methods.abs import ABS
+from bps.methods.base import CENTER, RECHECK
 from bps.methods.mpd import MPD
 from bps.run import RunInterrupted, Runner
 from bps.run.records import read_metrics
@@ -16,8 +17,9 @@ from tests.methods.helpers import spec
 from tests.run.tiny import stop_after, strip_times, tiny_config
 
 
-def with_take_back(config, kappa):
-    return config.replace(bo=dataclasses.replace(config.bo, take_back=kappa))
+def with_take_back(config, kappa, recheck=False):
+    return config.replace(bo=dataclasses.replace(config.bo, take_back=kappa,
+                                                 take_back_recheck=recheck))
 
 
 def test_a_fall_beyond_kappa_standard_errors_goes_back_and_a_smaller_one_is_kept(tmp_path):
@@ -60,12 +62,15 @@ def test_kappa_zero_keeps_every_center_and_logs_nothing(tmp_path):
     assert np.array_equal(method.theta, np.full(2, 0.7)) and "center/fall" not in method.metrics
 
 
+@pytest.mark.parametrize("recheck", [False, True])
 def test_abs_goes_on_from_the_kept_center_with_its_prior_mean_and_a_halved_cap(tmp_path,
-                                                                               monkeypatch):
+                                                                               monkeypatch,
+                                                                               recheck):
     """At every step after a take-back the center is the kept one, m_θ(θ) = Ĵ(θ) is its
-    measured objective (the paper's property, at the kept center), the step is capped at b/2ᵏ
-    after k take-backs in a row, and the runner re-evaluates the kept center."""
-    config = with_take_back(tiny_config("abs", tmp_path / "r", episodes=60), 1e-6)
+    measured objective (the paper's property, at the kept center; with a recheck, its newest
+    measurement), the step is capped at b/2ᵏ after k take-backs in a row, and the runner
+    re-evaluates the kept center."""
+    config = with_take_back(tiny_config("abs", tmp_path / "r", episodes=60), 1e-6, recheck)
     original_step, original_scorer = ABS.step, ABS.evaluation_scorer
     seen, scored = [], []
 
@@ -106,3 +111,107 @@ def test_a_take_back_run_resumes_to_the_uninterrupted_numbers(tmp_path, monkeypa
     rows = strip_times(read_metrics(tmp_path / "full"))
     assert any(r.get("center/taken_back") for r in rows)
     assert strip_times(read_metrics(tmp_path / "cut")) == rows
+
+
+def test_a_recheck_judges_the_fallen_center_against_the_kept_one_measured_again(tmp_path):
+    config = with_take_back(tiny_config("mpd", tmp_path / "r"), 2.0, recheck=True)
+    method = MPD(config, spec(), seed=0)
+    method.center_noise = [0.2]
+    error = 0.2 * np.sqrt(2 / config.bo.center_rollouts)
+    kept, fallen = np.full(2, 0.5), np.full(2, 0.7)
+    method.theta = kept.copy()
+    method.judge_center(1.0)
+    method.theta = fallen.copy()
+    method.judge_center(1.0 - 2.5 * error)  # fell against the old bar: play the kept one again
+    assert method.phase == RECHECK and np.array_equal(method.theta, kept)
+    assert method.center_was_taken_back and "center/taken_back" in method.metrics
+    request = method.ask()
+    assert request.role == RECHECK and request.plays_center
+    assert np.array_equal(request.policies[0].theta, kept)
+    assert request.episodes == config.bo.center_rollouts
+    method.judge_fallen(1.0 - 2.0 * error)  # the kept one measured lower now: the fall is 0.5
+    assert method.metrics["center/fall_rechecked"] == pytest.approx(0.5)
+    assert np.array_equal(method.theta, fallen) and not method.center_was_taken_back
+    assert method.kept_center[1] == pytest.approx(1.0 - 2.5 * error)
+    assert method.metrics["center/taken_back"] == 0.0
+
+    method.metrics = {}
+    method.theta = np.full(2, 0.9)
+    method.judge_center(method.kept_center[1] - 3 * error)
+    method.judge_fallen(1.0)  # measured again, the kept one is still far above: given up
+    assert np.array_equal(method.theta, fallen) and method.taken_back == 1
+    assert np.array_equal(method.kept_center[0], fallen)
+    assert method.kept_center[1] == 1.0  # the bar is the kept center's new measurement
+    assert method.metrics["center/fall_rechecked"] > 2.0
+    assert method.metrics["center/taken_back"] == 1.0
+
+
+def test_a_recheck_plays_the_kept_center_as_a_learning_datum(tmp_path, monkeypatch):
+    """Each recheck plays the kept center's θ E times, counted in the budget, and the datum joins
+    the window; the iteration then goes on from the center judge_fallen chose."""
+    config = with_take_back(tiny_config("abs", tmp_path / "r", episodes=60), 1e-6, recheck=True)
+    original_ask, original_tell = ABS.ask, ABS.tell
+    rechecks, roles = [], []
+
+    def ask(self):
+        request = original_ask(self)
+        roles.append(request.role)
+        if request.role == RECHECK:
+            rechecks.append(self.kept_center[0].copy())
+            assert np.array_equal(request.policies[0].theta, self.kept_center[0])
+        return request
+
+    def tell(self, episodes):
+        role = self.phase
+        metrics = original_tell(self, episodes)
+        if role == RECHECK:
+            assert np.array_equal(self.X[-1], rechecks[-1])
+            assert self.kept_center is not None and self.fallen is None
+            assert self.phase == "query"
+        return metrics
+
+    monkeypatch.setattr(ABS, "ask", ask)
+    monkeypatch.setattr(ABS, "tell", tell)
+    state = Runner(config).run()
+    assert rechecks, "this tiny run should recheck a fallen center at least once"
+    for before, after in zip(roles[:-1], roles[1:], strict=True):
+        assert after != RECHECK or before == CENTER  # a recheck follows a center at once
+    rows = read_metrics(tmp_path / "r")
+    assert sum("center/fall_rechecked" in r for r in rows) == len(rechecks)
+    assert state.episodes <= config.run.episodes
+
+
+def test_a_recheck_run_resumes_to_the_uninterrupted_numbers_from_mid_recheck(tmp_path,
+                                                                            monkeypatch):
+    """Stopped between a fallen center and its recheck (the checkpoint then holds the pending
+    fall), the resumed run ends where the uninterrupted one does."""
+    def config(name):
+        return with_take_back(tiny_config("abs", tmp_path / name, episodes=50), 1e-6,
+                              recheck=True)
+
+    Runner(config("full")).run()
+    runner = Runner(config("cut"))
+    original = ABS.tell
+
+    def tell(self, episodes):
+        out = original(self, episodes)
+        if self.phase == RECHECK:
+            os.kill(os.getpid(), signal.SIGINT)
+        return out
+
+    monkeypatch.setattr(ABS, "tell", tell)
+    with pytest.raises(RunInterrupted):
+        runner.run()
+    monkeypatch.undo()
+    Runner(config("cut"), resume=True).run()
+    rows = strip_times(read_metrics(tmp_path / "full"))
+    assert any("center/fall_rechecked" in r for r in rows)
+    assert strip_times(read_metrics(tmp_path / "cut")) == rows
+
+
+def test_a_recheck_without_a_take_back_is_refused_with_the_flag_to_add(capsys):
+    from bps.cli import main
+
+    assert main(["run", "mpd", "inverted-pendulum", "--bo.take-back-recheck", "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "--bo.take-back κ > 0" in err, err

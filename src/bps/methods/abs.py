@@ -37,7 +37,7 @@ from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.gp.means import MeanFunction, ZeroMean
 from bps.gp.model import GradientGP, GradientPosterior
-from bps.methods.base import Metrics, NoScores, Request, mean_objective
+from bps.methods.base import CENTER, RECHECK, Metrics, NoScores, Request, mean_objective
 from bps.methods.local_bo import LocalBO
 from bps.policies.linear import LinearPolicy
 from bps.policies.normalizer import Normalizer
@@ -87,6 +87,9 @@ def critic_turn(gp: GradientGP, theta: np.ndarray, posterior: GradientPosterior,
             "step/cosine_with_flat_prior": float(direction @ flat_direction) / max(norms, 1e-300)}
 
 
+CenterData = tuple[StateSample, float, CenterReturns | None]
+"""A center measurement as m_θ uses it: its states, its Ĵ and its rollouts' returns (or None)."""
+
 NEVER_RESET = 1 << 40
 """The age of a critic that was never re-initialized (larger than any grace)."""
 
@@ -112,8 +115,10 @@ class ABS(LocalBO):
         self.reset_age = np.full(a.critics, NEVER_RESET)  # centers since each was re-initialized
         self.center_sample: StateSample | None = None
         self.center_return = 0.0
-        # the kept center's sample, return and returns, for a take-back (--bo.take-back)
-        self.kept_center_data: tuple[StateSample, float, CenterReturns | None] | None = None
+        # the kept center's sample, return and returns, for a take-back (--bo.take-back), and
+        # the fallen center's while the kept one is played again (--bo.take-back-recheck)
+        self.kept_center_data: CenterData | None = None
+        self.fallen_center_data: CenterData | None = None
         self.r2 = np.zeros(a.critics)  # each critic's R² on the window (the paper's)
         self.scores = np.zeros(a.critics)  # the same as critic_score measures it (reset rule)
         self.weights = aggregation_weights(self.r2, "mean" if self.aggregation == "stacked"
@@ -147,6 +152,7 @@ class ABS(LocalBO):
         if "measured_normalizers" not in state:  # older checkpoints: today's is all they know
             state["measured_normalizers"] = [state["normalizer"]] * len(state["samples"])
         state.setdefault("kept_center_data", None)
+        state.setdefault("fallen_center_data", None)
         super().__setstate__(state)
 
     def ask(self) -> Request:
@@ -205,18 +211,9 @@ class ABS(LocalBO):
         for history in (self.samples, self.validation_samples, self.serials,
                         self.measured_normalizers, self.transitions or []):
             del history[: -self.config.bo.window]
-        if role == "center" and self.center_was_taken_back:  # m_θ stays the kept center's
-            assert self.kept_center_data is not None, "a kept center comes before a take-back"
-            self.center_sample, self.center_return, self.center_returns = self.kept_center_data
-        elif role == "center":
-            self.center_sample, self.center_return = self.samples[-1], mean_objective(episodes[0])
-            if a.center_return_fraction > 0:
-                env = self.config.env
-                self.center_returns = CenterReturns.from_episodes(
-                    episodes[0], self.spec.action_low, self.spec.action_high, env.gamma,
-                    env.reward_scale, self.policy_form())
-            self.kept_center_data = (self.center_sample, self.center_return, self.center_returns)
-        if role == "center" and self.iteration > 0:
+        if role in (CENTER, RECHECK):
+            self._observe_center(role, self._center_data(episodes[0]))
+        if role == CENTER and self.iteration > 0:
             self._reset()
         steps = self._steps_bought(role, episodes)
         if role == "query" and a.query_training == "last-query":  # all after the last query
@@ -229,11 +226,41 @@ class ABS(LocalBO):
         self._train(steps)
         self._validate()
 
+    def _center_data(self, group: list[Episode]) -> CenterData:
+        """A center measurement's own states (the newest sample), mean objective Ĵ and, with
+        center_return_fraction, its rollouts' returns for the TD targets."""
+        returns = None
+        if self.config.abs.center_return_fraction > 0:
+            env = self.config.env
+            returns = CenterReturns.from_episodes(group, self.spec.action_low,
+                                                  self.spec.action_high, env.gamma,
+                                                  env.reward_scale, self.policy_form())
+        return self.samples[-1], mean_objective(group), returns
+
+    def _observe_center(self, role: str, measured: CenterData) -> None:
+        """The center data m_θ is built on, so that m_θ(θ) = Ĵ(θ) at the center the iteration
+        goes on from: this measurement's, or the kept center's after a take-back
+        (--bo.take-back); with a recheck pending, the kept one's old measurement until it is
+        played again, then that new one, or the fallen center's if it is kept after all."""
+        if role == CENTER and self.center_was_taken_back:
+            assert self.kept_center_data is not None, "a kept center comes before a take-back"
+            if self.fallen is not None:  # judged again after the recheck
+                self.fallen_center_data = measured
+            measured = self.kept_center_data
+        elif role == RECHECK and not self.center_was_taken_back:
+            assert self.fallen_center_data is not None, "a recheck follows a fallen center"
+            measured = self.fallen_center_data
+        if role == RECHECK:
+            self.fallen_center_data = None
+            self.computed_for = None  # the center may have changed within the iteration
+        self.center_sample, self.center_return, self.center_returns = measured
+        self.kept_center_data = measured
+
     def _steps_bought(self, role: str, episodes: list[list[Episode]]) -> int:
         """The TD steps a datum buys: the first fit's, else, with td_samples_per_transition, in
         proportion to its transitions, else the fixed steps of its role."""
         a = self.config.abs
-        if role == "center" and self.iteration == 0:
+        if role == CENTER and self.iteration == 0:
             return a.td_steps_first
         if a.td_samples_per_transition > 0:
             return td_steps_for(episodes, a.td_samples_per_transition, a.batch_size)

@@ -20,6 +20,9 @@ Metrics = dict[str, float]
 CENTER = "center"
 """The role of a request that plays the current center: the runner re-evaluates the center as
 such, and every other request's policies as candidates for the best so far."""
+RECHECK = "recheck"
+"""The role of a request that plays the last kept center again (--bo.take-back-recheck): a
+center too, which the iteration may go on from."""
 
 
 class Request(NamedTuple):
@@ -33,7 +36,7 @@ class Request(NamedTuple):
 
     @property
     def plays_center(self) -> bool:
-        return self.role == CENTER
+        return self.role in (CENTER, RECHECK)
 
 
 class Method(ABC):

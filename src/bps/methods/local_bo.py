@@ -9,7 +9,9 @@
 
 With --bo.take-back κ > 0 (not the paper) a center whose measured objective fell more than κ
 standard errors below the last kept center's is not kept: the iteration goes on from the kept
-center, with the fallen one's rollouts in the window as data.
+center, with the fallen one's rollouts in the window as data. With --bo.take-back-recheck the
+kept center is played E more times first, and the fallen one is judged against that fresh
+measurement (under the current normalizer) instead of the kept center's old one.
 
 Subclasses give the mean function, the acquisition and the step.
 """
@@ -30,7 +32,15 @@ from bps.envs.rollout import Episode
 from bps.gp.fit import Hyperparameters
 from bps.gp.means import MeanFunction
 from bps.gp.model import FitOptions, GradientGP
-from bps.methods.base import Method, Metrics, Request, mean_objective, visited_states
+from bps.methods.base import (
+    CENTER,
+    RECHECK,
+    Method,
+    Metrics,
+    Request,
+    mean_objective,
+    visited_states,
+)
 from bps.optim import Pruning
 
 
@@ -42,17 +52,19 @@ class LocalBO(Method):
         self.center_noise: list[float | None] = []  # std of a center's E returns; None: query
         self.gp: GradientGP | None = None
         self.queries_done = 0
-        self.phase = "center"  # center → design (iteration 0) | query × N
+        self.phase = "center"  # center → design (iteration 0) | [recheck →] query × N
         self.query_states: list[list[Episode]] = []
         self.metrics: Metrics = {}
         self.pending: Request | None = None
         self.kept_center: tuple[np.ndarray, float] | None = None  # θ and objective (take_back)
         self.taken_back = 0  # take-backs in a row: the last centers that fell
+        self.fallen: tuple[np.ndarray, float] | None = None  # θ, objective: waits for a recheck
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         """Checkpoints from before --bo.take-back: no center kept yet."""
         state.setdefault("kept_center", None)
         state.setdefault("taken_back", 0)
+        state.setdefault("fallen", None)
         self.__dict__.update(state)
 
     # --- what subclasses provide -------------------------------------------------------
@@ -80,8 +92,8 @@ class LocalBO(Method):
 
     def _next_request(self) -> Request:
         bo = self.config.bo
-        if self.phase == "center":
-            return Request([self.center], bo.center_rollouts, "center", False)
+        if self.phase in (CENTER, RECHECK):  # a recheck plays the kept center, θ by then
+            return Request([self.center], bo.center_rollouts, self.phase, False)
         if self.phase == "design":
             noise = bo.sigma * self.rng.standard_normal((bo.window - 1, self.theta.shape[0]))
             return Request([self.policy(self.theta + u) for u in noise], 1, "design", True)
@@ -104,19 +116,23 @@ class LocalBO(Method):
             self.X.append(theta)
             self.y.append(mean_objective(group))
             self.center_noise.append(float(np.std([e.objective for e in group]))
-                                     if request_role == "center" else None)
+                                     if request_role in (CENTER, RECHECK) else None)
         for history in (self.X, self.y, self.center_noise):
             del history[: -self.config.bo.window]
-        if request_role == "center":
+        if request_role == CENTER:
             self.judge_center(self.y[-1])
+        elif request_role == RECHECK:
+            self.judge_fallen(self.y[-1])
         self.observe(request_role, thetas, episodes)
-        if request_role != "center":
+        if request_role not in (CENTER, RECHECK):
             self.query_states.extend(episodes)
-        if request_role == "center" and self.iteration == 0:
+        if request_role == CENTER and self.iteration == 0:
             self.phase = "design"  # no GP on θ₀ alone: the design comes first
             return {}
+        if request_role == CENTER and self.phase == RECHECK:  # judge_center: the kept one first
+            return {}
         self.gp = self._fit_gp(after_query=request_role == "query")
-        if request_role == "center":
+        if request_role in (CENTER, RECHECK):
             self.phase = "query"
             return {}
         if request_role == "query":
@@ -128,18 +144,46 @@ class LocalBO(Method):
     def judge_center(self, objective: float) -> None:
         """--bo.take-back: keep the center just measured, or go back to the last kept one if it
         fell more than κ standard errors below it and fewer than `take_back_limit` centers in a
-        row were given up (the window keeps the fallen center's data)."""
+        row were given up (the window keeps the fallen center's data). With
+        `take_back_recheck`, going back waits for a fresh measurement of the kept center
+        (`judge_fallen`); until then the iteration stands at the kept center."""
         kappa, kept = self.config.bo.take_back, self.kept_center
         if kappa > 0 and kept is not None:
-            error = self.window_noise_std() * np.sqrt(2 / self.config.bo.center_rollouts)
-            fall = (kept[1] - objective) / error
+            fall = (kept[1] - objective) / self.fall_error()
             self.metrics["center/fall"] = float(fall)
             if fall > kappa and self.taken_back < self.config.bo.take_back_limit:
-                self.theta = kept[0].copy()
-                self.taken_back += 1
-                self.metrics["center/taken_back"] = 1.0
+                if self.config.bo.take_back_recheck:
+                    self.fallen, self.phase = (self.theta.copy(), objective), RECHECK
+                self._take_back()
                 return
             self.metrics["center/taken_back"] = 0.0
+        self._keep(objective)
+
+    def judge_fallen(self, kept_again: float) -> None:
+        """--bo.take-back-recheck: the kept center measured again (`kept_again`) is the bar the
+        fallen center is judged against; it stays given up only if it fell more than κ standard
+        errors below that too."""
+        assert self.fallen is not None and self.kept_center is not None, "a recheck has a fall"
+        (theta, objective), self.fallen = self.fallen, None
+        self.kept_center = (self.kept_center[0], kept_again)
+        fall = (kept_again - objective) / self.fall_error()
+        self.metrics["center/fall_rechecked"] = float(fall)
+        if not fall > self.config.bo.take_back:
+            self.theta = theta
+            self.metrics["center/taken_back"] = 0.0
+            self._keep(objective)
+
+    def fall_error(self) -> float:
+        """The standard error of a fall between two centers' means of E rollouts, σ̂·√(2/E)."""
+        return self.window_noise_std() * np.sqrt(2 / self.config.bo.center_rollouts)
+
+    def _take_back(self) -> None:
+        assert self.kept_center is not None
+        self.theta = self.kept_center[0].copy()
+        self.taken_back += 1
+        self.metrics["center/taken_back"] = 1.0
+
+    def _keep(self, objective: float) -> None:
         self.kept_center, self.taken_back = (self.theta.copy(), objective), 0
 
     @property

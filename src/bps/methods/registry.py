@@ -170,6 +170,12 @@ TAKE_BACK: dict[str, Any] = {"take_back": 2.0}
 kept one is given up, at most once in a row (session 25: v6's stalled Hopper seeds fell after
 capped steps and never came back)."""
 
+TAKE_BACK_RECHECK: dict[str, Any] = {**TAKE_BACK, "take_back_recheck": True, "take_back_limit": 3}
+"""abs-critic-v9's BOConfig change: abs-critic-v8's take-back, judged against the kept center
+played again (E learning episodes) rather than its old measurement, up to 3 in a row (session 26:
+v8's limit of 1 kept centers that fell from 0.42 to 0.05 right after a take-back; with a fresh
+bar the limit only bounds how far ABS's cap halves, to b/8)."""
+
 WINDOW_REPLAY: dict[str, Any] = {"minibatch_indices": "torch", "recent_fraction": 1.0,
                                  "recent_rows": "window"}
 """Every TD minibatch from the window's own episodes (session 22: Hopper's acceptance run at 0.55)."""
@@ -269,6 +275,12 @@ _SPECS = [
                  "v6's 5,000-episode values on v6's three stalled seeds (0.835 against 0.520), "
                  "but seed 1 stood at 0.43; Swimmer unchanged on 2 seeds (a study preset; "
                  "BENCHMARKS.md, session 25)", CRITIC_V6, per_task=True, bo=TAKE_BACK),
+    _abs_variant("abs-critic-v9", "abs-critic-v8 whose fallen centers are judged against the "
+                 "kept center played again (E learning episodes, --bo.take-back-recheck), up to 3 "
+                 "in a row (--bo.take-back-limit 3; not the paper): v8 kept centers that fell "
+                 "right after a take-back, as Hopper seed 1's from 0.42 to 0.05 (a study preset, "
+                 "not yet measured; BENCHMARKS.md, session 26)", CRITIC_V6, per_task=True,
+                 bo=TAKE_BACK_RECHECK),
     _abs_variant("abs-window", "`abs` whose critics train on the window's own episodes only "
                  "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
                  "window R² above 0.5 at 600 episodes and 7× its simulation, Swimmer's not "
