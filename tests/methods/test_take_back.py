@@ -96,6 +96,9 @@ def test_abs_goes_on_from_the_kept_center_with_its_prior_mean_and_a_halved_cap(t
     assert sum(r.get("center/taken_back", 0) for r in rows) == sum(k > 0 for k in seen)
     for center, kept in scored[1:]:  # from iteration 1 on, the center played is the kept one
         assert np.array_equal(center, kept)
+    if recheck:  # both verdicts of a recheck were reached, so both of ABS's branches ran
+        verdicts = [r["center/taken_back"] for r in rows if "center/fall_rechecked" in r]
+        assert 0.0 in verdicts and 1.0 in verdicts, verdicts
 
 
 def test_a_take_back_run_resumes_to_the_uninterrupted_numbers(tmp_path, monkeypatch):
@@ -172,19 +175,58 @@ def test_a_recheck_plays_the_kept_center_as_a_learning_datum(tmp_path, monkeypat
 
     monkeypatch.setattr(ABS, "ask", ask)
     monkeypatch.setattr(ABS, "tell", tell)
-    state = Runner(config).run()
+    Runner(config).run()
     assert rechecks, "this tiny run should recheck a fallen center at least once"
     for before, after in zip(roles[:-1], roles[1:], strict=True):
         assert after != RECHECK or before == CENTER  # a recheck follows a center at once
-    rows = read_metrics(tmp_path / "r")
+    rows = [r for r in read_metrics(tmp_path / "r") if "partial" not in r]
     assert sum("center/fall_rechecked" in r for r in rows) == len(rechecks)
-    assert state.episodes <= config.run.episodes
+    b = config.bo
+    for previous, row in zip(rows[1:-1], rows[2:], strict=True):  # after iteration 0's design
+        played = b.center_rollouts * (1 + ("center/fall_rechecked" in row)) + b.queries
+        assert row["episodes"] - previous["episodes"] == played
+
+
+def test_a_budget_that_ends_before_the_recheck_ends_at_the_kept_center(tmp_path, monkeypatch):
+    """The last center fell, and the budget cannot pay for the kept one's recheck: the run's
+    partial last iteration and its final policy are the kept center (the provisional
+    take-back)."""
+    probe = with_take_back(tiny_config("abs", tmp_path / "probe", episodes=60), 1e-6, True)
+    original_tell, original_step = ABS.tell, Runner._step
+    pending, before = [], [0]
+
+    def tell(self, episodes):
+        out = original_tell(self, episodes)
+        if self.phase == RECHECK and not pending:
+            pending.append((before[0], self.kept_center[0].copy()))
+        return out
+
+    def step(self, evaluator, writer):  # the runner's episodes before each request
+        before[0] = self.state.episodes
+        original_step(self, evaluator, writer)
+
+    monkeypatch.setattr(ABS, "tell", tell)
+    monkeypatch.setattr(Runner, "_step", step)
+    Runner(probe).run()
+    monkeypatch.undo()
+    assert pending, "this tiny run should recheck a fallen center"
+    before_center, kept = pending[0]  # episodes before the fallen center was played
+    budget = before_center + probe.bo.center_rollouts  # the fallen center, not its recheck
+    config = with_take_back(tiny_config("abs", tmp_path / "r", episodes=budget), 1e-6, True)
+    state = Runner(config).run()
+    assert state.episodes == budget
+    assert read_metrics(tmp_path / "r")[-1].get("partial") == 1.0
+    assert np.array_equal(state.method.center.theta, kept)
+    from bps.policies.linear import LinearPolicy
+
+    assert np.array_equal(LinearPolicy.load(tmp_path / "r" / "final_policy.npz")[0].theta, kept)
 
 
 def test_a_recheck_run_resumes_to_the_uninterrupted_numbers_from_mid_recheck(tmp_path,
                                                                             monkeypatch):
     """Stopped between a fallen center and its recheck (the checkpoint then holds the pending
-    fall), the resumed run ends where the uninterrupted one does."""
+    fall; in this tiny run the first recheck reverses the fall), the resumed run ends where the
+    uninterrupted one does."""
     def config(name):
         return with_take_back(tiny_config("abs", tmp_path / name, episodes=50), 1e-6,
                               recheck=True)

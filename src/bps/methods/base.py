@@ -26,8 +26,8 @@ center too, which the iteration may go on from."""
 
 
 class Request(NamedTuple):
-    """Play each policy `episodes` times. `role` names what they are (CENTER, "query",
-    "design", "directions"); after `ends_iteration` requests, `tell` closes the iteration."""
+    """Play each policy `episodes` times. `role` names what they are (CENTER, RECHECK,
+    "query", "design", "directions"); after `ends_iteration` requests, `tell` closes the iteration."""
 
     policies: list[LinearPolicy]
     episodes: int

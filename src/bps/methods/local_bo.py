@@ -189,7 +189,8 @@ class LocalBO(Method):
     @property
     def center_was_taken_back(self) -> bool:
         """The center just measured fell and the iteration goes on from the last kept one (a
-        kept center resets the count of take-backs in a row)."""
+        kept center resets the count of take-backs in a row); with a recheck pending, only
+        provisionally, until `judge_fallen`."""
         return self.taken_back > 0
 
     # --- internals ---------------------------------------------------------------------
