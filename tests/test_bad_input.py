@@ -215,7 +215,7 @@ def test_an_environment_that_raises_is_named_with_its_message(tmp_path, capsys, 
 def test_a_budget_below_the_first_request_is_refused(tmp_path, capsys):
     err = cli_error(capsys, "run", "ars", "Pendulum-v1", "--episodes", "12", "--out",
                     tmp_path / "x")  # ARS v2-t with 8 directions asks for 16 episodes first
-    assert "--episodes" in err and "= 16" in err and not (tmp_path / "x").exists()
+    assert "--episodes" in err and "plays 16 episodes" in err and not (tmp_path / "x").exists()
 
 
 def test_keyword_argument_errors_name_what_the_cli_accepts(tmp_path, capsys):

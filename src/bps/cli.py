@@ -78,9 +78,11 @@ def _run_to_budget(config: Config, resume: bool, trust_checkpoint: bool, progres
 @dataclass(frozen=True)
 class ResumeArgs:
     run_dir: Annotated[tyro.conf.Positional[Path], tyro.conf.arg(metavar="RUN_DIR")]
-    """The folder of an interrupted run (its config.json holds method, task and options)."""
+    """The folder of an interrupted or finished run (its config.json holds method, task and
+    options)."""
     episodes: int | None = None
-    """A new budget of learning episodes (default: the stored one)."""
+    """A new budget of learning episodes (default: the stored one). A finished run given more
+    goes on as if it had had them from the start."""
     workers: int | None = None
     """Rollout worker processes (default: the stored number; it does not change the numbers)."""
     checkpoint_every: int | None = None

@@ -149,3 +149,22 @@ def test_an_environment_that_fails_mid_run_leaves_a_folder_that_resumes_once_fix
                  "--trust-env-entry-point"]) == 0
     assert strip_times(read_metrics(tmp_path / "cut")) == \
         strip_times(read_metrics(tmp_path / "full"))
+
+
+def test_bps_resume_gives_a_finished_run_more_episodes_and_an_interrupted_extension_resumes(
+        tmp_path, monkeypatch):
+    """The extension itself can be stopped and resumed: the folder is unfinished meanwhile (no
+    final policy), and it ends with the numbers of one uninterrupted run."""
+    from bps.methods.mpd import MPD
+    from bps.run.records import is_finished
+
+    Runner(tiny_config("mpd", tmp_path / "full", episodes=50)).run()
+    Runner(tiny_config("mpd", tmp_path / "r", episodes=30)).run()
+    stop_after(monkeypatch, MPD, 3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    assert main(["resume", str(tmp_path / "r"), "--episodes", "50", "--no-progress"]) != 0
+    monkeypatch.undo()
+    assert not is_finished(tmp_path / "r") and read_config(tmp_path / "r").run.episodes == 50
+    assert main(["resume", str(tmp_path / "r"), "--no-progress"]) == 0
+    assert is_finished(tmp_path / "r")
+    assert strip_times(read_metrics(tmp_path / "r")) == \
+        strip_times(read_metrics(tmp_path / "full"))

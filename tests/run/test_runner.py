@@ -82,15 +82,85 @@ def test_a_run_folder_in_use_is_refused(tmp_path):
     assert again.run().finished  # once the other process is gone, it can go on
 
 
-def test_a_finished_run_cannot_be_given_another_budget(tmp_path):
+@pytest.mark.parametrize("method", ["mpd", "ars", "abs"])
+def test_a_finished_run_given_more_episodes_goes_on_as_if_it_had_them_from_the_start(tmp_path,
+                                                                                   method):
+    """`bps resume RUN --episodes N` on a finished run: the numbers, the final and the best
+    policy of one uninterrupted run to N (the short run's partial last record is replaced)."""
+    from bps.policies.linear import LinearPolicy
+    from bps.run.records import is_finished
+
+    Runner(tiny_config(method, tmp_path / "full", episodes=60)).run()
+    Runner(tiny_config(method, tmp_path / "r", episodes=33)).run()
+    short = read_metrics(tmp_path / "r")
+    assert is_finished(tmp_path / "r")
+    assert short[-1].get("partial") == (None if method == "ars" else 1.0)  # ARS: no part way
+    state = Runner(tiny_config(method, tmp_path / "r", episodes=60), resume=True).run()
+    assert state.finished and is_finished(tmp_path / "r")
+    rows = read_metrics(tmp_path / "r")
+    assert strip_times(rows) == strip_times(read_metrics(tmp_path / "full"))
+    assert len(rows) > len(short)
+    for name in ("final_policy.npz", "best_policy.npz"):
+        extended, _ = LinearPolicy.load(tmp_path / "r" / name)
+        uninterrupted, _ = LinearPolicy.load(tmp_path / "full" / name)
+        np.testing.assert_array_equal(extended.theta, uninterrupted.theta)
+
+
+def test_a_finished_run_resumed_at_its_budget_stays_as_it_is_and_a_budget_below_it_is_refused(
+        tmp_path):
     from bps.errors import ConfigError
 
+    Runner(tiny_config("ars", tmp_path / "r", episodes=12)).run()
+    before = read_metrics(tmp_path / "r")
+    assert Runner(tiny_config("ars", tmp_path / "r", episodes=12), resume=True).run().finished
+    assert read_metrics(tmp_path / "r") == before
+    played = before[-1]["episodes"]
+    with pytest.raises(ConfigError, match=f"--episodes 4 is below the {played} learning episodes"):
+        Runner(tiny_config("ars", tmp_path / "r", episodes=4), resume=True)
+
+
+def test_a_run_that_drew_its_unplayable_request_cannot_be_given_another_budget(tmp_path,
+                                                                              monkeypatch):
+    """A method that cannot tell a request's cost before drawing it (and runs finished by an
+    older BPS) end after drawing it: such a run keeps its budget, and the error says what to do."""
+    from bps.errors import ConfigError
+    from bps.methods.ars import ARS
+
+    monkeypatch.setattr(ARS, "upcoming_episodes", lambda self: None)
     Runner(tiny_config("ars", tmp_path / "r", episodes=12)).run()
     before = read_metrics(tmp_path / "r")
     with pytest.raises(ConfigError, match="already finished at its budget of 12 episodes"):
         Runner(tiny_config("ars", tmp_path / "r", episodes=24), resume=True)
     assert Runner(tiny_config("ars", tmp_path / "r", episodes=12), resume=True).run().finished
     assert read_metrics(tmp_path / "r") == before
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_every_method_knows_the_cost_of_its_next_request_before_drawing_it(tmp_path, monkeypatch,
+                                                                          method):
+    from bps.methods.registry import get_method
+
+    cls = type(get_method(method).build(tiny_config(method, tmp_path / "x"), spec_of(method),
+                                        0))
+    original = cls.ask
+    checked = []
+
+    def ask(self):
+        expected = self.upcoming_episodes()
+        request = original(self)
+        assert expected == len(request.policies) * request.episodes
+        checked.append(request.role)
+        return request
+
+    monkeypatch.setattr(cls, "ask", ask)
+    Runner(tiny_config(method, tmp_path / "r", episodes=40)).run()
+    assert len(checked) >= 3
+
+
+def spec_of(method):
+    from bps.envs.make import inspect_env
+
+    return inspect_env(tiny_config(method, "unused").env)
 
 
 def test_a_second_signal_stops_at_once(tmp_path):

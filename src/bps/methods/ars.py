@@ -17,6 +17,9 @@ class ARS(Method):
         super().__init__(config, spec, seed)
         self.deltas: np.ndarray | None = None
 
+    def upcoming_episodes(self) -> int:
+        return 2 * self.config.ars.directions  # ± each direction, once
+
     def ask(self) -> Request:
         a = self.config.ars
         self.deltas = self.rng.standard_normal((a.directions, self.theta.shape[0]))

@@ -68,6 +68,12 @@ class Method(ABC):
     @abstractmethod
     def ask(self) -> Request: ...
 
+    def upcoming_episodes(self) -> int | None:
+        """The learning episodes the next `ask` will request, known without drawing it (None:
+        not known). The runner then ends a run at its budget before drawing a request it
+        cannot pay for, so that the run can later be given more episodes and go on exactly."""
+        return None
+
     @abstractmethod
     def tell(self, episodes: list[list[Episode]]) -> Metrics: ...
 

@@ -90,6 +90,11 @@ class LocalBO(Method):
         self.pending = self._next_request()
         return self.pending
 
+    def upcoming_episodes(self) -> int:
+        bo = self.config.bo
+        return {CENTER: bo.center_rollouts, RECHECK: bo.center_rollouts,
+                "design": bo.window - 1}.get(self.phase, 1)  # a query: one episode
+
     def _next_request(self) -> Request:
         bo = self.config.bo
         if self.phase in (CENTER, RECHECK):  # a recheck plays the kept center, θ by then

@@ -46,6 +46,7 @@ from bps.run.records import (
     FINAL_POLICY,
     METRICS_FILE,
     MetricsWriter,
+    is_finished,
     read_config,
     resume_command,
     write_config,
@@ -196,6 +197,7 @@ class Runner:
         config = config.replace(run=dataclasses.replace(config.run, out=self.folder))
         self.env_spec = inspect_env(config.env)
         self.resume = resume
+        self.extends = False  # a finished run given more episodes (--resume)
         if resume:
             if not self.folder.is_dir() or not (self.folder / CHECKPOINT_FILE).exists():
                 raise CheckpointError(f"Cannot resume: {self.folder} has no checkpoint. Run "
@@ -203,13 +205,7 @@ class Runner:
             stored = read_config(self.folder)
             config = _check_resume_config(stored, config)
             self.state: RunState = load_checkpoint(self.folder, RunState, trust_checkpoint)
-            if self.state.finished and config.run.episodes != stored.run.episodes:
-                raise ConfigError(
-                    f"The run in {self.folder} already finished at its budget of "
-                    f"{stored.run.episodes} episodes; a finished run cannot be given another "
-                    f"budget (its last, unplayed request was already drawn). Start a new run "
-                    f"with --episodes {config.run.episodes} in another --out folder: the same "
-                    "seed replays the same first episodes.")
+            self._check_budget(stored.run.episodes, config.run.episodes)
         else:
             check_new_folder(self.folder)
             method = self.spec_method.build(config, self.env_spec, config.run.seed)
@@ -225,10 +221,35 @@ class Runner:
         self._started = False
 
     # --- the loop ------------------------------------------------------------------------
+    def _check_budget(self, stored: int, given: int) -> None:
+        """A resumed run's budget: any that is not below the episodes played. A finished run
+        given more episodes goes on as if it had had them from the start: it ended before
+        drawing the request its budget could not pay for (the checkpoint is from before its
+        last, partial iteration was closed). Runs that an older BPS finished, and runs of
+        methods that cannot tell a request's cost before drawing it, drew it already: they keep
+        their budget."""
+        s = self.state
+        if given < s.episodes:
+            raise ConfigError(
+                f"--episodes {given} is below the {s.episodes} learning episodes the run in "
+                f"{self.folder} has played; give at least {s.episodes} (its budget was {stored}).")
+        if s.finished and given != stored:
+            raise ConfigError(
+                f"The run in {self.folder} already finished at its budget of {stored} episodes "
+                "after drawing a request it could not play (an older BPS, or a method that "
+                "cannot tell a request's cost before drawing it), so it cannot be given another "
+                f"budget. Start a new run with --episodes {given} in another --out folder: the "
+                "same seed replays the same first episodes.")
+        self.extends = is_finished(self.folder) and given > stored
+        if is_finished(self.folder) and not self.extends:
+            s.finished = True  # reached this budget already: nothing to play
+
     def run(self) -> RunState:
         created = False if self.resume else prepare_folder(self.folder)
         try:
             with run_lock(self.folder), ExitStack() as sinks:
+                if self.state.finished:  # resumed at its budget: the folder stays as it is
+                    return self.state
                 if self.config.run.tensorboard:
                     from bps.run.tensorboard import tensorboard_log
 
@@ -265,6 +286,9 @@ class Runner:
     def _run_locked(self) -> RunState:
         self._started = True
         write_config(self.folder, self.config)  # on --resume too: it may change the budget
+        if self.extends:  # not finished any more: its policies are written at the new budget
+            for name in (FINAL_POLICY, BEST_POLICY):
+                (self.folder / name).unlink(missing_ok=True)
         if not self.state.records:
             self._save()  # a folder with a config is resumable
         writer = MetricsWriter(self.folder, keep=self.state.records)
@@ -307,22 +331,21 @@ class Runner:
         if s.center is None:
             s.center = method.center
         iteration = method.iteration
-        request = method.ask()
-        cost = len(request.policies) * request.episodes
+        cost = method.upcoming_episodes()  # known before drawing the request: see _end
+        request = None if cost is not None else method.ask()
+        if request is not None:
+            cost = len(request.policies) * request.episodes
+        assert cost is not None
         if s.episodes == 0 and cost > run.episodes:
             raise ConfigError(
                 f"run.episodes={run.episodes} (--episodes) is below the first request of "
-                f"{self.config.method}, {len(request.policies)} policies × {request.episodes} "
-                f"episodes = {cost}: the run would end without playing an episode. Raise "
-                "--episodes.")
+                f"{self.config.method}, which plays {cost} episodes: the run would end without "
+                f"playing one. Raise --episodes to at least {cost}.")
         if s.episodes + cost > run.episodes:
-            if s.candidates or s.times:
-                self._close_iteration(evaluator, writer, iteration,
-                                      {"partial": 1.0, **method.time_so_far()}, start)
-            s.finished = True
-            self._finish_closing(writer, last=True)
-            self._save()
+            self._end(evaluator, writer, iteration, start, drawn=request is not None)
             return
+        if request is None:
+            request = method.ask()
         jobs = [EvalJob(p, tuple(episode_seed(run.seed, LEARN, iteration, s.policies_asked + i, e)
                                  for e in range(request.episodes)))
                 for i, p in enumerate(request.policies)]
@@ -342,6 +365,23 @@ class Runner:
             self._close_iteration(evaluator, writer, iteration, metrics, None)
             if method.iteration % run.checkpoint_every == 0:
                 self._save()  # with the iteration being re-evaluated, if any: no waiting
+
+    def _end(self, evaluator: Evaluator, writer: MetricsWriter, iteration: int, start: float,
+             drawn: bool) -> None:
+        """The budget cannot pay for the next request: close the iteration part way and finish.
+        If the request was not `drawn`, the checkpoint is the state before that closing, so a
+        larger budget (`bps resume RUN --episodes N`) goes on exactly as if the run had had it
+        from the start, and the same budget closes it again with the same numbers."""
+        s = self.state
+        if not drawn:
+            self._save()
+        if s.candidates or s.times:
+            self._close_iteration(evaluator, writer, iteration,
+                                  {"partial": 1.0, **s.method.time_so_far()}, start)
+        s.finished = True
+        self._finish_closing(writer, last=True)
+        if drawn:
+            self._save()
 
     def _close_iteration(self, evaluator: Evaluator, writer: MetricsWriter, iteration: int,
                          metrics: Record, start: float | None) -> None:
