@@ -72,6 +72,21 @@ def test_ray_sweep_equals_local_pool(tmp_path):
     assert all(rows for rows in metrics_of(local).values())
 
 
+def test_a_sweep_with_a_larger_budget_extends_its_finished_runs_to_the_uninterrupted_numbers(
+        tmp_path):
+    from bps.run.sweep import execute
+
+    runs = plan(["mpd"], ["inverted-pendulum"], 1, tmp_path / "s")
+    assert [o.status for o in sweep(runs, OPTIONS, parallel=1)] == ["finished"]
+    more = [*OPTIONS, "--episodes", "50"]
+    assert [o.status for o in sweep(runs, more, parallel=1)] == ["finished"]
+    assert [o.status for o in sweep(runs, more, parallel=1)] == ["skipped"]
+    assert [o.status for o in sweep(runs, OPTIONS, parallel=1)] == ["skipped"]  # it has more
+    full = plan(["mpd"], ["inverted-pendulum"], 1, tmp_path / "full")
+    execute(full[0], more)
+    assert metrics_of(runs) == {runs[0].folder.name: metrics_of(full)[full[0].folder.name]}
+
+
 def test_finished_runs_are_skipped_and_a_failing_run_is_reported(tmp_path):
     runs = plan(["ars"], ["inverted-pendulum", "CartPole-v1"], 1, tmp_path)
     outcomes = sweep(runs, OPTIONS, parallel=2, retries=1)

@@ -1,6 +1,7 @@
 """Sweeps: a grid of independent runs on a local process pool or a Ray cluster.
 
-Every run lives in OUT/METHOD-TASK-sSEED. Finished runs are skipped, unfinished ones resume
+Every run lives in OUT/METHOD-TASK-sSEED. Finished runs are skipped (those finished at a smaller
+budget than the sweep's go on to it, as `bps resume RUN --episodes N`), unfinished ones resume
 from their checkpoints, so rerunning the same sweep after a crash, a killed worker or a lost
 node completes it with nothing recomputed. A failing run is retried `retries` times; if it
 keeps failing it is reported with its error while the others go on. SIGTERM to the sweep
@@ -25,7 +26,7 @@ from typing import Any, NamedTuple
 
 from bps.errors import BPSError
 from bps.run.checkpoint import CHECKPOINT_FILE
-from bps.run.records import is_finished, read_metrics_checked
+from bps.run.records import is_finished, read_config, read_metrics_checked
 
 log = logging.getLogger(__name__)
 
@@ -53,6 +54,17 @@ def plan(methods: list[str], tasks: list[str], seeds: int, out: Path,
             for s in range(first_seed, first_seed + seeds)]
 
 
+def is_complete(run: SweepRun, options: list[str]) -> bool:
+    """The run finished at a budget no smaller than the one `options` give (a larger budget
+    extends a finished run)."""
+    from bps.configure import config_from_options
+
+    if not is_finished(run.folder):
+        return False
+    wanted = config_from_options(run.method, run.task, options).run.episodes
+    return wanted <= read_config(run.folder).run.episodes
+
+
 def execute(run: SweepRun, options: list[str],
             stop_signals: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM)) -> str:
     """Run (or resume) one grid point to its budget, in this process; returns its folder.
@@ -60,7 +72,7 @@ def execute(run: SweepRun, options: list[str],
     from bps.configure import config_from_options
     from bps.run.runner import Runner
 
-    if is_finished(run.folder):
+    if is_complete(run, options):
         return str(run.folder)
     if run.folder.exists() and not (run.folder / CHECKPOINT_FILE).exists():
         shutil.rmtree(run.folder)  # killed before its first checkpoint: nothing to keep
@@ -111,7 +123,7 @@ def sweep(runs: list[SweepRun], options: list[str], parallel: int = 2, retries: 
     `poll_seconds` with the outcomes so far (the run folders tell the episodes done).
     """
     outcomes: dict[SweepRun, RunOutcome] = {
-        r: RunOutcome(r, "skipped") for r in runs if is_finished(r.folder)}
+        r: RunOutcome(r, "skipped") for r in runs if is_complete(r, options)}
     backend: _Backend = _RayBackend(ray_init) if ray_init is not None else _PoolBackend(parallel)
     attempts: dict[SweepRun, int] = {}
     pending: dict[Any, SweepRun] = {}
