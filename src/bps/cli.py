@@ -71,6 +71,11 @@ def _run_to_budget(config: Config, resume: bool, trust_checkpoint: bool, progres
                         trust_checkpoint=trust_checkpoint)
         bar.start(runner.state.episodes)
         state = runner.run()
+    if runner.was_finished:
+        print(f"{runner.folder} already finished at its budget of {config.run.episodes} "
+              "episodes; nothing to play (`bps show` summarizes it; --episodes N with a larger "
+              "N goes on from there).")
+        return
     print(f"done: {state.episodes} learning episodes, best return {state.best_return:.1f} "
           f"(best discounted {state.best_objective:.4f}); run folder {runner.folder}")
 

@@ -152,7 +152,7 @@ def test_an_environment_that_fails_mid_run_leaves_a_folder_that_resumes_once_fix
 
 
 def test_bps_resume_gives_a_finished_run_more_episodes_and_an_interrupted_extension_resumes(
-        tmp_path, monkeypatch):
+        tmp_path, monkeypatch, capsys):
     """The extension itself can be stopped and resumed: the folder is unfinished meanwhile (no
     final policy), and it ends with the numbers of one uninterrupted run."""
     from bps.methods.mpd import MPD
@@ -166,5 +166,8 @@ def test_bps_resume_gives_a_finished_run_more_episodes_and_an_interrupted_extens
     assert not is_finished(tmp_path / "r") and read_config(tmp_path / "r").run.episodes == 50
     assert main(["resume", str(tmp_path / "r"), "--no-progress"]) == 0
     assert is_finished(tmp_path / "r")
+    capsys.readouterr()
+    assert main(["resume", str(tmp_path / "r"), "--no-progress"]) == 0  # at its budget: nothing
+    assert "already finished at its budget of 50 episodes" in capsys.readouterr().out
     assert strip_times(read_metrics(tmp_path / "r")) == \
         strip_times(read_metrics(tmp_path / "full"))

@@ -198,6 +198,7 @@ class Runner:
         self.env_spec = inspect_env(config.env)
         self.resume = resume
         self.extends = False  # a finished run given more episodes (--resume)
+        self.was_finished = False  # a finished run resumed at its budget: nothing to play
         if resume:
             if not self.folder.is_dir() or not (self.folder / CHECKPOINT_FILE).exists():
                 raise CheckpointError(f"Cannot resume: {self.folder} has no checkpoint. Run "
@@ -241,7 +242,8 @@ class Runner:
                 f"budget. Start a new run with --episodes {given} in another --out folder: the "
                 "same seed replays the same first episodes.")
         self.extends = is_finished(self.folder) and given > stored
-        if is_finished(self.folder) and not self.extends:
+        self.was_finished = is_finished(self.folder) and not self.extends
+        if self.was_finished:
             s.finished = True  # reached this budget already: nothing to play
 
     def run(self) -> RunState:
