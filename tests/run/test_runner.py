@@ -26,8 +26,23 @@ def test_same_seed_gives_identical_metrics_serial_or_parallel(tmp_path, method):
 
 
 @pytest.mark.parametrize("method", sorted(METHODS))
-def test_budget_counts_every_learning_episode(tmp_path, method):
-    state = Runner(tiny_config(method, tmp_path / "r", episodes=30)).run()
+def test_budget_counts_every_learning_episode(tmp_path, monkeypatch, method):
+    """... and each method tells the cost of its next request before drawing it (what lets a
+    finished run be given more episodes)."""
+    runner = Runner(tiny_config(method, tmp_path / "r", episodes=30))
+    cls, checked = type(runner.state.method), []
+    original = cls.ask
+
+    def ask(self):
+        expected = self.upcoming_episodes()
+        request = original(self)
+        assert expected == len(request.policies) * request.episodes
+        checked.append(request.role)
+        return request
+
+    monkeypatch.setattr(cls, "ask", ask)
+    state = runner.run()
+    assert len(checked) >= 3
     rows = read_metrics(tmp_path / "r")
     assert state.episodes <= 30 and rows[-1]["episodes"] == state.episodes
     assert all(b["episodes"] > a["episodes"] for a, b in zip(rows, rows[1:], strict=False))
@@ -133,34 +148,6 @@ def test_a_run_that_drew_its_unplayable_request_cannot_be_given_another_budget(t
         Runner(tiny_config("ars", tmp_path / "r", episodes=24), resume=True)
     assert Runner(tiny_config("ars", tmp_path / "r", episodes=12), resume=True).run().finished
     assert read_metrics(tmp_path / "r") == before
-
-
-@pytest.mark.parametrize("method", sorted(METHODS))
-def test_every_method_knows_the_cost_of_its_next_request_before_drawing_it(tmp_path, monkeypatch,
-                                                                          method):
-    from bps.methods.registry import get_method
-
-    cls = type(get_method(method).build(tiny_config(method, tmp_path / "x"), spec_of(method),
-                                        0))
-    original = cls.ask
-    checked = []
-
-    def ask(self):
-        expected = self.upcoming_episodes()
-        request = original(self)
-        assert expected == len(request.policies) * request.episodes
-        checked.append(request.role)
-        return request
-
-    monkeypatch.setattr(cls, "ask", ask)
-    Runner(tiny_config(method, tmp_path / "r", episodes=40)).run()
-    assert len(checked) >= 3
-
-
-def spec_of(method):
-    from bps.envs.make import inspect_env
-
-    return inspect_env(tiny_config(method, "unused").env)
 
 
 def test_a_second_signal_stops_at_once(tmp_path):
