@@ -159,7 +159,9 @@ class LocalBO(Method):
             if fall > kappa and self.taken_back < self.config.bo.take_back_limit:
                 if self.config.bo.take_back_recheck:
                     self.fallen, self.phase = (self.theta.copy(), objective), RECHECK
-                self._take_back()
+                self.theta = kept[0].copy()
+                self.taken_back += 1
+                self.metrics["center/taken_back"] = 1.0
                 return
             self.metrics["center/taken_back"] = 0.0
         self._keep(objective)
@@ -181,12 +183,6 @@ class LocalBO(Method):
     def fall_error(self) -> float:
         """The standard error of a fall between two centers' means of E rollouts, σ̂·√(2/E)."""
         return self.window_noise_std() * np.sqrt(2 / self.config.bo.center_rollouts)
-
-    def _take_back(self) -> None:
-        assert self.kept_center is not None
-        self.theta = self.kept_center[0].copy()
-        self.taken_back += 1
-        self.metrics["center/taken_back"] = 1.0
 
     def _keep(self, objective: float) -> None:
         self.kept_center, self.taken_back = (self.theta.copy(), objective), 0

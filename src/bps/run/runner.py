@@ -241,8 +241,9 @@ class Runner:
                 "cannot tell a request's cost before drawing it), so it cannot be given another "
                 f"budget. Start a new run with --episodes {given} in another --out folder: the "
                 "same seed replays the same first episodes.")
-        self.extends = is_finished(self.folder) and given > stored
-        self.was_finished = is_finished(self.folder) and not self.extends
+        finished = is_finished(self.folder)
+        self.extends = finished and given > stored
+        self.was_finished = finished and not self.extends
         if self.was_finished:
             s.finished = True  # reached this budget already: nothing to play
 
@@ -333,11 +334,11 @@ class Runner:
         if s.center is None:
             s.center = method.center
         iteration = method.iteration
+        request = None
         cost = method.upcoming_episodes()  # known before drawing the request: see _end
-        request = None if cost is not None else method.ask()
-        if request is not None:
+        if cost is None:
+            request = method.ask()
             cost = len(request.policies) * request.episodes
-        assert cost is not None
         if s.episodes == 0 and cost > run.episodes:
             raise ConfigError(
                 f"run.episodes={run.episodes} (--episodes) is below the first request of "

@@ -54,15 +54,18 @@ def plan(methods: list[str], tasks: list[str], seeds: int, out: Path,
             for s in range(first_seed, first_seed + seeds)]
 
 
+def finished_at(folder: Path, episodes: int) -> bool:
+    """The run in `folder` finished at a budget of at least `episodes` (a larger budget extends
+    a finished run)."""
+    return is_finished(folder) and episodes <= read_config(folder).run.episodes
+
+
 def is_complete(run: SweepRun, options: list[str]) -> bool:
-    """The run finished at a budget no smaller than the one `options` give (a larger budget
-    extends a finished run)."""
+    """The run finished at a budget no smaller than the one `options` give."""
     from bps.configure import config_from_options
 
-    if not is_finished(run.folder):
-        return False
-    wanted = config_from_options(run.method, run.task, options).run.episodes
-    return wanted <= read_config(run.folder).run.episodes
+    return is_finished(run.folder) and finished_at(
+        run.folder, config_from_options(run.method, run.task, options).run.episodes)
 
 
 def execute(run: SweepRun, options: list[str],
@@ -72,12 +75,12 @@ def execute(run: SweepRun, options: list[str],
     from bps.configure import config_from_options
     from bps.run.runner import Runner
 
-    if is_complete(run, options):
+    config = config_from_options(run.method, run.task, [
+        *options, "--seed", str(run.seed), "--out", str(run.folder), "--workers", "1"])
+    if finished_at(run.folder, config.run.episodes):
         return str(run.folder)
     if run.folder.exists() and not (run.folder / CHECKPOINT_FILE).exists():
         shutil.rmtree(run.folder)  # killed before its first checkpoint: nothing to keep
-    config = config_from_options(run.method, run.task, [
-        *options, "--seed", str(run.seed), "--out", str(run.folder), "--workers", "1"])
     Runner(config, resume=(run.folder / CHECKPOINT_FILE).exists(),
            stop_signals=stop_signals).run()
     return str(run.folder)
