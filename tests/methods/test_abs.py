@@ -275,6 +275,36 @@ def test_the_weight_gate_gives_a_flat_mean_when_held_out_r2_fails_and_changes_no
     assert m.mean(m.X[-1][None])[0] == pytest.approx(np.mean(y), abs=1e-12)
 
 
+def test_gated_offset_none_gives_a_closed_gate_the_centers_flat_mean_and_an_open_one_nothing_new(
+        tmp_path):
+    """--abs.gated-offset none: while the gate is closed m_θ = Ĵ(θ) everywhere (no offset), the
+    critics and their fitted aggregate are scored as with the offset; a gate that never closes
+    gives the fitted-offset run number for number."""
+    from bps.run import Runner
+    from bps.run.checkpoint import load_checkpoint
+    from bps.run.records import read_metrics
+    from tests.run.tiny import strip_times
+
+    def run(name, **options):
+        config = tiny_config("abs-stacked", tmp_path / name, episodes=30)
+        options = {"weight_gate": "held-out", "mean_offset": "fitted", **options}
+        Runner(config.replace(abs=dataclasses.replace(config.abs, **options))).run()
+        return strip_times(read_metrics(tmp_path / name))
+
+    fitted, centered = run("fitted", gate_r2=1.0), run("centered", gate_r2=1.0, gated_offset="none")
+    m = load_checkpoint(tmp_path / "centered").method
+    assert not m.weights.any() and m.offset == 0.0
+    np.testing.assert_array_equal(m.mean(np.stack(m.X[-3:])), np.full(3, m.center_return))
+    judged = [r for r in centered if "critics/gated" in r]
+    assert judged and all(r["critics/gated"] == 1.0 and r["critics/offset"] == 0.0 for r in judged)
+    assert any(r.get("critics/offset", 0.0) != 0.0 for r in fitted)
+    # the same critics until the mean first changes a step: the same R² and held-out R²
+    first = next(i for i, r in enumerate(fitted) if "critics/r2_aggregate" in r)
+    for key in ("critics/r2_aggregate", "critics/r2_aggregate_held_out", "critics/r2_median"):
+        assert centered[first][key] == fitted[first][key]
+    assert run("open", gate_r2=-1e300, gated_offset="none") == run("open-fitted", gate_r2=-1e300)
+
+
 def test_the_weight_gate_closes_at_its_threshold_and_not_below_and_without_a_held_out_r2(
         tmp_path, monkeypatch):
     """gated ⇔ not (held-out R² > gate_r2): at the window's own held-out value the weights go to
@@ -363,6 +393,9 @@ def test_critic_v6_is_v5_without_its_second_reset_with_swimmers_td_budget_over_i
         v9 = make_config("abs-critic-v9", task)
         assert v9 == v6.replace(method="abs-critic-v9", bo=dataclasses.replace(
             v6.bo, take_back=2.0, take_back_recheck=True, take_back_limit=3))
+        v10 = make_config("abs-critic-v10", task)
+        assert v10 == v8.replace(method="abs-critic-v10",
+                                 abs=dataclasses.replace(v8.abs, gated_offset="none"))
 
 
 @pytest.mark.parametrize("method", ["abs-paper", "abs-paper-budget", "abs-released"])
@@ -670,3 +703,16 @@ def test_a_flat_acquisition_mean_scores_queries_as_the_same_gp_with_its_mean_fro
     np.testing.assert_allclose(flat(Z), MPDAcquisition(frozen, theta)(Z), rtol=1e-10)
     assert not np.allclose(flat(Z), advantage(Z))
     np.testing.assert_allclose(flat.posterior.covariance, advantage.posterior.covariance)
+
+
+@pytest.mark.parametrize("options", [[], ["--abs.mean-offset", "fitted"],
+                                     ["--abs.weight-gate", "held-out"]])
+def test_gated_offset_none_without_an_offset_and_a_gate_is_refused_with_the_flags_to_add(
+        capsys, options):
+    from bps.cli import main
+
+    args = ["run", "abs-stacked", "inverted-pendulum", "--abs.gated-offset", "none", *options]
+    assert main([*args, "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert "--abs.mean-offset fitted --abs.weight-gate held-out" in err, err

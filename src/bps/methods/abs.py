@@ -365,8 +365,9 @@ class ABS(LocalBO):
         if self.gates:
             gated = self.gate_closes(self.metrics["critics/r2_aggregate_held_out"])
             if gated:  # the flat rule's fit: m_θ = Ĵ(θ), plus the mean residual with an offset
-                self.weights, self.offset = fitted_aggregate(y, predictions, self.center_return,
-                                                             "flat", fit_offset)
+                self.weights, self.offset = fitted_aggregate(
+                    y, predictions, self.center_return, "flat",
+                    fit_offset and a.gated_offset == "fitted")
             self.metrics["critics/gated"] = float(gated)
         self.mean = AdvantageMean(self.ensemble, self.weights, self.theta, self.center_return,
                                   self.center_sample, policy, advantages=self.advantages,

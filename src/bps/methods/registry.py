@@ -176,6 +176,11 @@ played again (E learning episodes) rather than its old measurement, up to 3 in a
 v8's limit of 1 kept centers that fell from 0.42 to 0.05 right after a take-back; with a fresh
 bar the limit only bounds how far ABS's cap halves, to b/8)."""
 
+CRITIC_V10: dict[str, Any] = {**CRITIC_V6, "gated_offset": "none"}
+"""abs-critic-v10's critic options: v6's, whose closed weight gate falls back to the flat mean
+through Ĵ(θ) instead of through the window's mean score (session 27: on the demo task, seed 0,
+v8 reached 139.6 where abs-gated reached 530.2, and v6 without the offset 524.6)."""
+
 WINDOW_REPLAY: dict[str, Any] = {"minibatch_indices": "torch", "recent_fraction": 1.0,
                                  "recent_rows": "window"}
 """Every TD minibatch from the window's own episodes (session 22: Hopper's acceptance run at 0.55)."""
@@ -281,6 +286,11 @@ _SPECS = [
                  "right after a take-back, as Hopper seed 1's from 0.42 to 0.05 (a study preset, "
                  "not yet measured; BENCHMARKS.md, session 26)", CRITIC_V6, per_task=True,
                  bo=TAKE_BACK_RECHECK),
+    _abs_variant("abs-critic-v10", "abs-critic-v8 whose closed weight gate uses the flat mean "
+                 "through Ĵ(θ), the offset only while the critics keep their weights "
+                 "(--abs.gated-offset none; not the paper): v8 lost most of InvertedPendulum's "
+                 "return with its closed gate's offset (a study preset, not yet measured at "
+                 "length; BENCHMARKS.md, session 27)", CRITIC_V10, per_task=True, bo=TAKE_BACK),
     _abs_variant("abs-window", "`abs` whose critics train on the window's own episodes only "
                  "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
                  "window R² above 0.5 at 600 episodes and 7× its simulation, Swimmer's not "
