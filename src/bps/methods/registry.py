@@ -288,9 +288,9 @@ _SPECS = [
                  bo=TAKE_BACK_RECHECK),
     _abs_variant("abs-critic-v10", "abs-critic-v8 whose closed weight gate uses the flat mean "
                  "through Ĵ(θ), the offset only while the critics keep their weights "
-                 "(--abs.gated-offset none; not the paper): v8 lost most of InvertedPendulum's "
-                 "return with its closed gate's offset (a study preset, not yet measured at "
-                 "length; BENCHMARKS.md, session 27)", CRITIC_V10, per_task=True, bo=TAKE_BACK),
+                 "(--abs.gated-offset none; not the paper): on InvertedPendulum's demo seed v8 "
+                 "reached 139.6 where abs-gated reached 530.2 (a study preset, not yet measured "
+                 "at length; BENCHMARKS.md, session 27)", CRITIC_V10, per_task=True, bo=TAKE_BACK),
     _abs_variant("abs-window", "`abs` whose critics train on the window's own episodes only "
                  "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
                  "window R² above 0.5 at 600 episodes and 7× its simulation, Swimmer's not "
