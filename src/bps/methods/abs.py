@@ -365,6 +365,7 @@ class ABS(LocalBO):
         if self.gates:
             gated = self.gate_closes(self.metrics["critics/r2_aggregate_held_out"])
             if gated:  # the flat rule's fit: m_θ = Ĵ(θ), plus the mean residual with an offset
+                # unless --abs.gated-offset none keeps a closed gate's mean at Ĵ(θ)
                 self.weights, self.offset = fitted_aggregate(
                     y, predictions, self.center_return, "flat",
                     fit_offset and a.gated_offset == "fitted")
