@@ -361,6 +361,11 @@ class ReportArgs:
     there are replaced or removed)."""
     landscape: bool = False
     """Also draw Fig. 1 into --out (runs `bps landscape`: a short ABS on Pendulum, ~1 minute)."""
+    same_as: tuple[str, ...] = ()
+    """OLD=NEW: report the runs of method OLD as NEW, where each run's stored configuration is
+    NEW's on its task apart from the name, seed, budget, folder, workers and checkpoints (e.g.
+    `--same-as abs-critic-v6=abs-critic-v8` for runs made with `--bo.take-back 2`); refused,
+    with the fields that differ, where it is not."""
 
 
 def _report(argv: list[str]) -> None:
@@ -373,7 +378,9 @@ def _report(argv: list[str]) -> None:
     args = tyro.cli(ReportArgs, args=argv, prog="bps report")
     if not args.run_dirs:
         raise BPSError(usage)
-    report = make_report(args.run_dirs, args.out, args.force)
+    from bps.report.same_as import parse_same_as
+
+    report = make_report(args.run_dirs, args.out, args.force, parse_same_as(args.same_as))
     if args.landscape:
         from bps.experiments.landscape import LANDSCAPE_FILE, plot_landscape
 

@@ -10,6 +10,7 @@ from bps.report.costs import write_costs
 from bps.report.curves import find_runs_checked, plot_learning_curves
 from bps.report.figures import plot_ablation, plot_r_squared
 from bps.report.output import claim_folder
+from bps.report.same_as import report_as
 from bps.report.table import build_rows, write_table
 
 OUTPUTS = {"table": "table.md", "csv": "table.csv", "curves": "curves.png", "costs": "costs.md",
@@ -26,12 +27,15 @@ class Report(NamedTuple):
     not BPS runs and metrics lines that could not be read."""
 
 
-def make_report(folders: list[Path], out: Path, force: bool = False) -> Report:
+def make_report(folders: list[Path], out: Path, force: bool = False,
+                same_as: dict[str, str] | None = None) -> Report:
     """Table, cost split, curves, ablation and R² figures from the run folders, into `out`.
 
     `out` must be new, empty or an earlier report's folder; `force` writes into another folder
-    (replacing files with the report's names)."""
+    (replacing files with the report's names). `same_as` {OLD: NEW}: the runs of OLD are
+    reported as NEW, each only if its configuration is NEW's (`bps.report.same_as`)."""
     runs, problems = find_runs_checked(folders)
+    runs = report_as(runs, same_as or {})
     if not runs:
         found = f" ({'; '.join(problems)})" if problems else ""
         raise BPSError(f"No run folders under {', '.join(map(str, folders))}{found}: expected "

@@ -1,0 +1,87 @@
+"""Runs of one method reported under another name (`bps report --same-as OLD=NEW`), only where
+they are that method: the configuration a run stored is NEW's on its task, field by field, apart
+from the method's name and what does not change a run's numbers (`UNCOMPARED`).
+
+A preset is often measured under one name and later given another, or a run was made as a
+preset plus flags that a later preset names (`abs-critic-v6 --bo.take-back 2` is
+`abs-critic-v8`); reporting them together then needs no copied or edited run folder."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from bps.config import Config
+from bps.errors import BPSError
+from bps.report.curves import RunData
+from bps.run.records import read_config
+
+UNCOMPARED = ("seed", "episodes", "out", "workers", "checkpoint_every", "tensorboard")
+"""RunConfig fields left out of the comparison: which seed and budget (the report shows them),
+where the run was written, and settings that leave its numbers as they are (workers and
+checkpoints are tested to; TensorBoard only writes a copy of the metrics)."""
+
+
+def parse_same_as(pairs: tuple[str, ...] | list[str]) -> dict[str, str]:
+    """{OLD: NEW} from "OLD=NEW" strings, with an error that shows the form on anything else."""
+    names: dict[str, str] = {}
+    for pair in pairs:
+        old, sep, new = pair.partition("=")
+        if not sep or not old or not new or "=" in new:
+            raise BPSError(f"--same-as takes OLD=NEW, two method names, e.g. "
+                           f"`--same-as abs-critic-v6=abs-critic-v8`; got {pair!r}.")
+        if old in names and names[old] != new:
+            raise BPSError(f"--same-as names {old!r} twice, as {names[old]!r} and {new!r}; "
+                           "give each old name one new one.")
+        names[old] = new
+    return names
+
+
+def differences(stored: Config, expected: Config) -> list[str]:
+    """'section.field: stored vs expected' for every field in which the two differ, apart from
+    the method's name and `UNCOMPARED`."""
+    found = []
+    for section in dataclasses.fields(Config):
+        a, b = getattr(stored, section.name), getattr(expected, section.name)
+        if section.name in ("method", "task"):
+            continue
+        if not dataclasses.is_dataclass(a):
+            if a != b:
+                found.append(f"{section.name}: {a!r} vs {b!r}")
+            continue
+        for f in dataclasses.fields(a):
+            if section.name == "run" and f.name in UNCOMPARED:
+                continue
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            if x != y:
+                found.append(f"{section.name}.{f.name}: {x!r} vs {y!r}")
+    return found
+
+
+def report_as(runs: list[RunData], names: dict[str, str]) -> list[RunData]:
+    """`runs` with every run of a method in `names` renamed to its new name, each after checking
+    that its stored configuration is the new method's on its task."""
+    from bps.configure import make_config
+
+    if not names:
+        return runs
+    absent = sorted(set(names) - {r.method for r in runs})
+    if absent:
+        raise BPSError(f"--same-as: no run of {', '.join(map(repr, absent))} among the folders "
+                       f"(their methods: {', '.join(sorted({r.method for r in runs}))}).")
+    out = []
+    for run in runs:
+        new = names.get(run.method)
+        if new is None:
+            out.append(run)
+            continue
+        stored = read_config(run.folder)
+        expected: Any = make_config(new, stored.task)
+        diff = differences(stored, expected)
+        if diff:
+            shown = "; ".join(diff[:5]) + (f"; and {len(diff) - 5} more" if len(diff) > 5 else "")
+            raise BPSError(f"{run.folder} ({run.method}) is not {new} on {stored.task}: it "
+                           f"differs in {shown} (stored vs {new}'s). Report it under its own "
+                           "name, or name the method it is.")
+        out.append(run._replace(method=new))
+    return out
