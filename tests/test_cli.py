@@ -52,11 +52,35 @@ def test_plot_draws_the_mean_of_the_seeds(tmp_path, monkeypatch):
         assert line.get_ydata()[-1] == pytest.approx(np.mean([f[key] for f in finals]))
 
 
-def test_list_names_methods_and_tasks(capsys):
+def test_list_names_methods_and_tasks(capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "100")
     assert main(["list"]) == 0
     out = capsys.readouterr().out
     for name in list(METHODS) + ["inverted-pendulum", "ant", "hopper-v5"]:
         assert name in out
+    lines = out.splitlines()
+    assert all(len(line) <= 100 for line in lines)  # one line per method, cut to the terminal
+    assert any(line.endswith("…") for line in lines) and "--long" in out
+    assert main(["list", "--long"]) == 0
+    long = capsys.readouterr().out
+    assert all(len(line) <= 100 for line in long.splitlines())
+    for spec in METHODS.values():  # whole, only wrapped
+        assert spec.summary.split()[-1] in long
+    assert " ".join(long.split()).count(" ".join(METHODS["abs"].summary.split())) == 1
+    assert main(["list", "abs", "mpd"]) == 0
+    named = capsys.readouterr().out
+    assert "tasks" not in named and "abs-gated" not in named
+    assert " ".join(METHODS["abs"].summary.split()) in " ".join(named.split())
+    assert main(["list", "mdp"]) == 1
+    assert "Unknown method 'mdp'" in capsys.readouterr().err
+
+
+def test_one_line_cuts_at_a_word_and_marks_the_cut():
+    from bps.cli import one_line
+
+    assert one_line("short", 10) == "short"
+    assert one_line("a fairly long summary (with words)", 20) == "a fairly long…"
+    assert all(len(one_line("word " * 40, w)) <= w for w in (10, 37, 80))
 
 
 def run_error(capsys, *args):

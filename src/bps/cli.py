@@ -159,16 +159,48 @@ class _Progress:
             self.bar.__exit__(None, None, None)
 
 
+@dataclass(frozen=True)
+class ListArgs:
+    methods: tyro.conf.Positional[tuple[str, ...]] = ()
+    """Methods whose summaries to print whole (default: every method, each cut to one line)."""
+    long: bool = False
+    """Print every method's summary whole, wrapped, instead of cut to one line."""
+
+
+def one_line(text: str, width: int) -> str:
+    """`text` cut at a word boundary to at most `width` characters, with "…" where it was cut."""
+    if len(text) <= width:
+        return text
+    cut = text[: width - 1].rsplit(" ", 1)[0].rstrip(" ,;:(")
+    return cut + "…"
+
+
 def _list(argv: list[str]) -> None:
+    import shutil
+    import textwrap
+
     from bps.configure import make_config
     from bps.envs.make import inspect_env
-    from bps.methods.registry import METHODS
+    from bps.methods.registry import METHODS, get_method
     from bps.presets import TASKS
 
+    args = tyro.cli(ListArgs, args=argv, prog="bps list")
+    columns = max(60, shutil.get_terminal_size((100, 24)).columns)
+    specs = [get_method(name) for name in args.methods] or list(METHODS.values())
+    width = max(len(spec.name) for spec in specs)
+    whole = args.long or bool(args.methods)
     print("methods:")
-    width = max(map(len, METHODS))
-    for spec in METHODS.values():
-        print(f"  {spec.name:<{width}} {spec.summary}")
+    for spec in specs:
+        if whole:
+            print(textwrap.fill(spec.summary, columns, initial_indent=f"  {spec.name:<{width}} ",
+                                subsequent_indent=" " * (width + 3)))
+        else:
+            print(f"  {spec.name:<{width}} {one_line(spec.summary, columns - width - 3)}")
+    if args.methods:
+        return
+    if not whole:
+        print("  (`bps list --long` prints the summaries whole, `bps list abs mpd` those of the "
+              "methods named)")
     print("\ntasks (v4-compatible settings; add -v5 for plain Gymnasium v5, e.g. hopper-v5):")
     for name, t in TASKS.items():
         d = inspect_env(make_config("mpd", name).env).policy_dim
