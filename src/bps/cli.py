@@ -161,7 +161,7 @@ class _Progress:
 
 @dataclass(frozen=True)
 class ListArgs:
-    methods: tyro.conf.Positional[tuple[str, ...]] = ()
+    methods: Annotated[tyro.conf.Positional[tuple[str, ...]], tyro.conf.arg(metavar="[METHOD ...]")] = ()
     """Methods whose summaries to print whole (default: every method, each cut to one line)."""
     long: bool = False
     """Print every method's summary whole, wrapped, instead of cut to one line."""
