@@ -119,7 +119,7 @@ def decompose(m: Any) -> dict[str, Any]:
             parts["tail"][:, i] += env.gamma * discount[-1] * (1 - done[-1]) * v_next[:, -1]
             parts["residual"][:, i] += eps @ discount
     J = m.center_return
-    sampled = J + predict_advantages(ens, X, samples, center, policy).double().numpy()
+    _, sampled = m.window_scores()  # as the run scored them (under --abs.window-normalizer)
     every = J + parts["all"]
     identity = every - (J + parts["G"] - parts["v0"] + parts["tail"] + parts["residual"])
     anchor = parts["v0"] - J

@@ -22,7 +22,8 @@ def test_the_telescoped_parts_add_up_to_each_critics_prediction(checkpoint):
 
     logged = read_metrics(checkpoint.parent)[-1]
     assert row["r2_median"]["as run"] == pytest.approx(logged["critics/r2_median"], abs=1e-9)
-    assert row["r2_aggregate"]["as run"] == pytest.approx(logged["critics/r2_aggregate"], abs=1e-9)
+    as_run = "as run, fitted offset" if m.config.abs.mean_offset == "fitted" else "as run"
+    assert row["r2_aggregate"][as_run] == pytest.approx(logged["critics/r2_aggregate"], abs=1e-9)
 
 
 def test_a_critic_without_bellman_residuals_is_scored_by_its_anchor_alone(checkpoint):

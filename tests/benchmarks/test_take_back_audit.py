@@ -29,6 +29,17 @@ def test_falls_are_sorted_into_given_up_let_through_and_reversed():
     assert take_back_audit.report("run", take_back_audit.audit(rows[:2], 2.0)).endswith("none)")
 
 
-def test_runs_without_a_take_back_say_so(tmp_path, capsys, checkpoint):
-    take_back_audit.main([str(checkpoint.parent)])
+def test_a_run_folder_is_audited_by_its_own_kappa_and_one_without_a_take_back_says_so(
+        tmp_path, capsys, checkpoint):
+    import json
+    import shutil
+
+    take_back_audit.main([str(checkpoint.parent)])  # the default `abs` takes back at κ = 2
+    assert capsys.readouterr().out.startswith(f"{checkpoint.parent.name}: judged ")
+    off = tmp_path / "off"
+    shutil.copytree(checkpoint.parent, off)
+    config = json.loads((off / "config.json").read_text())
+    config["config"]["bo"]["take_back"] = 0.0
+    (off / "config.json").write_text(json.dumps(config))
+    take_back_audit.main([str(off)])
     assert "no take-back" in capsys.readouterr().out

@@ -326,7 +326,8 @@ def test_the_weight_gate_closes_at_its_threshold_and_not_below_and_without_a_hel
     assert np.isfinite(held_out)
     assert validate(held_out)[0] == 1.0 and not m.weights.any()
     assert validate(np.nextafter(held_out, -np.inf))[0] == 0.0
-    w, _ = fitted_aggregate(y, predictions, m.center_return, "stacked", False)
+    w, _ = fitted_aggregate(y, predictions, m.center_return, "stacked",
+                            m.config.abs.mean_offset == "fitted")
     np.testing.assert_array_equal(m.weights, w)
     # no held-out R² (a window too small to hold a point out): no evidence, so gated
     monkeypatch.setattr("bps.methods.abs.held_out_r_squared", lambda *args: float("nan"))
@@ -375,7 +376,7 @@ def test_critic_v6_is_v5_without_its_second_reset_with_swimmers_td_budget_over_i
     for task in ("hopper", "half-cheetah", "Pendulum-v1"):
         v5, v6 = make_config("abs-critic-v5", task).abs, make_config("abs-critic-v6", task).abs
         assert v6 == dataclasses.replace(v5, reset_count=1)
-    swimmer, now = make_config("abs-critic-v6", "swimmer"), make_config("abs", "swimmer")
+    swimmer, now = make_config("abs-critic-v6", "swimmer"), make_config("abs-gated", "swimmer")
     assert not swimmer.env.normalize_observations
     assert swimmer.abs == dataclasses.replace(
         now.abs, mean_offset="fitted", window_normalizer="measured", batch_size=128,
@@ -457,7 +458,7 @@ def test_within_an_iteration_whose_queries_do_not_train_the_critics_each_policy_
                             m.center_return, m.policy_form())
     np.testing.assert_allclose(m.r2, r_squared(y, fresh), rtol=1e-5, atol=1e-6)
     anew = AdvantageMean(m.ensemble, m.weights, m.theta, m.center_return, m.center_sample,
-                         m.policy_form())
+                         m.policy_form(), offset=m.offset)
     np.testing.assert_allclose(m.mean(X), anew(X), rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(m.mean.gradient(m.theta), anew.gradient(m.theta), rtol=1e-5)
 
@@ -497,30 +498,32 @@ def test_abs_fast_changes_only_the_critic_schedule_and_the_validation_states():
     assert fast.replace(abs=base.abs) == base.replace(method="abs-fast")
 
 
-def test_abs_is_stacked_and_gated_and_keeps_the_presets_it_replaced():
-    """`abs` (session 20 on) is `abs-gated`; it differs from the `abs` of sessions 10–19,
-    `abs-stacked`, in the weight gate only, and that from the `abs` of sessions 7–9,
-    `abs-softmax-reset`, in the critics' weights only."""
+def test_abs_is_critic_v8_and_keeps_the_presets_it_replaced():
+    """`abs` (session 27 on) is `abs-critic-v8`. The `abs` of sessions 20–26, `abs-gated`, differs
+    from the `abs` of sessions 10–19, `abs-stacked`, in the weight gate only, and that from the
+    `abs` of sessions 7–9, `abs-softmax-reset`, in the critics' weights only."""
     from bps.configure import make_config
 
-    for task in ("swimmer", "hopper"):
-        now, gated = make_config("abs", task), make_config("abs-gated", task)
+    for task in ("swimmer", "hopper", "inverted-pendulum"):
+        now, v8 = make_config("abs", task), make_config("abs-critic-v8", task)
+        assert now == v8.replace(method="abs") and now.bo.take_back == 2.0
+        gated = make_config("abs-gated", task)
         stacked, softmax = make_config("abs-stacked", task), make_config("abs-softmax-reset", task)
-        assert now == gated.replace(method="abs")
-        assert now.abs.weight_gate == "held-out" and stacked.abs.weight_gate == "off"
-        assert now.replace(abs=dataclasses.replace(now.abs, weight_gate="off")) == \
-            stacked.replace(method="abs")
+        assert gated.abs.weight_gate == "held-out" and stacked.abs.weight_gate == "off"
+        assert gated.bo.take_back == 0.0 and gated.abs.mean_offset == "none"
+        assert gated.replace(abs=dataclasses.replace(gated.abs, weight_gate="off")) == \
+            stacked.replace(method="abs-gated")
         assert stacked.abs.aggregation == "stacked" and softmax.abs.aggregation == "softmax"
         assert stacked.replace(abs=dataclasses.replace(stacked.abs, aggregation="softmax")) == \
             softmax.replace(method="abs-stacked")
 
 
-def test_abs_window_is_abs_with_window_replay():
+def test_abs_window_is_abs_gated_with_window_replay():
     from bps.configure import make_config
 
     for task in ("swimmer", "hopper"):
-        now, window = make_config("abs", task), make_config("abs-window", task)
-        assert window.replace(method="abs") == now.replace(abs=dataclasses.replace(
+        now, window = make_config("abs-gated", task), make_config("abs-window", task)
+        assert window.replace(method="abs-gated") == now.replace(abs=dataclasses.replace(
             now.abs, minibatch_indices="torch", recent_fraction=1.0, recent_rows="window"))
 
 

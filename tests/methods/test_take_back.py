@@ -77,7 +77,8 @@ def test_abs_goes_on_from_the_kept_center_with_its_prior_mean_and_a_halved_cap(t
     def step(self, gp, theta):
         assert np.array_equal(theta, self.kept_center[0])
         assert self.center_return == pytest.approx(self.kept_center[1])
-        assert float(self.mean(theta[None])[0]) == pytest.approx(self.center_return, abs=1e-9)
+        assert float(self.mean(theta[None])[0]) == pytest.approx(self.center_return + self.offset,
+                                                              abs=1e-9)
         new_theta, metrics = original_step(self, gp, theta)
         cap = config.abs.step_cap * config.bo.lengthscale_bounds[1] / 2**self.taken_back
         assert np.mean(np.abs(new_theta - theta)) <= cap * (1 + 1e-9)

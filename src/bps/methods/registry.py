@@ -148,8 +148,9 @@ CRITIC_V2: dict[str, Any] = {"twin_target": "mean", "tau": 0.05, "target_every":
 STACKED: dict[str, Any] = {"aggregation": "stacked"}
 """The critics' weights fitted by non-negative least squares on the window (sessions 10–19's `abs`)."""
 GATED: dict[str, Any] = {**STACKED, "weight_gate": "held-out"}
-"""`abs` from session 20: the stacked weights only while they predict the window held out (the best
-Swimmer learning measured, and above MPD's mean on Hopper too; BENCHMARKS.md, session 20)."""
+"""`abs` of sessions 20–26 (`abs-gated`): the stacked weights only while they predict the window
+held out (the best Swimmer learning measured, and above MPD's mean on Hopper too; BENCHMARKS.md,
+session 20)."""
 
 CRITIC_V3: dict[str, Any] = {**STACKED, **CRITIC_V2, "window_normalizer": "measured"}
 CRITIC_V4: dict[str, Any] = {**CRITIC_V3, "mean_offset": "fitted"}
@@ -157,8 +158,8 @@ CRITIC_V5: dict[str, Any] = {**CRITIC_V4, "reset_count": 2, "weight_gate": "held
 """The options of abs-critic-v3, -v4 and -v5, each the one before plus what its name adds."""
 
 CRITIC_V6: dict[str, Any] = {**CRITIC_V4, "weight_gate": "held-out"}
-"""abs-critic-v6's shared options: abs-critic-v4's critics, gated as `abs` (abs-critic-v5 without
-its second reset); a task preset's `abs_critics` go over them (Swimmer's TD budget)."""
+"""abs-critic-v6's shared options: abs-critic-v4's critics, gated as `abs-gated` (abs-critic-v5
+without its second reset); a task preset's `abs_critics` go over them (Swimmer's TD budget)."""
 
 CRITIC_V7: dict[str, Any] = {**CRITIC_V6, "step_cap": 0.5}
 """abs-critic-v7: abs-critic-v6 whose steps stop at half the upper lengthscale bound (session 23:
@@ -215,12 +216,16 @@ _SPECS = [
                summary="ARS with the original ARS paper's settings (undiscounted return minus "
                        "survival bonus, clipped linear action)",
                factory=_ars, adapt=_ars_original),
-    _abs_variant("abs", "ABS with the CPU critic budget, critics weighted by non-negative least "
-                 "squares on the window (stacked) that keep their weights only while their "
-                 "held-out R² there is above 0, else a flat prior mean (not the paper), and reset "
-                 "of the worst", GATED),
-    _abs_variant("abs-gated", "today's `abs` (the same configuration), the name under which it "
-                 "was measured before it became the default in session 20", GATED),
+    _abs_variant("abs", "ABS with the CPU critic budget and abs-critic-v8's options (not the "
+                 "paper): critics trained on twin-mean targets (τ 0.05 every step), weighted by "
+                 "non-negative least squares on the window only while their held-out R² there is "
+                 "above 0, with a fitted offset in the prior mean, Swimmer's TD budget, and a "
+                 "take-back of a new center that fell more than 2 standard errors below the last "
+                 "kept one (the default since session 27; BENCHMARKS.md)", CRITIC_V6, per_task=True,
+                 bo=TAKE_BACK),
+    _abs_variant("abs-gated", "`abs` of sessions 20–26: stacked weights gated by their held-out "
+                 "R², the CPU budget's critics, no offset, no take-back; kept so that their "
+                 "results stay reproducible", GATED),
     _abs_variant("abs-stacked", "`abs` of sessions 10–19: stacked weights, never gated, kept so "
                  "that their results stay reproducible", STACKED),
     _abs_variant(PAPER_ABS, "ABS with the paper's critic weights (softmax of R²) and "
@@ -263,7 +268,7 @@ _SPECS = [
                  "is above 0, else the flat mean with its offset (a candidate default; not the "
                  "paper; BENCHMARKS.md, session 19)",
                  CRITIC_V5),
-    _abs_variant("abs-critic-v6", "`abs` with abs-critic-v4's critics (twin-mean targets, τ 0.05 "
+    _abs_variant("abs-critic-v6", "`abs-gated` with abs-critic-v4's critics (twin-mean targets, τ 0.05 "
                  "every step, Adam 1e-3, R² on 64 states under each policy's own normalizer, a "
                  "fitted offset) and, per task, the TD budget its window R² needs (Swimmer: "
                  "2,000 TD steps of 128 per iteration with abs's targets; not the paper): window "
@@ -291,7 +296,7 @@ _SPECS = [
                  "(--abs.gated-offset none; not the paper): on InvertedPendulum's demo seed v8 "
                  "reached 139.6 where abs-gated reached 530.2 (a study preset, not yet measured "
                  "at length; BENCHMARKS.md, session 27)", CRITIC_V10, per_task=True, bo=TAKE_BACK),
-    _abs_variant("abs-window", "`abs` whose critics train on the window's own episodes only "
+    _abs_variant("abs-window", "`abs-gated` whose critics train on the window's own episodes only "
                  "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
                  "window R² above 0.5 at 600 episodes and 7× its simulation, Swimmer's not "
                  "(BENCHMARKS.md, session 22)", {**GATED, **WINDOW_REPLAY}),
