@@ -189,7 +189,9 @@ class ABSConfig(FillsNewFields):
     closed. fitted: through the window's mean score, Ĵ(θ) + b with b the mean residual. none:
     m_θ = Ĵ(θ), the flat ablation's mean, as without an offset; the offset is then used only
     while the critics keep their weights (neither is the paper, which has no gate). R² and
-    the gate's decision are scored with b either way."""
+    the gate's decision are scored with b either way. Without the offset or without the gate
+    there is no closed gate's offset to drop, and none changes nothing (it is accepted there,
+    because `abs` sets it on InvertedPendulum and `--abs.mean-offset none` must still work)."""
     reset_worst: bool = True
     """At each new current policy, restart the worst critic if it is worse than a constant."""
     critics: int = 5
@@ -398,9 +400,6 @@ class Config:
              "bo.take_back_recheck plays the kept center again before a fallen one is given up, "
              "so it needs --bo.take-back κ > 0 (e.g. 2)")
         c = config.abs
-        need(c.gated_offset == "fitted" or (c.mean_offset == "fitted" and c.weight_gate == "held-out"),
-             "abs.gated_offset=none says which flat mean a closed weight gate uses in place of the "
-             "fitted offset, so it needs --abs.mean-offset fitted --abs.weight-gate held-out")
         need(c.recent_fraction + c.center_return_fraction <= 1,
              "abs.recent_fraction and abs.center_return_fraction must sum to at most 1, got "
              f"{c.recent_fraction} and {c.center_return_fraction}")

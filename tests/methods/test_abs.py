@@ -498,15 +498,20 @@ def test_abs_fast_changes_only_the_critic_schedule_and_the_validation_states():
     assert fast.replace(abs=base.abs) == base.replace(method="abs-fast")
 
 
-def test_abs_is_critic_v8_and_keeps_the_presets_it_replaced():
-    """`abs` (session 27 on) is `abs-critic-v8`. The `abs` of sessions 20–26, `abs-gated`, differs
+def test_abs_is_critic_v11_and_keeps_the_presets_it_replaced():
+    """`abs` (session 28 on) is `abs-critic-v11`: `abs-critic-v8` on every task but
+    InvertedPendulum, `abs-critic-v10` there. The `abs` of sessions 20–26, `abs-gated`, differs
     from the `abs` of sessions 10–19, `abs-stacked`, in the weight gate only, and that from the
     `abs` of sessions 7–9, `abs-softmax-reset`, in the critics' weights only."""
     from bps.configure import make_config
 
-    for task in ("swimmer", "hopper", "inverted-pendulum"):
-        now, v8 = make_config("abs", task), make_config("abs-critic-v8", task)
-        assert now == v8.replace(method="abs") and now.bo.take_back == 2.0
+    for task in ("swimmer", "hopper", "half-cheetah", "walker2d", "ant", "Pendulum-v1",
+                 "inverted-pendulum", "inverted-pendulum-v5", "InvertedPendulum-v5"):
+        now, v11 = make_config("abs", task), make_config("abs-critic-v11", task)
+        assert now == v11.replace(method="abs") and now.bo.take_back == 2.0
+        same = "abs-critic-v10" if "nverted" in task else "abs-critic-v8"
+        assert v11 == make_config(same, task).replace(method="abs-critic-v11")
+        assert v11.abs.gated_offset == ("none" if same == "abs-critic-v10" else "fitted")
         gated = make_config("abs-gated", task)
         stacked, softmax = make_config("abs-stacked", task), make_config("abs-softmax-reset", task)
         assert gated.abs.weight_gate == "held-out" and stacked.abs.weight_gate == "off"
@@ -708,14 +713,25 @@ def test_a_flat_acquisition_mean_scores_queries_as_the_same_gp_with_its_mean_fro
     np.testing.assert_allclose(flat.posterior.covariance, advantage.posterior.covariance)
 
 
-@pytest.mark.parametrize("options", [[], ["--abs.mean-offset", "fitted"],
-                                     ["--abs.weight-gate", "held-out"]])
-def test_gated_offset_none_without_an_offset_and_a_gate_is_refused_with_the_flags_to_add(
-        capsys, options):
-    from bps.cli import main
+@pytest.mark.parametrize("options", [{"mean_offset": "none", "weight_gate": "held-out"},
+                                     {"mean_offset": "fitted", "weight_gate": "off"}])
+def test_gated_offset_none_without_an_offset_or_a_gate_changes_nothing(tmp_path, options):
+    """Without the offset there is none to drop, and without the gate no gate closes: the run
+    with --abs.gated-offset none is the fitted one number for number. `abs` sets it on
+    InvertedPendulum, so `bps run abs inverted-pendulum --abs.mean-offset none` must validate."""
+    from bps.configure import config_from_options
+    from bps.methods.registry import get_method
+    from bps.run import Runner
+    from bps.run.records import read_metrics
+    from tests.run.tiny import strip_times
 
-    args = ["run", "abs-stacked", "inverted-pendulum", "--abs.gated-offset", "none", *options]
-    assert main([*args, "--no-progress"]) == 1
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    assert "--abs.mean-offset fitted --abs.weight-gate held-out" in err, err
+    def run(name, **more):
+        config = tiny_config("abs-stacked", tmp_path / name, episodes=30)
+        Runner(config.replace(abs=dataclasses.replace(config.abs, **options, **more))).run()
+        return strip_times(read_metrics(tmp_path / name))
+
+    assert run("none", gate_r2=1.0, gated_offset="none") == run("fitted", gate_r2=1.0)
+    flag = "--abs.mean-offset" if options["weight_gate"] == "held-out" else "--abs.weight-gate"
+    value = options["mean_offset"] if flag == "--abs.mean-offset" else "off"
+    config = get_method("abs").validate(config_from_options("abs", "inverted-pendulum", [flag, value]))
+    assert config.abs.gated_offset == "none" and getattr(config.abs, flag[6:].replace("-", "_")) == value

@@ -101,7 +101,9 @@ def _paper(config: Config, preset: TaskPreset) -> Config:
 
 
 def _abs_adapt(overrides: dict[str, Any], protocol: bool = False, per_task: bool = False,
-               bo: dict[str, Any] | None = None) -> Callable[[Config, TaskPreset], Config]:
+               bo: dict[str, Any] | None = None,
+               env_overrides: dict[str, dict[str, Any]] | None = None,
+               ) -> Callable[[Config, TaskPreset], Config]:
     def adapt(config: Config, preset: TaskPreset) -> Config:
         config = paper_protocol(config) if protocol else config
         if bo:
@@ -110,7 +112,8 @@ def _abs_adapt(overrides: dict[str, Any], protocol: bool = False, per_task: bool
         # and in the background it costs ABS next to nothing (its critics take longer)
         run = dataclasses.replace(config.run, eval_candidates="all")
         changes = {**(ABS_PAPER_PROTOCOL if protocol else {}), **overrides,
-                   **(dict(preset.abs_critics) if per_task else {})}
+                   **(dict(preset.abs_critics) if per_task else {}),
+                   **(env_overrides or {}).get(preset.env_id, {})}
         return config.replace(abs=dataclasses.replace(config.abs, step_lr=preset.abs_lr, **changes),
                               run=run)
 
@@ -182,6 +185,12 @@ CRITIC_V10: dict[str, Any] = {**CRITIC_V6, "gated_offset": "none"}
 through Ĵ(θ) instead of through the window's mean score (session 27: on the demo task, seed 0,
 v8 reached 139.6 where abs-gated reached 530.2, and v6 without the offset 524.6)."""
 
+CRITIC_V11_ENVS: dict[str, dict[str, Any]] = {"InvertedPendulum-v5": {"gated_offset": "none"}}
+"""abs-critic-v11's one change to abs-critic-v8, by Gymnasium id: on InvertedPendulum a closed
+weight gate falls back to the flat mean through Ĵ(θ), as abs-critic-v10's does (session 27, five
+seeds at 400 episodes: v8 0.805 ± 0.091, v10 0.976 ± 0.014, abs-gated 0.974 ± 0.019; chosen on
+those same seeds, so in-sample). On every other task v11 is v8 field by field."""
+
 WINDOW_REPLAY: dict[str, Any] = {"minibatch_indices": "torch", "recent_fraction": 1.0,
                                  "recent_rows": "window"}
 """Every TD minibatch from the window's own episodes (session 22: Hopper's acceptance run at 0.55)."""
@@ -192,11 +201,14 @@ PAPER_ABS = "abs-softmax-reset"
 
 def _abs_variant(name: str, summary: str, overrides: dict[str, Any] | None = None,
                  ablation_of: str | None = None, paper_protocol: bool = False,
-                 per_task: bool = False, bo: dict[str, Any] | None = None) -> MethodSpec:
+                 per_task: bool = False, bo: dict[str, Any] | None = None,
+                 env_overrides: dict[str, dict[str, Any]] | None = None) -> MethodSpec:
     """An ABS configuration: `overrides` of ABSConfig on every task, then, with `per_task`, the
-    task preset's own `abs_critics` over them; `bo`: BOConfig fields it sets."""
+    task preset's own `abs_critics` over them, then `env_overrides[env_id]` for the task of that
+    Gymnasium id; `bo`: BOConfig fields it sets."""
     return MethodSpec(name=name, summary=summary, factory=_abs,
-                      adapt=_abs_adapt(overrides or {}, paper_protocol, per_task, bo),
+                      adapt=_abs_adapt(overrides or {}, paper_protocol, per_task, bo,
+                                       env_overrides),
                       requires=LOCAL_BO_WITH_CRITICS, uses_critics=True, ablation_of=ablation_of)
 
 
@@ -216,13 +228,14 @@ _SPECS = [
                summary="ARS with the original ARS paper's settings (undiscounted return minus "
                        "survival bonus, clipped linear action)",
                factory=_ars, adapt=_ars_original),
-    _abs_variant("abs", "ABS with the CPU critic budget and abs-critic-v8's options (not the "
+    _abs_variant("abs", "ABS with the CPU critic budget and abs-critic-v11's options (not the "
                  "paper): critics trained on twin-mean targets (τ 0.05 every step), weighted by "
                  "non-negative least squares on the window only while their held-out R² there is "
-                 "above 0, with a fitted offset in the prior mean, Swimmer's TD budget, and a "
-                 "take-back of a new center that fell more than 2 standard errors below the last "
-                 "kept one (the default since session 27; BENCHMARKS.md)", CRITIC_V6, per_task=True,
-                 bo=TAKE_BACK),
+                 "above 0, with a fitted offset in the prior mean (on InvertedPendulum only while "
+                 "the gate is open), Swimmer's TD budget, and a take-back of a new center that "
+                 "fell more than 2 standard errors below the last kept one (the default since "
+                 "session 28; BENCHMARKS.md)", CRITIC_V6, per_task=True, bo=TAKE_BACK,
+                 env_overrides=CRITIC_V11_ENVS),
     _abs_variant("abs-gated", "`abs` of sessions 20–26: stacked weights gated by their held-out "
                  "R², the CPU budget's critics, no offset, no take-back; kept so that their "
                  "results stay reproducible", GATED),
@@ -296,6 +309,11 @@ _SPECS = [
                  "(--abs.gated-offset none; not the paper): on InvertedPendulum's demo seed v8 "
                  "reached 139.6 where abs-gated reached 530.2 (a study preset, not yet measured "
                  "at length; BENCHMARKS.md, session 27)", CRITIC_V10, per_task=True, bo=TAKE_BACK),
+    _abs_variant("abs-critic-v11", "abs-critic-v8 on every task but InvertedPendulum, where "
+                 "it is abs-critic-v10 (--abs.gated-offset none; not the paper): there v8 fell "
+                 "below abs-gated on 4 of 5 seeds (0.805 against 0.974) and v10 did not (0.976, "
+                 "chosen on those seeds); `abs` since session 28 (BENCHMARKS.md)", CRITIC_V6,
+                 per_task=True, bo=TAKE_BACK, env_overrides=CRITIC_V11_ENVS),
     _abs_variant("abs-window", "`abs-gated` whose critics train on the window's own episodes only "
                  "(every TD minibatch; not the paper, which samples the whole buffer): Hopper's "
                  "window R² above 0.5 at 600 episodes and 7× its simulation, Swimmer's not "
