@@ -193,7 +193,8 @@ def _list(argv: list[str]) -> None:
     for spec in specs:
         if whole:
             print(textwrap.fill(spec.summary, columns, initial_indent=f"  {spec.name:<{width}} ",
-                                subsequent_indent=" " * (width + 3)))
+                                subsequent_indent=" " * (width + 3), break_on_hyphens=False,
+                                break_long_words=False))
         else:
             print(f"  {spec.name:<{width}} {one_line(spec.summary, columns - width - 3)}")
     if args.methods:

@@ -500,7 +500,7 @@ def test_abs_fast_changes_only_the_critic_schedule_and_the_validation_states():
 
 def test_abs_is_critic_v11_and_keeps_the_presets_it_replaced():
     """`abs` (session 28 on) is `abs-critic-v11`: `abs-critic-v8` on every task but
-    InvertedPendulum, `abs-critic-v10` there. The `abs` of sessions 20–26, `abs-gated`, differs
+    InvertedPendulum, `abs-critic-v10` there. The `abs` of sessions 20–27, `abs-gated`, differs
     from the `abs` of sessions 10–19, `abs-stacked`, in the weight gate only, and that from the
     `abs` of sessions 7–9, `abs-softmax-reset`, in the critics' weights only."""
     from bps.configure import make_config

@@ -151,7 +151,7 @@ CRITIC_V2: dict[str, Any] = {"twin_target": "mean", "tau": 0.05, "target_every":
 STACKED: dict[str, Any] = {"aggregation": "stacked"}
 """The critics' weights fitted by non-negative least squares on the window (sessions 10–19's `abs`)."""
 GATED: dict[str, Any] = {**STACKED, "weight_gate": "held-out"}
-"""`abs` of sessions 20–26 (`abs-gated`): the stacked weights only while they predict the window
+"""`abs` of sessions 20–27 (`abs-gated`): the stacked weights only while they predict the window
 held out (the best Swimmer learning measured, and above MPD's mean on Hopper too; BENCHMARKS.md,
 session 20)."""
 
@@ -236,7 +236,7 @@ _SPECS = [
                  "fell more than 2 standard errors below the last kept one (the default since "
                  "session 28; BENCHMARKS.md)", CRITIC_V6, per_task=True, bo=TAKE_BACK,
                  env_overrides=CRITIC_V11_ENVS),
-    _abs_variant("abs-gated", "`abs` of sessions 20–26: stacked weights gated by their held-out "
+    _abs_variant("abs-gated", "`abs` of sessions 20–27: stacked weights gated by their held-out "
                  "R², the CPU budget's critics, no offset, no take-back; kept so that their "
                  "results stay reproducible", GATED),
     _abs_variant("abs-stacked", "`abs` of sessions 10–19: stacked weights, never gated, kept so "
