@@ -394,11 +394,12 @@ class ReportArgs:
     there are replaced or removed)."""
     landscape: bool = False
     """Also draw Fig. 1 into --out (runs `bps landscape`: a short ABS on Pendulum, ~1 minute)."""
-    same_as: tuple[str, ...] = ()
-    """OLD=NEW: report the runs of method OLD as NEW, where each run's stored configuration is
-    NEW's on its task apart from the name, seed, budget, folder, workers and checkpoints (e.g.
-    `--same-as abs-critic-v6=abs-critic-v8` for runs made with `--bo.take-back 2`); refused,
-    with the fields that differ, where it is not."""
+    same_as: Annotated[tuple[str, ...], tyro.conf.UseAppendAction,
+                       tyro.conf.arg(metavar="OLD=NEW")] = ()
+    """Report the runs of method OLD as NEW, where each run's stored configuration is NEW's on
+    its task apart from the name, seed, budget, folder, workers, checkpoints and TensorBoard
+    (e.g. `--same-as abs-critic-v6=abs-critic-v8` for runs made with `--bo.take-back 2`);
+    refused, with the fields that differ, where it is not. Repeat the flag for more names."""
 
 
 def _report(argv: list[str]) -> None:

@@ -225,7 +225,7 @@ class ABSConfig(FillsNewFields):
     steps, an update-to-data ratio counted in sampled transitions: the critics' training then
     grows with what was simulated, so it costs about the same multiple of the simulation on a
     task of 1,000-step episodes (Swimmer) as on one whose episodes end early (Hopper), and it
-    grows as a Hopper policy learns to stay up. `abs`'s fixed steps are about 2 on Swimmer and
+    grows as a Hopper policy learns to stay up. `abs-gated`'s fixed steps are about 2 on Swimmer and
     3–12 on Hopper, less as its episodes lengthen."""
     query_training: Literal["each-query", "last-query"] = "each-query"
     """When the critics take the training steps of an iteration's queries: after each query
@@ -249,7 +249,7 @@ class ABSConfig(FillsNewFields):
     """The largest step, as mean_j |Δ_j| in units of the upper lengthscale bound b: a longer
     step is rescaled to it (the paper: 1, a step of b). Δ = lr·Σ′⁻¹μ′ grows as the GP grows
     sure of the gradient. Capped steps lose against half their length with common seeds
-    (sessions 19 and 23); on Hopper abs-critic-v6 capped 32–71 % of its steps, `abs` 21–50 %.
+    (sessions 19 and 23); on Hopper abs-critic-v6 capped 32–71 % of its steps, `abs-gated` 21–50 %.
     Half the cap released a stalled Hopper seed and stalled two others (BENCHMARKS.md, session
     23). Not the paper below 1."""
     threads: int = 1

@@ -70,8 +70,9 @@ SWIMMER_CRITICS: tuple[tuple[str, Any], ...] = (
     ("batch_size", 128), ("td_steps_first", 800), ("td_steps_center", 800),
     ("td_steps_query", 100), ("twin_target", "min"), ("tau", 0.005), ("target_every", 2),
     ("critic_lr", 3e-4), ("validation_states", 0))
-"""Swimmer's critics: about 9× the TD samples of `abs` (2,000 steps of 128 per iteration, some
-17 sampled transitions per simulated one), with `abs`'s TD targets and R² on every kept state.
+"""Swimmer's critics: about 9× the TD samples of `abs-gated` (2,000 steps of 128 per iteration,
+some 17 sampled transitions per simulated one), with `abs-gated`'s TD targets (the paper's twin
+minimum, τ 0.005 every 2 steps) and R² on every kept state.
 Swimmer's window R² is bounded by what the exact critic scores there (0.54 median, session 22);
 on seeds 0 and 1 these reached 0.55 and 0.50 at 7–9× the simulation, where Hopper's critic
 options with the same steps gave 0.33 (BENCHMARKS.md, session 23)."""

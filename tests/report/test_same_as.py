@@ -1,6 +1,7 @@
 """bps report --same-as OLD=NEW: runs of OLD reported as NEW only where they are NEW."""
 
 import dataclasses
+import json
 import shutil
 
 import pytest
@@ -83,3 +84,46 @@ def test_same_as_pairs_are_parsed_and_contradictions_refused():
     for bad in ["a", "a=", "=b", "a=b=c"]:
         with pytest.raises(BPSError, match="OLD=NEW"):
             parse_same_as([bad])
+
+
+def test_the_flag_repeats_and_takes_one_pair_each_time(v6_with_take_back, capsys):
+    root = v6_with_take_back
+    as_run(root / "new" / "v8-s1", root / "gated" / "g-s3", make_config("abs-gated", "swimmer"), 3)
+    folders = [str(root / "old"), str(root / "new"), str(root / "gated")]
+    out = root / "two-flags"
+    assert main(["report", *folders, "--same-as", "abs-critic-v6=abs-critic-v8",
+                 "--same-as", "abs-gated=abs-gated", "--out", str(out)]) == 0
+    assert sorted(r[0] for r in table_rows(out)) == ["| abs-critic-v8", "| abs-gated"]
+    assert [r[3] for r in sorted(table_rows(out))] == ["3", "1"]  # the first flag was kept
+    capsys.readouterr()
+    with pytest.raises(SystemExit):  # a folder after the flag is not read as a second pair
+        main(["report", folders[0], "--same-as", "abs-critic-v6=abs-critic-v8", folders[1],
+              "--out", str(root / "late")])
+    assert "Unrecognized" in capsys.readouterr().err  # tyro names the stray folder
+    assert not (root / "late").exists()
+
+
+def test_a_seed_that_renaming_would_count_twice_is_refused(finished_run, tmp_path):
+    v6 = make_config("abs-critic-v6", "swimmer")
+    as_run(finished_run, tmp_path / "runs" / "v6-s1",
+           v6.replace(bo=dataclasses.replace(v6.bo, take_back=2.0)), 1)
+    as_run(finished_run, tmp_path / "runs" / "v8-s1", make_config("abs-critic-v8", "swimmer"), 1)
+    with pytest.raises(BPSError, match="two runs of seed 1 on swimmer") as e:
+        make_report([tmp_path / "runs"], tmp_path / "out", same_as={"abs-critic-v6": "abs-critic-v8"})
+    assert "v6-s1" in str(e.value) and "v8-s1" in str(e.value)
+
+
+def test_a_task_that_no_longer_resolves_is_named_with_its_folder(finished_run, tmp_path):
+    folder = as_run(finished_run, tmp_path / "runs" / "old", make_config("abs-gated", "swimmer"), 0)
+    config = json.loads((folder / "config.json").read_text())
+    config["config"]["task"] = "swimmer-of-2019"
+    (folder / "config.json").write_text(json.dumps(config))
+    with pytest.raises(BPSError, match="Unknown task 'swimmer-of-2019'") as e:
+        make_report([tmp_path / "runs"], tmp_path / "out", same_as={"abs-gated": "abs"})
+    assert str(folder) in str(e.value) and "--same-as abs-gated=abs" in str(e.value)
+
+
+def test_no_runs_at_all_is_still_said_so_with_same_as(tmp_path):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(BPSError, match="No run folders under"):
+        make_report([tmp_path / "empty"], tmp_path / "out", same_as={"a": "b"})

@@ -186,7 +186,8 @@ through Ĵ(θ) instead of through the window's mean score (session 27: on the de
 v8 reached 139.6 where abs-gated reached 530.2, and v6 without the offset 524.6)."""
 
 CRITIC_V11_ENVS: dict[str, dict[str, Any]] = {"InvertedPendulum-v5": {"gated_offset": "none"}}
-"""abs-critic-v11's one change to abs-critic-v8, by Gymnasium id: on InvertedPendulum a closed
+"""abs-critic-v11's one change to abs-critic-v8, by Gymnasium id (the `inverted-pendulum` presets,
+or that id given as a task; another version of it is another task): on InvertedPendulum a closed
 weight gate falls back to the flat mean through Ĵ(θ), as abs-critic-v10's does (session 27, five
 seeds at 400 episodes: v8 0.805 ± 0.091, v10 0.976 ± 0.014, abs-gated 0.974 ± 0.019; chosen on
 those same seeds, so in-sample). On every other task v11 is v8 field by field."""
@@ -229,12 +230,13 @@ _SPECS = [
                        "survival bonus, clipped linear action)",
                factory=_ars, adapt=_ars_original),
     _abs_variant("abs", "ABS with the CPU critic budget and abs-critic-v11's options (not the "
-                 "paper): critics trained on twin-mean targets (τ 0.05 every step), weighted by "
-                 "non-negative least squares on the window only while their held-out R² there is "
-                 "above 0, with a fitted offset in the prior mean (on InvertedPendulum only while "
-                 "the gate is open), Swimmer's TD budget, and a take-back of a new center that "
-                 "fell more than 2 standard errors below the last kept one (the default since "
-                 "session 28; BENCHMARKS.md)", CRITIC_V6, per_task=True, bo=TAKE_BACK,
+                 "paper): critics trained on twin-mean targets (τ 0.05 every step; on Swimmer 9× "
+                 "the TD samples with the paper's twin-min targets), weighted by non-negative "
+                 "least squares on the window only while their held-out R² there is above 0, "
+                 "with a fitted offset in the prior mean (on InvertedPendulum-v5 only while the "
+                 "gate is open), and a take-back of a new center that fell more than 2 standard "
+                 "errors below the last kept one (the default since session 28; BENCHMARKS.md)",
+                 CRITIC_V6, per_task=True, bo=TAKE_BACK,
                  env_overrides=CRITIC_V11_ENVS),
     _abs_variant("abs-gated", "`abs` of sessions 20–27: stacked weights gated by their held-out "
                  "R², the CPU budget's critics, no offset, no take-back; kept so that their "
@@ -284,7 +286,7 @@ _SPECS = [
     _abs_variant("abs-critic-v6", "`abs-gated` with abs-critic-v4's critics (twin-mean targets, τ 0.05 "
                  "every step, Adam 1e-3, R² on 64 states under each policy's own normalizer, a "
                  "fitted offset) and, per task, the TD budget its window R² needs (Swimmer: "
-                 "2,000 TD steps of 128 per iteration with abs's targets; not the paper): window "
+                 "2,000 TD steps of 128 per iteration with abs-gated's targets; not the paper): window "
                  "R² above 0.5 on Hopper's 3 seeds and on Swimmer's seeds 0 and 1 (not 2) at 600 / "
                  "400 episodes, the candidate default (BENCHMARKS.md, session 23)", CRITIC_V6, per_task=True),
     _abs_variant("abs-critic-v7", "abs-critic-v6 whose steps stop at half the upper lengthscale "

@@ -35,11 +35,11 @@ def make_report(folders: list[Path], out: Path, force: bool = False,
     (replacing files with the report's names). `same_as` {OLD: NEW}: the runs of OLD are
     reported as NEW, each only if its configuration is NEW's (`bps.report.same_as`)."""
     runs, problems = find_runs_checked(folders)
-    runs = report_as(runs, same_as or {})
     if not runs:
         found = f" ({'; '.join(problems)})" if problems else ""
         raise BPSError(f"No run folders under {', '.join(map(str, folders))}{found}: expected "
                        "folders written by `bps run` or `bps sweep` (with config.json).")
+    runs = report_as(runs, same_as or {})
     missing = [f"{r.folder.name}: no iteration logged" for r in runs if not r.rows]
     missing += [f"{r.folder.name}: stopped at {r.rows[-1]['episodes']} of {r.budget} episodes"
                 for r in runs if r.rows and not r.finished]

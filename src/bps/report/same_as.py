@@ -76,7 +76,11 @@ def report_as(runs: list[RunData], names: dict[str, str]) -> list[RunData]:
             out.append(run)
             continue
         stored = read_config(run.folder)
-        expected: Any = make_config(new, stored.task)
+        try:
+            expected: Any = make_config(new, stored.task)
+        except BPSError as e:
+            raise BPSError(f"--same-as {run.method}={new}: cannot make {new}'s configuration "
+                           f"for {run.folder} (task {stored.task!r}): {e}") from None
         diff = differences(stored, expected)
         if diff:
             shown = "; ".join(diff[:5]) + (f"; and {len(diff) - 5} more" if len(diff) > 5 else "")
@@ -84,4 +88,13 @@ def report_as(runs: list[RunData], names: dict[str, str]) -> list[RunData]:
                            f"differs in {shown} (stored vs {new}'s). Report it under its own "
                            "name, or name the method it is.")
         out.append(run._replace(method=new))
+    seen: dict[tuple[str, str, int], RunData] = {}
+    for run in out:
+        key = (run.method, run.task, run.seed)
+        if key in seen:
+            raise BPSError(f"--same-as gives {run.method} two runs of seed {run.seed} on "
+                           f"{run.task}: {seen[key].folder} and {run.folder}. With one "
+                           "configuration they are the same run played twice, which would "
+                           "count it twice; report one of them.")
+        seen[key] = run
     return out
