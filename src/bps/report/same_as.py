@@ -42,13 +42,9 @@ def differences(stored: Config, expected: Config) -> list[str]:
     the method's name and `UNCOMPARED`."""
     found = []
     for section in dataclasses.fields(Config):
+        if section.name in ("method", "task"):  # the only fields that are not sections
+            continue
         a, b = getattr(stored, section.name), getattr(expected, section.name)
-        if section.name in ("method", "task"):
-            continue
-        if not dataclasses.is_dataclass(a):
-            if a != b:
-                found.append(f"{section.name}: {a!r} vs {b!r}")
-            continue
         for f in dataclasses.fields(a):
             if section.name == "run" and f.name in UNCOMPARED:
                 continue
