@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from bps.report.stats import mean_and_error, standard_error
+from bps.report.stats import mean_and_error, permutation_p, standard_error
 from bps.run.records import FINAL_POLICY, late_median
 
 
@@ -56,20 +56,6 @@ def describe(name: str, values: np.ndarray) -> str:
     if len(values) == 0:
         return f"{name}: no finished run yet"
     return f"{name}: {mean_and_error(values)} (n = {len(values)})"
-
-
-PERMUTATIONS = 200_000
-
-
-def permutation_p(new: np.ndarray, old: np.ndarray) -> float:
-    """Two-sided p of mean(new) − mean(old) under relabelling of the pooled seeds: twice the
-    smaller one-sided share of relabellings at least as extreme."""
-    def difference(a: np.ndarray, b: np.ndarray, axis: int) -> np.ndarray:
-        return np.mean(a, axis=axis) - np.mean(b, axis=axis)
-
-    return float(stats.permutation_test((new, old), difference, vectorized=True,
-                                        n_resamples=PERMUTATIONS, alternative="two-sided",
-                                        rng=np.random.default_rng(0)).pvalue)
 
 
 def plateau_counts(values: dict[str, np.ndarray], threshold: float) -> str:

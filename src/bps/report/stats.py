@@ -5,6 +5,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from scipy import stats
+
+PERMUTATIONS = 200_000
+"""Relabellings of the permutation test (exact below this many splits of the pooled seeds)."""
 
 
 def standard_error(values: Sequence[float] | np.ndarray) -> float:
@@ -23,3 +27,23 @@ def mean_and_error(values: Sequence[float] | np.ndarray, digits: int = 3,
         return "–"
     mean = f"{x.mean():{'+' if signed else ''}.{digits}f}"
     return f"{mean} ± {standard_error(x):.{digits}f}" if len(x) > 1 else mean
+
+
+def permutation_p(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
+    """Two-sided p of mean(a) − mean(b) under relabelling of the pooled seeds (exact up to
+    PERMUTATIONS splits, else that many seeded random ones): twice the smaller one-sided share
+    of relabellings at least as extreme. Unlike Welch's t it assumes nothing of the shape, which
+    a bimodal task with 5–15 seeds does not give."""
+    def difference(x: np.ndarray, y: np.ndarray, axis: int) -> np.ndarray:
+        return np.mean(x, axis=axis) - np.mean(y, axis=axis)
+
+    return float(stats.permutation_test((np.asarray(a, float), np.asarray(b, float)), difference,
+                                        vectorized=True, n_resamples=PERMUTATIONS,
+                                        alternative="two-sided",
+                                        rng=np.random.default_rng(0)).pvalue)
+
+
+def welch_p(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> tuple[float, float]:
+    """Welch's t of mean(a) − mean(b) and its two-sided p."""
+    result = stats.ttest_ind(np.asarray(a, float), np.asarray(b, float), equal_var=False)
+    return float(result.statistic), float(result.pvalue)
