@@ -66,6 +66,14 @@ class CenterAdvantages:
             return torch.zeros(self.ensemble.critics, 0, dtype=self.ensemble.dtype)
         return torch.stack([self.known[k] for k in keys], 1)
 
+    def peek(self, X: np.ndarray) -> Tensor:
+        """`K x q` for the policies `X` (`q x d`), computed without remembering them (a
+        prediction must leave the numbers of later calls as they would have been)."""
+        thetas = torch.as_tensor(np.asarray(X, dtype=np.float64), dtype=self.ensemble.dtype)
+        with torch.no_grad():
+            return advantages(self.ensemble, self.policy, thetas, self.q_center, self.obs,
+                              self.omega)
+
     def gradient(self, x: np.ndarray, w: Tensor) -> np.ndarray:
         """∇_x Σ_k w_k A_k(x)."""
         theta = torch.as_tensor(x, dtype=self.ensemble.dtype).requires_grad_(True)
@@ -107,6 +115,10 @@ class AdvantageMean:
         if not len(X):
             return np.zeros(0)
         return self.center_return + self.offset + (self.w @ self.advantages(X)).double().numpy()
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """m_θ at `X` (`q x d`), as `__call__`, leaving what the advantages remember unchanged."""
+        return self.center_return + self.offset + (self.w @ self.advantages.peek(X)).double().numpy()
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
         return self.advantages.gradient(x, self.w)

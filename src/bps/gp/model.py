@@ -80,11 +80,13 @@ class GradientGP:
     def kernel(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         return rbf(A, B, self.hypers.lengthscale, self.hypers.outputscale)
 
-    def predict(self, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Posterior mean and variance (noise-free) of J at `Z` (`q x d`), each of shape `q`."""
+    def predict(self, Z: np.ndarray, prior: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and variance (noise-free) of J at `Z` (`q x d`), each of shape `q`;
+        `prior`: the mean function's values at `Z` where the caller has them."""
         k_XZ = self.kernel(self.X, Z)
         v = half_solve(self.L, k_XZ)
-        mean = self.mean(Z) + self.hypers.constant + k_XZ.T @ self.alpha
+        mean = (self.mean(Z) if prior is None else prior) + self.hypers.constant + k_XZ.T @ self.alpha
         return mean, self.hypers.outputscale**2 - (v * v).sum(0)
 
     def grad_cross(self, x: np.ndarray) -> np.ndarray:

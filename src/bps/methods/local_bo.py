@@ -27,6 +27,7 @@ import numpy as np
 from bps.acquisition.gradient_information import GradientInformation
 from bps.acquisition.optimize import maximize_in_box
 from bps.config import Config
+from bps.critics.validation import r_squared
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.gp.fit import Hyperparameters
@@ -59,6 +60,9 @@ class LocalBO(Method):
         self.kept_center: tuple[np.ndarray, float] | None = None  # θ and objective (take_back)
         self.taken_back = 0  # take-backs in a row: the last centers that fell
         self.fallen: tuple[np.ndarray, float] | None = None  # θ, objective: waits for a recheck
+        self.predictions: list[tuple[float, float, float | None]] = []
+        """This iteration's queries: (objective, GP posterior mean, prior mean), predicted
+        before their episodes entered the window (the test R²)."""
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         """Checkpoints from before --bo.take-back: no center kept yet."""
@@ -79,6 +83,11 @@ class LocalBO(Method):
 
     def observe(self, role: str, policies: list[np.ndarray], episodes: list[list[Episode]]) -> None:
         """Hook: new learning data arrived (ABS trains its critics here)."""
+
+    def prior_prediction(self, Z: np.ndarray) -> np.ndarray | None:
+        """Hook: the prior mean's prediction at `Z` (`q x d`) when it is worth scoring (ABS's
+        critics), else None."""
+        return None
 
     @property
     def fits_on_mean_average(self) -> bool:
@@ -117,6 +126,8 @@ class LocalBO(Method):
         request_role = self.phase
         assert self.pending is not None, "tell() before ask()"
         thetas = [p.theta for p in self.pending.policies]
+        if request_role == "query" and self.gp is not None:
+            self._predict(np.stack(thetas), [mean_objective(g) for g in episodes])
         for theta, group in zip(thetas, episodes, strict=True):
             self.X.append(theta)
             self.y.append(mean_objective(group))
@@ -228,6 +239,28 @@ class LocalBO(Method):
         noises = [s for s in self.center_noise[-self.config.bo.window:] if s is not None]
         return float(np.mean(noises)) if noises else self.config.bo.noise_floor
 
+    def _predict(self, Z: np.ndarray, objectives: list[float]) -> None:
+        """Record the GP's and the prior's predictions of new queries `Z` (`q x d`), made
+        before their `objectives` are known to either."""
+        assert self.gp is not None
+        prior = self.prior_prediction(Z)
+        gp_mean, _ = self.gp.predict(Z, prior)
+        for i, objective in enumerate(objectives):
+            self.predictions.append((objective, float(gp_mean[i]),
+                                     None if prior is None else float(prior[i])))
+
+    def test_r2(self) -> Metrics:
+        """R² of the iteration's out-of-sample predictions of its queries: the GP's posterior
+        mean (gp/test_r2) and the prior mean's (critics/test_r2, where the hook gives one)."""
+        if len(self.predictions) < 2:
+            return {}
+        y = np.array([p[0] for p in self.predictions])
+        metrics = {"gp/test_r2": float(r_squared(y, np.array([[p[1] for p in self.predictions]]))[0])}
+        if all(p[2] is not None for p in self.predictions):
+            prior = np.array([[p[2] for p in self.predictions]], dtype=np.float64)
+            metrics["critics/test_r2"] = float(r_squared(y, prior)[0])
+        return metrics
+
     def _end_iteration(self) -> Metrics:
         assert self.gp is not None
         h = self.gp.hypers
@@ -240,7 +273,8 @@ class LocalBO(Method):
                    "gp/lengthscale_max": float(h.lengthscale.max()),
                    "gp/outputscale": float(h.outputscale), "gp/noise": float(h.noise),
                    "gp/constant": float(h.constant), "gp/points": float(len(self.gp.y)),
-                   "step/norm": float(np.linalg.norm(new_theta - self.theta))}
+                   "step/norm": float(np.linalg.norm(new_theta - self.theta)), **self.test_r2()}
+        self.predictions = []
         self.theta = new_theta
         if self.config.env.normalize_observations and self.query_states:
             self.normalizer = self.normalizer.update(visited_states(self.query_states))
