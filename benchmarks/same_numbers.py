@@ -2,10 +2,13 @@
 and where did the time go?
 
     # the same run on the old and the new code (e.g. two git worktrees), then:
-    python benchmarks/same_numbers.py OLD_RUN_DIR NEW_RUN_DIR
+    python benchmarks/same_numbers.py OLD_RUN_DIR NEW_RUN_DIR [--learning] [--ignore KEY ...]
 
 Compares every metric but the timings, iteration by iteration, and prints the seconds per part
 (summed over the run) of each and their ratio. Exits with status 1 when a metric differs.
+--learning compares only what learning computes: not the measurement of the candidates (the
+best so far, the re-evaluation counts and the test R², which a re-evaluation schedule or a
+test-R² definition may change without changing a step).
 """
 
 from __future__ import annotations
@@ -13,6 +16,10 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+
+MEASUREMENT = {"best_return", "best_objective", "eval_episodes", "eval/candidates", "eval/episodes",
+               "critics/test_r2", "gp/test_r2"}
+"""Keys of the measurement, not of learning (--learning leaves them out)."""
 
 
 def load(run: Path) -> list[dict]:
@@ -23,9 +30,12 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("old", type=Path)
     parser.add_argument("new", type=Path)
+    parser.add_argument("--learning", action="store_true")
+    parser.add_argument("--ignore", nargs="*", default=[])
     args = parser.parse_args()
     old, new = load(args.old), load(args.new)
-    shared = {k for m in old for k in m} & {k for m in new for k in m}
+    ignored = set(args.ignore) | (MEASUREMENT if args.learning else set())
+    shared = ({k for m in old for k in m} & {k for m in new for k in m}) - ignored
     for name, rows in (("old", old), ("new", new)):
         extra = sorted({k for m in rows for k in m} - shared)
         if extra:

@@ -69,7 +69,7 @@ def test_list_names_methods_and_tasks(capsys, monkeypatch):
     assert " ".join(long.split()).count(" ".join(METHODS["abs"].summary.split())) == 1
     assert main(["list", "abs", "mpd"]) == 0
     named = capsys.readouterr().out
-    assert "tasks" not in named and "abs-gated" not in named
+    assert "tasks" not in named and "ars-original" not in named
     assert " ".join(METHODS["abs"].summary.split()) in " ".join(named.split())
     assert main(["list", "mdp"]) == 1
     assert "Unknown method 'mdp'" in capsys.readouterr().err

@@ -37,21 +37,26 @@ options: --version, --help. Documentation: docs/README.md in the repository.
 
 
 def _run(argv: list[str]) -> None:
-    from bps.configure import make_config
+    from bps.configure import make_config, method_of
     from bps.methods.registry import get_method
     from bps.options import parse_run_options
+    from bps.protocol import split_protocol
 
     if argv[:1] in (["-h"], ["--help"]):
         print("usage: bps run METHOD TASK [options]\n\nRuns METHOD on TASK (`bps list` shows "
-              "them). `bps run METHOD TASK --help` lists the options with their defaults for "
+              "them). METHOD may also be a variant file (FILE.toml: a method and the options it "
+              "changes; see benchmarks/variants/). `--protocol paper` applies the paper's GP "
+              "fits and re-evaluation before the other options. "
+              "`bps run METHOD TASK --help` lists the options with their defaults for "
               "that task.")
         return
     if len(argv) < 2 or argv[0].startswith("-") or argv[1].startswith("-"):
         raise BPSError("Usage: bps run METHOD TASK [options]; e.g. `bps run mpd inverted-pendulum`."
                        " `bps list` shows the methods and tasks.")
-    method, task, rest = argv[0], argv[1], argv[2:]
-    default = make_config(method, task)
-    config, front = parse_run_options(get_method(method).factory(), default, rest,
+    method, task = argv[0], argv[1]
+    protocol, rest = split_protocol(argv[2:])
+    default = make_config(method, task, protocol)
+    config, front = parse_run_options(get_method(method_of(method)).factory(), default, rest,
                                       prog=f"bps run {method} {task}")
     if front["trust_checkpoint"] and not front["resume"]:
         raise ConfigError("--trust-checkpoint applies only with --resume (a new run loads no "
@@ -300,7 +305,7 @@ def _plot(argv: list[str]) -> None:
 @dataclass(frozen=True)
 class SweepArgs:
     methods: list[str]
-    """Registered methods (see `bps list`)."""
+    """Registered methods (see `bps list`) or variant files (FILE.toml)."""
     tasks: list[str]
     """Task presets or Gymnasium ids."""
     out: Path
@@ -322,10 +327,15 @@ class SweepArgs:
     """Show a progress bar."""
 
 
+def _validated(config: Config) -> Config:
+    from bps.methods.registry import get_method
+
+    return get_method(config.method).validate(config)
+
+
 def _sweep(argv: list[str]) -> None:
     from bps.configure import config_from_options
     from bps.envs.evaluator import default_workers
-    from bps.methods.registry import get_method
     from bps.run.sweep import episodes_done, plan, sweep
 
     split = argv.index("--") if "--" in argv else len(argv)
@@ -333,8 +343,8 @@ def _sweep(argv: list[str]) -> None:
     _check_sweep_args(args)
     options = argv[split + 1 :]
     runs = plan(args.methods, args.tasks, args.seeds, args.out, args.first_seed)
-    configs = {r: get_method(r.method).validate(config_from_options(r.method, r.task, options))
-               for r in runs}  # checks every method, task and option before anything starts
+    # checks every method, task and option before anything starts
+    configs = {r: _validated(config_from_options(r.method, r.task, options)) for r in runs}
     budgets = {r: c.run.episodes for r, c in configs.items()}
     if any(c.run.tensorboard for c in configs.values()):
         from bps.run.tensorboard import require_tensorboard
@@ -394,12 +404,6 @@ class ReportArgs:
     there are replaced or removed)."""
     landscape: bool = False
     """Also draw Fig. 1 into --out (runs `bps landscape`: a short ABS on Pendulum, ~1 minute)."""
-    same_as: Annotated[tuple[str, ...], tyro.conf.UseAppendAction,
-                       tyro.conf.arg(metavar="OLD=NEW")] = ()
-    """Report the runs of method OLD as NEW, where each run's stored configuration is NEW's on
-    its task apart from the name, seed, budget, folder, workers, checkpoints and TensorBoard
-    (e.g. `--same-as abs-critic-v6=abs-critic-v8` for runs made with `--bo.take-back 2`);
-    refused, with the fields that differ, where it is not. Repeat the flag for more names."""
 
 
 def _report(argv: list[str]) -> None:
@@ -412,9 +416,7 @@ def _report(argv: list[str]) -> None:
     args = tyro.cli(ReportArgs, args=argv, prog="bps report")
     if not args.run_dirs:
         raise BPSError(usage)
-    from bps.report.same_as import parse_same_as
-
-    report = make_report(args.run_dirs, args.out, args.force, parse_same_as(args.same_as))
+    report = make_report(args.run_dirs, args.out, args.force)
     if args.landscape:
         from bps.experiments.landscape import LANDSCAPE_FILE, plot_landscape
 

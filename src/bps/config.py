@@ -20,7 +20,7 @@ Aggregation = Literal["softmax", "mean", "max", "single", "stacked", "flat"]
 """How ABS weights its critics (ALGORITHM §6)."""
 TwinTarget = Literal["min", "mean"]
 """How a TD target combines a critic's twin target networks."""
-EvalSchedule = Literal["all", "promising", "centers"]
+EvalSchedule = Literal["screened", "all", "centers"]
 """Which candidates the runner re-evaluates for the best-so-far curve (`bps.run.reevaluation`)."""
 CriticScore = Literal["anchored", "offset", "affine"]
 """What a critic's R² on the window measures when ABS judges it (`bps.critics.validation`)."""
@@ -325,13 +325,15 @@ class RunConfig(FillsNewFields):
     """Processes that play episodes; 0: one per core, 1: all in this process."""
     eval_episodes: int = 5
     """Fresh episodes measuring each policy tried, for the best-so-far curve (not in the budget)."""
-    eval_candidates: EvalSchedule = "promising"
-    """Which policies tried get fresh episodes for the best-so-far curve: every one (the paper),
-    the current one and the tried ones whose learning score came near the best so far
-    (promising: the same curve on the runs measured in BENCHMARKS.md at a third of the
-    episodes), or the current ones only (not the paper's metric)."""
-    eval_margin: float = 0.1
-    """promising: measure a tried policy whose learning score is at least (1 − margin)·best."""
+    eval_candidates: EvalSchedule = "screened"
+    """Which policies tried get fresh episodes for the best-so-far curve: every one (all: the
+    paper), the center and those tried that could still beat the best so far, one episode
+    first (screened: never above the paper's curve; `bps.run.reevaluation`), or the centers
+    only (not the paper's metric)."""
+    eval_z: float = 2.0
+    """screened: a tried policy is dropped once its fresh mean lies more than z predictive
+    standard deviations below the best so far (it would have beaten it with probability at
+    most Φ(−z))."""
     checkpoint_every: int = 5
     """Write a checkpoint every this many iterations (and on SIGTERM / Ctrl-C)."""
     tensorboard: bool = False
@@ -358,6 +360,8 @@ class Config:
     """Registered method name (see `bps list`)."""
     task: tyro.conf.Suppress[str] = "inverted-pendulum"
     """Task preset name or Gymnasium id."""
+    variant: tyro.conf.Suppress[str | None] = None
+    """The variant file's name when the run comes from one (`bps.variants`), else None."""
     env: EnvConfig = EnvConfig()
     policy: PolicyConfig = PolicyConfig()
     bo: BOConfig = BOConfig()
@@ -367,6 +371,11 @@ class Config:
 
     def replace(self, **sections: Any) -> Config:
         return dataclasses.replace(self, **sections)
+
+    @property
+    def label(self) -> str:
+        """What names the run in folders, tables and figures: its variant, else its method."""
+        return self.variant or self.method
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         """Unpickle, giving sections added since the checkpoint was written their defaults."""

@@ -97,7 +97,7 @@ RANGES: dict[str, Range] = {
     "run.episodes": AT_LEAST_ONE,
     "run.workers": NON_NEGATIVE,  # 0: one per core
     "run.eval_episodes": AT_LEAST_ONE,
-    "run.eval_margin": NON_NEGATIVE,
+    "run.eval_z": NON_NEGATIVE,
     "run.checkpoint_every": AT_LEAST_ONE,
 }
 """Keyed by `section.field`; tests/test_option_ranges.py checks every numeric field has one."""

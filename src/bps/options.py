@@ -12,7 +12,7 @@ import dataclasses
 import logging
 import typing
 from functools import cache
-from typing import Any
+from typing import Any, Literal
 
 import tyro
 
@@ -30,6 +30,9 @@ FRONT: tuple[tuple[str, Any, Any, str], ...] = (
     ("trust_checkpoint", bool, False, "With --resume: load the checkpoint with plain pickle, "
                                       "which runs any code in it (only your own folders)."),
     ("progress", bool, True, "Show a progress bar."),
+    ("protocol", Literal["bps", "paper"], "bps",
+     "bps: BPS's cheaper GP fits and screened re-evaluation; paper: the paper's (32-start GP fits "
+     "after every datum, every candidate re-evaluated). Applied before the other options."),
 )
 """Options of the command itself, before the configuration's: (name, type, default, help)."""
 
@@ -58,7 +61,8 @@ def _family(method_class: type) -> tuple[tuple[str, ...], dict[str, tuple[str, .
     for family, sections, unread in families:
         if issubclass(method_class, family):
             return ALWAYS + sections, unread
-    return tuple(f.name for f in dataclasses.fields(Config) if f.name not in ("method", "task")), {}
+    return tuple(f.name for f in dataclasses.fields(Config)
+                 if f.name not in ("method", "task", "variant")), {}
 
 
 def _without(section: type, unread: tuple[str, ...]) -> type:
@@ -107,7 +111,7 @@ def parse_run_options(method_class: type, default: Config, args: list[str],
     parsed = tyro.cli(kind, default=start, args=args, prog=prog)
     config = Config(**{f.name: getattr(parsed, f.name) for f in dataclasses.fields(Config)})
     for name in every:
-        if name not in used and name not in ("method", "task") and \
+        if name not in used and name not in ("method", "task", "variant") and \
                 getattr(config, name) != getattr(default, name):
             log.warning("%s does not read the %s section: its --%s.* options have no effect",
                         default.method, name, name)

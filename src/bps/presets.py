@@ -47,10 +47,6 @@ class TaskPreset:
     """The original ARS paper subtracts this from every training reward."""
     ars_original: ARSConfig | None = None
     """The original ARS paper's settings where they differ from the ABS paper's."""
-    abs_critics: tuple[tuple[str, Any], ...] = ()
-    """ABSConfig fields that the per-task ABS variants (`abs-critic-v6`) set for this task over
-    their shared critic options (not the paper, whose critic settings are the same on every
-    task): chosen by the window R² they measured on the task (BENCHMARKS.md, session 23)."""
 
     def config(self, method: str, task: str, v4_compatible: bool) -> Config:
         """The task's part of the configuration of `method`; the method's registry entry
@@ -66,17 +62,6 @@ class TaskPreset:
                       run=RunConfig(episodes=self.episodes))
 
 
-SWIMMER_CRITICS: tuple[tuple[str, Any], ...] = (
-    ("batch_size", 128), ("td_steps_first", 800), ("td_steps_center", 800),
-    ("td_steps_query", 100), ("twin_target", "min"), ("tau", 0.005), ("target_every", 2),
-    ("critic_lr", 3e-4), ("validation_states", 0))
-"""Swimmer's critics: about 9× the TD samples of `abs-gated` (2,000 steps of 128 per iteration,
-some 17 sampled transitions per simulated one), with `abs-gated`'s TD targets (the paper's twin
-minimum, τ 0.005 every 2 steps) and R² on every kept state.
-Swimmer's window R² is bounded by what the exact critic scores there (0.54 median, session 22);
-on seeds 0 and 1 these reached 0.55 and 0.50 at 7–9× the simulation, where Hopper's critic
-options with the same steps gave 0.33 (BENCHMARKS.md, session 23)."""
-
 TASKS: dict[str, TaskPreset] = {
     "inverted-pendulum": TaskPreset(
         env_id="InvertedPendulum-v5", gamma=0.99, reward_scale=100, normalize=False, sigma=0.02,
@@ -87,8 +72,7 @@ TASKS: dict[str, TaskPreset] = {
         env_id="Swimmer-v5", gamma=0.995, reward_scale=65, normalize=False, sigma=0.01,
         queries=12, window=39, center_rollouts=3, lengthscale_bounds=(0.0025, 0.05),
         episodes=1000, abs_lr=0.005,
-        ars=ARSConfig(variant="v1", step_size=0.02, noise=0.01, directions=1, top_b=1),
-        abs_critics=SWIMMER_CRITICS),
+        ars=ARSConfig(variant="v1", step_size=0.02, noise=0.01, directions=1, top_b=1)),
     "hopper": TaskPreset(
         env_id="Hopper-v5", gamma=0.99, reward_scale=270, normalize=True, sigma=0.025,
         queries=16, window=51, center_rollouts=3, lengthscale_bounds=(0.00125, 0.025),

@@ -54,7 +54,7 @@ def test_step_is_capped_at_the_step_cap_times_the_upper_lengthscale_bound(cap):
     np.testing.assert_allclose(theta, m.config.abs.step_lr * expected)
 
 
-@pytest.mark.parametrize("method", ["abs-softmax-reset", "abs-released"])
+@pytest.mark.parametrize("method", ["abs-paper", "abs-released"])
 def test_a_run_logs_critic_metrics_and_weighs_critics_by_its_rule(tmp_path, method):
     from bps.run import Runner
     from bps.run.records import read_metrics
@@ -71,7 +71,7 @@ def test_a_run_logs_critic_metrics_and_weighs_critics_by_its_rule(tmp_path, meth
     for row in rows:
         r2 = np.array([row[f"critics/r2_{k}"] for k in range(5)])
         weights = np.array([row[f"critics/weight_{k}"] for k in range(5)])
-        if method == "abs-softmax-reset":  # the paper: w = softmax(R²), temperature 1
+        if method == "abs-paper":  # the paper: w = softmax(R²), temperature 1
             expected = np.exp(r2 - r2.max()) / np.exp(r2 - r2.max()).sum()
         else:  # B4: the released default averages uniformly; B2: nothing is re-initialized
             expected = np.full(5, 0.2)
@@ -193,7 +193,7 @@ def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
 
     rows = []
     for name in ("a", "b"):
-        config = tiny_config("abs-stacked", tmp_path / name, episodes=30)  # never gated
+        config = tiny_config("abs", tmp_path / name, episodes=30, weight_gate="off")  # never gated
         Runner(config.replace(abs=dataclasses.replace(config.abs, **options))).run()
         rows.append(strip_times(read_metrics(tmp_path / name)))
     assert rows[0] == rows[1]
@@ -246,7 +246,7 @@ def test_the_weight_gate_gives_a_flat_mean_when_held_out_r2_fails_and_changes_no
     from tests.run.tiny import strip_times
 
     def rows(name, **options):
-        config = tiny_config("abs-stacked", tmp_path / name, episodes=30)
+        config = tiny_config("abs", tmp_path / name, episodes=30, weight_gate="off")
         Runner(config.replace(abs=dataclasses.replace(config.abs, **options))).run()
         return strip_times(read_metrics(tmp_path / name))
 
@@ -286,7 +286,7 @@ def test_gated_offset_none_gives_a_closed_gate_the_centers_flat_mean_and_an_open
     from tests.run.tiny import strip_times
 
     def run(name, **options):
-        config = tiny_config("abs-stacked", tmp_path / name, episodes=30)
+        config = tiny_config("abs", tmp_path / name, episodes=30, weight_gate="off")
         options = {"weight_gate": "held-out", "mean_offset": "fitted", **options}
         Runner(config.replace(abs=dataclasses.replace(config.abs, **options))).run()
         return strip_times(read_metrics(tmp_path / name))
@@ -341,72 +341,6 @@ def test_options_that_need_torch_sampling_are_refused_on_the_numpy_path():
         build_with(center_return_fraction=0.5)
 
 
-def test_critic_v2_variant_changes_only_its_critic_options():
-    from bps.configure import make_config
-
-    base = make_config("abs-softmax-reset", "swimmer")
-    variant = make_config("abs-critic-v2", "swimmer")
-    changed = {f.name for f in dataclasses.fields(base.abs)
-               if getattr(base.abs, f.name) != getattr(variant.abs, f.name)}
-    assert changed == {"twin_target", "tau", "target_every", "critic_lr", "validation_states"}
-
-
-def test_critic_v3_is_abs_with_v2s_critics_and_the_measured_normalizer_v4_adds_the_offset_v5_the_gate():
-    from bps.configure import make_config
-    from bps.methods.registry import CRITIC_V2
-
-    for task in ("swimmer", "hopper"):
-        base, v2 = make_config("abs-stacked", task).abs, make_config("abs-critic-v2", task).abs
-        v3 = make_config("abs-critic-v3", task).abs
-        assert v3 == dataclasses.replace(base, window_normalizer="measured",
-                                         **{f: getattr(v2, f) for f in CRITIC_V2})
-        v4 = make_config("abs-critic-v4", task).abs
-        assert v4 == dataclasses.replace(v3, mean_offset="fitted")
-        v5 = make_config("abs-critic-v5", task).abs
-        assert v5 == dataclasses.replace(v4, reset_count=2, weight_gate="held-out")
-
-
-def test_critic_v6_is_v5_without_its_second_reset_with_swimmers_td_budget_over_it():
-    """On Hopper (and any task without abs_critics) abs-critic-v6 is abs-critic-v4 gated as
-    `abs`; on Swimmer it is `abs` with a fitted offset and 2,000 TD steps of 128 per iteration
-    (session 22's runs, which it repeats number for number), its normalizer rule aside, which
-    does nothing on a task without normalization."""
-    from bps.configure import make_config
-
-    for task in ("hopper", "half-cheetah", "Pendulum-v1"):
-        v5, v6 = make_config("abs-critic-v5", task).abs, make_config("abs-critic-v6", task).abs
-        assert v6 == dataclasses.replace(v5, reset_count=1)
-    swimmer, now = make_config("abs-critic-v6", "swimmer"), make_config("abs-gated", "swimmer")
-    assert not swimmer.env.normalize_observations
-    assert swimmer.abs == dataclasses.replace(
-        now.abs, mean_offset="fitted", window_normalizer="measured", batch_size=128,
-        td_steps_first=800, td_steps_center=800, td_steps_query=100)
-    assert make_config("abs-critic-v6", "swimmer-v5").abs == swimmer.abs
-    assert make_config("abs-critic-v4", "swimmer").abs.batch_size == now.abs.batch_size == 64
-    for task in ("hopper", "swimmer"):
-        v6, v7 = make_config("abs-critic-v6", task).abs, make_config("abs-critic-v7", task).abs
-        assert v6.step_cap == 1.0 and v7 == dataclasses.replace(v6, step_cap=0.5)
-    for task in ("hopper", "swimmer", "Pendulum-v1"):  # v8 is v6 with a take-back, and only that
-        v6, v8 = make_config("abs-critic-v6", task), make_config("abs-critic-v8", task)
-        assert v6.bo.take_back == 0.0 and v8.bo.take_back == 2.0
-        assert v8 == v6.replace(method="abs-critic-v8",
-                                bo=dataclasses.replace(v6.bo, take_back=2.0))
-        v9 = make_config("abs-critic-v9", task)
-        assert v9 == v6.replace(method="abs-critic-v9", bo=dataclasses.replace(
-            v6.bo, take_back=2.0, take_back_recheck=True, take_back_limit=3))
-        v10 = make_config("abs-critic-v10", task)
-        assert v10 == v8.replace(method="abs-critic-v10",
-                                 abs=dataclasses.replace(v8.abs, gated_offset="none"))
-
-
-@pytest.mark.parametrize("method", ["abs-paper", "abs-paper-budget", "abs-released"])
-def test_paper_protocol_variants_train_after_each_query_and_score_every_kept_state(method):
-    from bps.configure import make_config
-
-    paper = make_config(method, "hopper").abs
-    assert paper.validation_states == 0 and paper.query_training == "each-query"
-
-
 def test_a_checkpoint_with_centre_returns_loads_through_the_allow_list(tmp_path):
     from bps.run import Runner
     from bps.run.checkpoint import load_checkpoint
@@ -450,8 +384,9 @@ def test_within_an_iteration_whose_queries_do_not_train_the_critics_each_policy_
     monkeypatch.setattr(abs_module, "predict_advantages", lambda e, thetas, *rest: (
         validated.append(len(thetas)), predict(e, thetas, *rest))[1])
     version = m.ensemble.version
-    _advance(m, 1)  # a query: its datum, the GP fit on the window, the next acquisition
-    assert m.ensemble.version == version and scored == [1, 1] and validated == [1]
+    _advance(m, 1)  # a query: its prediction (not remembered), its datum, the GP fit on the
+    # window, the next acquisition
+    assert m.ensemble.version == version and scored == [1, 1, 1] and validated == [1]
     window = m.config.bo.window
     X, y = np.stack(m.X[-window:]), np.array(m.y[-window:])
     fresh = predict_returns(m.ensemble, X, m.validation_samples[-window:], m.theta,
@@ -487,51 +422,6 @@ def test_the_queries_training_steps_are_spent_after_the_last_query_before_the_st
     assert m.deferred_steps == 0 and m.iteration == 2
 
 
-def test_abs_fast_changes_only_the_critic_schedule_and_the_validation_states():
-    from bps.configure import make_config
-
-    base, fast = make_config("abs-softmax-reset", "hopper"), make_config("abs-fast", "hopper")
-    changed = {f.name for f in dataclasses.fields(base.abs)
-               if getattr(base.abs, f.name) != getattr(fast.abs, f.name)}
-    assert changed == {"query_training", "validation_states"}
-    assert (fast.abs.query_training, fast.abs.validation_states) == ("last-query", 64)
-    assert fast.replace(abs=base.abs) == base.replace(method="abs-fast")
-
-
-def test_abs_is_critic_v11_and_keeps_the_presets_it_replaced():
-    """`abs` (session 28 on) is `abs-critic-v11`: `abs-critic-v8` on every task but
-    InvertedPendulum, `abs-critic-v10` there. The `abs` of sessions 20–27, `abs-gated`, differs
-    from the `abs` of sessions 10–19, `abs-stacked`, in the weight gate only, and that from the
-    `abs` of sessions 7–9, `abs-softmax-reset`, in the critics' weights only."""
-    from bps.configure import make_config
-
-    for task in ("swimmer", "hopper", "half-cheetah", "walker2d", "ant", "Pendulum-v1",
-                 "inverted-pendulum", "inverted-pendulum-v5", "InvertedPendulum-v5"):
-        now, v11 = make_config("abs", task), make_config("abs-critic-v11", task)
-        assert now == v11.replace(method="abs") and now.bo.take_back == 2.0
-        same = "abs-critic-v10" if "nverted" in task else "abs-critic-v8"
-        assert v11 == make_config(same, task).replace(method="abs-critic-v11")
-        assert v11.abs.gated_offset == ("none" if same == "abs-critic-v10" else "fitted")
-        gated = make_config("abs-gated", task)
-        stacked, softmax = make_config("abs-stacked", task), make_config("abs-softmax-reset", task)
-        assert gated.abs.weight_gate == "held-out" and stacked.abs.weight_gate == "off"
-        assert gated.bo.take_back == 0.0 and gated.abs.mean_offset == "none"
-        assert gated.replace(abs=dataclasses.replace(gated.abs, weight_gate="off")) == \
-            stacked.replace(method="abs-gated")
-        assert stacked.abs.aggregation == "stacked" and softmax.abs.aggregation == "softmax"
-        assert stacked.replace(abs=dataclasses.replace(stacked.abs, aggregation="softmax")) == \
-            softmax.replace(method="abs-stacked")
-
-
-def test_abs_window_is_abs_gated_with_window_replay():
-    from bps.configure import make_config
-
-    for task in ("swimmer", "hopper"):
-        now, window = make_config("abs-gated", task), make_config("abs-window", task)
-        assert window.replace(method="abs-gated") == now.replace(abs=dataclasses.replace(
-            now.abs, minibatch_indices="torch", recent_fraction=1.0, recent_rows="window"))
-
-
 def test_window_normalizer_measured_scores_each_datum_under_the_normalizer_it_was_played_under(
         tmp_path):
     """Each datum keeps the normalizer of its iteration; without normalization `measured` gives
@@ -565,7 +455,7 @@ def test_fig4_arms_ablate_the_papers_abs_in_weights_and_reset_only(arm):
     from bps.configure import make_config
 
     full = get_method(arm).ablation_of
-    assert full == "abs-softmax-reset"
+    assert full == "abs-paper"
     base, variant = make_config(full, "swimmer"), make_config(arm, "swimmer")
     changed = {f.name for f in dataclasses.fields(base.abs)
                if getattr(base.abs, f.name) != getattr(variant.abs, f.name)}
@@ -617,16 +507,13 @@ def test_critic_turn_compares_the_step_with_the_flat_prior_step_of_the_same_gp(g
 def test_recent_rows_window_are_the_windows_own_episodes(tmp_path):
     from bps.run import Runner
     from bps.run.checkpoint import load_checkpoint
-    from tests.benchmarks import script
-
     config = tiny_config("abs", tmp_path, episodes=40)
     Runner(config.replace(abs=dataclasses.replace(
         config.abs, minibatch_indices="torch", recent_fraction=1.0, recent_rows="window"))).run()
     m = load_checkpoint(tmp_path).method
     assert len(m.transitions) == m.config.bo.window
-    # the newest rows that hold the window's episodes, found by their sampled states
-    rows = script("td_probe").window_rows(m)
-    assert m.recent_transitions() == len(rows) < m.buffer.size
+    # the newest rows: those of the window's own episodes
+    assert m.recent_transitions() == sum(m.transitions) < m.buffer.size
 
 
 def test_recent_rows_window_without_a_recent_share_is_refused():
@@ -717,21 +604,14 @@ def test_a_flat_acquisition_mean_scores_queries_as_the_same_gp_with_its_mean_fro
                                      {"mean_offset": "fitted", "weight_gate": "off"}])
 def test_gated_offset_none_without_an_offset_or_a_gate_changes_nothing(tmp_path, options):
     """Without the offset there is none to drop, and without the gate no gate closes: the run
-    with --abs.gated-offset none is the fitted one number for number. `abs` sets it on
-    InvertedPendulum, so `bps run abs inverted-pendulum --abs.mean-offset none` must validate."""
-    from bps.configure import config_from_options
-    from bps.methods.registry import get_method
+    with --abs.gated-offset none is the fitted one number for number."""
     from bps.run import Runner
     from bps.run.records import read_metrics
     from tests.run.tiny import strip_times
 
     def run(name, **more):
-        config = tiny_config("abs-stacked", tmp_path / name, episodes=30)
+        config = tiny_config("abs", tmp_path / name, episodes=30, weight_gate="off")
         Runner(config.replace(abs=dataclasses.replace(config.abs, **options, **more))).run()
         return strip_times(read_metrics(tmp_path / name))
 
     assert run("none", gate_r2=1.0, gated_offset="none") == run("fitted", gate_r2=1.0)
-    flag = "--abs.mean-offset" if options["weight_gate"] == "held-out" else "--abs.weight-gate"
-    value = options["mean_offset"] if flag == "--abs.mean-offset" else "off"
-    config = get_method("abs").validate(config_from_options("abs", "inverted-pendulum", [flag, value]))
-    assert config.abs.gated_offset == "none" and getattr(config.abs, flag[6:].replace("-", "_")) == value

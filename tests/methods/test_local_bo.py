@@ -43,10 +43,10 @@ def test_warm_query_fits_start_only_from_the_previous_optimum(tmp_path, monkeypa
             assert calls[i][1] == 0 and calls[i][2] is not None
 
 
-@pytest.mark.parametrize("method", ["mpd-paper", "gibo-paper", "abs-paper"])
+@pytest.mark.parametrize("method", ["mpd", "gibo", "abs-paper"])
 def test_the_paper_protocol_refits_every_datum_from_random_starts(tmp_path, monkeypatch, method):
     calls = _record_fits(monkeypatch)
-    config = tiny_config(method, tmp_path / "r", episodes=30)
+    config = tiny_config(method, tmp_path / "r", episodes=30, protocol="paper")
     Runner(config).run()
     assert calls and all(r == config.bo.gp_restarts and w is None for _, r, w in calls)
     assert config.bo.acquisition_prune_rounds == 0

@@ -55,9 +55,9 @@ def test_a_method_registered_in_one_place_is_validated_and_reported(monkeypatch)
         get_method("toy-bo").validate(make_config("toy-bo", "inverted-pendulum", episodes=5))
     assert make_config("toy-arm", "swimmer").abs == make_config("abs", "swimmer").abs
 
-    def run(method, task):
-        rows = [{"episodes": e, "best_objective": e / 100, "critics/r2_aggregate": 0.5,
-                 "critics/test_r2": 0.1} for e in (10, 20)]
+    def run(method, task, critics=True):
+        rows = [{"episodes": e, "best_objective": e / 100, **({"critics/r2_aggregate": 0.5,
+                 "critics/test_r2": 0.1} if critics else {})} for e in (10, 20)]
         return RunData(Path("."), method, task, 0, 20, rows, True)
 
     runs = [run("abs", "swimmer"), run("toy-arm", "swimmer"), run("toy-bo", "swimmer")]
@@ -67,7 +67,8 @@ def test_a_method_registered_in_one_place_is_validated_and_reported(monkeypatch)
     plot_ablation(runs, Path("ablation.png"))
     assert drawn == [["abs", "toy-arm"]]  # the arm beside what it ablates; toy-bo is no arm
     monkeypatch.setattr("bps.report.figures.save_figure", lambda fig, out: out)
-    assert plot_r_squared([run("toy-bo", "swimmer")], Path("r2.png")) is None  # no critics
+    # the R² panels come from what a run logged, whatever its method
+    assert plot_r_squared([run("toy-bo", "swimmer", critics=False)], Path("r2.png")) is None
     assert plot_r_squared([run("toy-arm", "swimmer")], Path("r2.png")) is not None
 
 

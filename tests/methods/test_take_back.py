@@ -71,7 +71,7 @@ def test_abs_goes_on_from_the_kept_center_with_its_prior_mean_and_a_halved_cap(t
     measurement), the step is capped at b/2ᵏ after k take-backs in a row, and the runner
     re-evaluates the kept center."""
     config = with_take_back(tiny_config("abs", tmp_path / "r", episodes=60), 1e-6, recheck)
-    original_step, original_scorer = ABS.step, ABS.evaluation_scorer
+    original_step, original_job = ABS.step, Runner._eval_job
     seen, scored = [], []
 
     def step(self, gp, theta):
@@ -85,12 +85,13 @@ def test_abs_goes_on_from_the_kept_center_with_its_prior_mean_and_a_halved_cap(t
         seen.append(self.taken_back)
         return new_theta, metrics
 
-    def evaluation_scorer(self, candidates):
-        scored.append((candidates[0].theta.copy(), self.kept_center[0].copy()))
-        return original_scorer(self, candidates)
+    def eval_job(self, iteration, policy, index, first, stop):
+        if index == 0:  # the center the runner re-evaluates
+            scored.append((policy.theta.copy(), self.state.method.kept_center[0].copy()))
+        return original_job(self, iteration, policy, index, first, stop)
 
     monkeypatch.setattr(ABS, "step", step)
-    monkeypatch.setattr(ABS, "evaluation_scorer", evaluation_scorer)
+    monkeypatch.setattr(Runner, "_eval_job", eval_job)
     Runner(config).run()
     rows = [r for r in read_metrics(tmp_path / "r") if "partial" not in r]
     assert any(k > 0 for k in seen), "this tiny run should give up a center at least once"

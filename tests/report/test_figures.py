@@ -46,12 +46,12 @@ def test_a_method_keeps_its_color_across_tasks(tmp_path, monkeypatch):
 
 
 def test_r_squared_has_a_panel_per_task_and_variant(tmp_path, monkeypatch):
-    runs = [run(m, "hopper", s, with_r2=True) for m in ("abs", "abs-mean-target") for s in (0, 1)]
+    runs = [run(m, "hopper", s, with_r2=True) for m in ("abs", "abs-critic-v2") for s in (0, 1)]
     runs.append(run("mpd", "hopper", 0))
     axes = saved_axes(monkeypatch)
     plot_r_squared(runs, tmp_path / "r2.png")
     titles = [ax.get_title() for ax in axes if ax.get_title()]
-    assert titles == ["hopper, abs (2 runs)", "hopper, abs-mean-target (2 runs)"]
+    assert titles == ["hopper, abs (2 runs)", "hopper, abs-critic-v2 (2 runs)"]
 
 
 def test_ablation_shows_the_arms_and_abs_only_on_tasks_where_arms_ran(tmp_path, monkeypatch):
@@ -65,9 +65,9 @@ def test_ablation_shows_the_arms_and_abs_only_on_tasks_where_arms_ran(tmp_path, 
     assert plot_ablation(runs[-2:], tmp_path / "none.png") is None
     # the method the arms ablate (the paper's ABS) is drawn beside them too
     axes.clear()
-    plot_ablation(runs + [run("abs-softmax-reset", "swimmer", 0)], tmp_path / "both.png")
+    plot_ablation(runs + [run("abs-paper", "swimmer", 0)], tmp_path / "both.png")
     labels = {line.get_label().split(" (")[0] for ax in axes for line in ax.get_lines()}
-    assert labels == {"abs", "abs-softmax-reset", "abs-single", "abs-average"}
+    assert labels == {"abs", "abs-paper", "abs-single", "abs-average"}
 
 
 def test_r_squared_adds_the_held_out_curve_where_the_weights_were_fitted(tmp_path, monkeypatch):
@@ -75,13 +75,13 @@ def test_r_squared_adds_the_held_out_curve_where_the_weights_were_fitted(tmp_pat
     for r in stacked:  # the first iterations have too few points for a held-out score
         for i, row in enumerate(r.rows):
             row["critics/r2_aggregate_held_out"] = float("nan") if i < 2 else -0.05
-    softmax = [run("abs-softmax-reset", "hopper", 0, with_r2=True)]
+    softmax = [run("abs-paper", "hopper", 0, with_r2=True)]
     axes = saved_axes(monkeypatch)
     plot_r_squared(stacked + softmax, tmp_path / "r2.png")
     curves = {ax.get_title(): [line.get_label() for line in ax.get_lines()]
               for ax in axes if ax.get_title()}
     assert curves == {"hopper, abs (2 runs)": ["validation R²", "test R²", "validation R², held out"],
-                      "hopper, abs-softmax-reset (1 runs)": ["validation R²", "test R²"]}
+                      "hopper, abs-paper (1 runs)": ["validation R²", "test R²"]}
     held = [ax for ax in axes if not ax.get_title()][0]  # the histograms under the abs panel
     assert any("held out (median -0.05)" in t.get_text() for t in held.get_legend().get_texts())
 

@@ -5,15 +5,17 @@ import dataclasses
 from bps.configure import make_config
 
 
-def tiny_config(method: str, out, seed: int = 0, episodes: int = 40, workers: int = 1):
-    config = make_config(method, "inverted-pendulum")
+def tiny_config(method: str, out, seed: int = 0, episodes: int = 40, workers: int = 1,
+                protocol: str = "bps", **abs_fields):
+    """`abs_fields`: ABSConfig changes applied last."""
+    config = make_config(method, "inverted-pendulum", protocol)
     return config.replace(
         env=dataclasses.replace(config.env, max_episode_steps=60),
         bo=dataclasses.replace(config.bo, queries=2, window=6, center_rollouts=2, gp_restarts=4,
                                acquisition_restarts=4),
         abs=dataclasses.replace(config.abs, hidden=16, td_steps_first=20, td_steps_center=20,
                                 td_steps_query=min(config.abs.td_steps_query, 5), batch_size=32,
-                                max_states=32),
+                                max_states=32, **abs_fields),
         run=dataclasses.replace(config.run, seed=seed, episodes=episodes, out=out, workers=workers,
                                 eval_episodes=2, checkpoint_every=2))
 

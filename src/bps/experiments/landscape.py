@@ -32,7 +32,9 @@ def plot_landscape(out: Path, seed: int = 0) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    config = make_config("abs-stacked", pendulum2d.ENV_ID)  # never gated: the critics' gradient is drawn
+    config = make_config("abs", pendulum2d.ENV_ID)
+    # never gated, so that the critics' gradient is what is drawn
+    config = config.replace(abs=dataclasses.replace(config.abs, weight_gate="off"))
     bo = dataclasses.replace(config.bo, sigma=0.2, queries=4, window=15, center_rollouts=3,
                              lengthscale_bounds=(0.05, 0.5), acquisition_box=0.5)
     env = dataclasses.replace(config.env, reward_scale=1000.0, normalize_observations=False)

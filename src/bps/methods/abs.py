@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -37,9 +37,8 @@ from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.gp.means import MeanFunction, ZeroMean
 from bps.gp.model import GradientGP, GradientPosterior
-from bps.methods.base import CENTER, RECHECK, Metrics, NoScores, Request, mean_objective
+from bps.methods.base import CENTER, RECHECK, Metrics, Request, mean_objective
 from bps.methods.local_bo import LocalBO
-from bps.policies.linear import LinearPolicy
 from bps.policies.normalizer import Normalizer
 from bps.policies.torch_form import PolicyForm
 
@@ -125,7 +124,6 @@ class ABS(LocalBO):
                                            else self.aggregation)  # before any datum
         self.offset = 0.0  # b of m_θ (mean_offset)
         self.mean: AdvantageMean | None = None
-        self.iteration_mean: AdvantageMean | None = None  # m_θ of the last finished iteration
         # What the critics computed, kept while they, the center and the normalizer stay the
         # same (between an iteration's queries, with query_training = last-query):
         self.serials: list[int] = []  # aligned with self.samples: each datum's number
@@ -188,7 +186,6 @@ class ABS(LocalBO):
         size = float(np.mean(np.abs(delta)))
         if size > b:
             delta *= b / size
-        self.iteration_mean = self.mean
         return theta + delta, {"ascent/probability": ascent.probability,
                                "step/capped": float(size > b), "step/mean_abs_uncapped": size,
                                **critic_turn(gp, theta, posterior, ascent.direction)}
@@ -389,24 +386,8 @@ class ABS(LocalBO):
         self.metrics["critics/r2_aggregate"] = float(r_squared(y, fitted[None])[0])
         self._add_time("time/critic_validation", start)
 
-    def evaluation_scorer(self, candidates: list[LinearPolicy]) -> Callable[[list[float]], Metrics]:
-        """Test R² (the paper's Fig. 2): the iteration's m_θ on its queries against their fresh
-        re-evaluations (done by the runner; not counted in the budget)."""
-        queries = [c.theta for c in candidates[1:]]
-        if self.iteration_mean is None or len(queries) < 2:
-            return NoScores()
-        return TestR2(self.iteration_mean(np.stack(queries)))  # now: the method moves on
+    def prior_prediction(self, Z: np.ndarray) -> np.ndarray | None:
+        """m_θ at new queries `Z` (`q x d`), before their episodes train the critics: the test
+        R² (the paper's Fig. 2), out of sample."""
+        return None if self.mean is None else self.mean.predict(Z)
 
-
-class TestR2:
-    """critics/test_r2 of m_θ's `predicted` returns of the queries (the candidates after the
-    center) against their fresh objectives."""
-
-    __test__ = False  # not a pytest class
-
-    def __init__(self, predicted: np.ndarray) -> None:
-        self.predicted = predicted
-
-    def __call__(self, objectives: list[float]) -> Metrics:
-        return {"critics/test_r2": float(r_squared(np.array(objectives[1:]),
-                                                   self.predicted[None])[0])}

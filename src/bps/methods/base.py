@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -80,20 +79,6 @@ class Method(ABC):
     def time_so_far(self) -> Metrics:
         """The `time/...` seconds of the iteration in progress (the runner logs them when the
         budget ends an iteration part way)."""
-        return {}
-
-    def evaluation_scorer(self, candidates: list[LinearPolicy]) -> Callable[[list[float]], Metrics]:
-        """Called at the end of an iteration with the candidates the runner re-evaluates (the
-        center first); the returned function turns their fresh objectives into metrics. It is
-        called later, when the re-evaluation is done, so it must not read the method's state,
-        and it pickles (a checkpoint may hold it until then)."""
-        return NoScores()
-
-
-class NoScores:
-    """The evaluation scorer of methods that score nothing on fresh re-evaluations."""
-
-    def __call__(self, objectives: list[float]) -> Metrics:
         return {}
 
 

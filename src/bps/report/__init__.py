@@ -10,7 +10,6 @@ from bps.report.costs import write_costs
 from bps.report.curves import find_runs_checked, plot_learning_curves
 from bps.report.figures import plot_ablation, plot_r_squared
 from bps.report.output import claim_folder
-from bps.report.same_as import report_as
 from bps.report.table import build_rows, write_table
 
 OUTPUTS = {"table": "table.md", "csv": "table.csv", "curves": "curves.png", "costs": "costs.md",
@@ -27,19 +26,16 @@ class Report(NamedTuple):
     not BPS runs and metrics lines that could not be read."""
 
 
-def make_report(folders: list[Path], out: Path, force: bool = False,
-                same_as: dict[str, str] | None = None) -> Report:
+def make_report(folders: list[Path], out: Path, force: bool = False) -> Report:
     """Table, cost split, curves, ablation and R² figures from the run folders, into `out`.
 
     `out` must be new, empty or an earlier report's folder; `force` writes into another folder
-    (replacing files with the report's names). `same_as` {OLD: NEW}: the runs of OLD are
-    reported as NEW, each only if its configuration is NEW's (`bps.report.same_as`)."""
+    (replacing files with the report's names)."""
     runs, problems = find_runs_checked(folders)
     if not runs:
         found = f" ({'; '.join(problems)})" if problems else ""
         raise BPSError(f"No run folders under {', '.join(map(str, folders))}{found}: expected "
                        "folders written by `bps run` or `bps sweep` (with config.json).")
-    runs = report_as(runs, same_as or {})
     missing = [f"{r.folder.name}: no iteration logged" for r in runs if not r.rows]
     missing += [f"{r.folder.name}: stopped at {r.rows[-1]['episodes']} of {r.budget} episodes"
                 for r in runs if r.rows and not r.finished]

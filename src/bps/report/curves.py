@@ -64,7 +64,7 @@ def find_runs_checked(paths: list[Path]) -> tuple[list[RunData], list[str]]:
         for problem in metrics.problems:
             log.warning(problem)
         problems += metrics.problems
-        runs.append(RunData(folder, config.method, config.task, config.run.seed,
+        runs.append(RunData(folder, config.label, config.task, config.run.seed,
                             config.run.episodes, metrics.rows, is_finished(folder),
                             tuple(metrics.problems)))
     return runs, problems

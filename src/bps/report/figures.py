@@ -22,14 +22,9 @@ def ablation_arm_of(method: str) -> str | None:
     return None if spec is None else spec.ablation_of
 
 
-def uses_critics(method: str) -> bool:
-    spec = _spec(method)
-    return spec is not None and spec.uses_critics
-
-
 def plot_ablation(runs: list[RunData], out: Path) -> Path | None:
     """Fig. 4: the ablation arms, beside the method they ablate (the paper's ABS,
-    `abs-softmax-reset`) and BPS's default `abs`, on the tasks where arms ran (discounted
+    `abs-paper`) and BPS's default `abs`, on the tasks where arms ran (discounted
     best-so-far)."""
     shown = ({ablation_arm_of(r.method) for r in runs} - {None}) | {"abs"}
     arms = [r for r in runs if ablation_arm_of(r.method) is not None or r.method in shown]
@@ -55,7 +50,7 @@ def plot_r_squared(runs: list[RunData], out: Path) -> Path | None:
                 ("critics/r2_best", "best critic's R² (the paper's validation R²)"))
     by_panel: dict[tuple[str, str], list[RunData]] = defaultdict(list)  # (task, method)
     for r in runs:
-        if uses_critics(r.method) and any(keys[0][0] in x for x in r.rows):
+        if any(keys[0][0] in x for x in r.rows):
             by_panel[(r.task, r.method)].append(r)
     if not by_panel:
         return None

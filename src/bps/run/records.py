@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import logging
 import math
 import platform
 import shlex
 import statistics
+import subprocess
 import types
 import typing
 from importlib import metadata
@@ -45,8 +47,26 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
+@functools.cache
+def source_revision() -> dict[str, Any]:
+    """The git commit of the BPS source that runs, and whether it had uncommitted changes
+    (None where BPS is not run from a git checkout, e.g. from a wheel)."""
+    source = Path(__file__).resolve().parent
+    try:
+        def git(*args: str) -> str:
+            return subprocess.run(["git", "-C", str(source), *args], capture_output=True,
+                                  text=True, timeout=10, check=True).stdout.strip()
+
+        commit = git("rev-parse", "HEAD")
+        dirty = bool(git("status", "--porcelain", "--untracked-files=no", "--", "."))
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+    return {"commit": commit, "dirty": dirty}
+
+
 def write_config(folder: Path, config: Config) -> None:
-    payload = {"config": to_jsonable(config), "versions": package_versions()}
+    payload = {"config": to_jsonable(config), "versions": package_versions(),
+               "source": source_revision()}
     tmp = folder / (CONFIG_FILE + ".tmp")
     tmp.write_text(json.dumps(payload, indent=2) + "\n")
     tmp.replace(folder / CONFIG_FILE)
@@ -77,7 +97,10 @@ def read_config(folder: Path) -> Config:
             "folder written by `bps run` (with config.json and metrics.jsonl).")
     try:
         d = json.loads(path.read_text())["config"]
-        return Config(method=d["method"], task=d["task"], env=_section(EnvConfig, d["env"]),
+        variant = d.get("variant")
+        if not isinstance(variant, str | None):
+            raise TypeError(f"variant must be a name or null, got {variant!r}")
+        return Config(method=d["method"], task=d["task"], variant=variant, env=_section(EnvConfig, d["env"]),
                       bo=_section(BOConfig, d["bo"]), ars=_section(ARSConfig, d["ars"]),
                       run=_section(RunConfig, d["run"]), **_extra_sections(d))
     except (OSError, KeyError, TypeError, ValueError, AttributeError) as e:
@@ -110,7 +133,7 @@ def find_run_folders(path: Path) -> list[Path]:
 
 def _extra_sections(d: dict[str, Any]) -> dict[str, Any]:
     """Sections of Config beyond the base ones (added by later methods)."""
-    base = {"method", "task", "env", "bo", "ars", "run"}
+    base = {"method", "task", "variant", "env", "bo", "ars", "run"}
     hints = typing.get_type_hints(Config)
     return {k: _section(hints[k], v) for k, v in d.items() if k not in base and k in hints}
 

@@ -34,9 +34,10 @@ from threadpoolctl import threadpool_limits
 from bps.config import Config, FillsNewFields, to_jsonable
 from bps.envs.evaluator import EvalJob, Evaluator, Pending
 from bps.envs.make import inspect_env, require_trusted_env
+from bps.envs.rollout import Episode
 from bps.envs.seeds import EVALUATE, LEARN, episode_seed
 from bps.errors import BPSError, CheckpointError, ConfigError
-from bps.methods.base import Method, Metrics
+from bps.methods.base import Method
 from bps.methods.registry import get_method
 from bps.policies.linear import LinearPolicy
 from bps.run.checkpoint import CHECKPOINT_FILE, load_checkpoint, save_checkpoint
@@ -51,7 +52,14 @@ from bps.run.records import (
     resume_command,
     write_config,
 )
-from bps.run.reevaluation import Estimate, select_candidates
+from bps.run.reevaluation import (
+    NOISE_GROUPS,
+    Estimate,
+    Noise,
+    first_round,
+    group_variance,
+    second_round,
+)
 
 log = logging.getLogger(__name__)
 
@@ -86,6 +94,8 @@ class RunState(FillsNewFields):
     finished: bool = False
     closing: Closing | None = None
     """The iteration whose re-evaluation is being played (its record is not written yet)."""
+    noise: list[tuple[float, float]] = field(default_factory=list)
+    """Variances (return, objective) of the recent fresh groups: σ̂ of the screen."""
 
 
 @dataclass
@@ -98,12 +108,16 @@ class Closing:
     metrics: Record
     times: Record
     candidates: list[LinearPolicy]
+    """The center, then every query."""
+    estimates: list[Estimate]
+    """The queries' learning estimates."""
+    played: list[int]
+    """The candidates that `jobs` play (the first round)."""
     jobs: list[EvalJob]
-    score: Callable[[list[float]], Metrics]
 
 
 def default_out(config: Config) -> Path:
-    return Path("runs") / f"{config.method}-{config.task}-s{config.run.seed}"
+    return Path("runs") / f"{config.label}-{config.task}-s{config.run.seed}"
 
 
 def check_new_folder(folder: Path) -> None:
@@ -382,50 +396,74 @@ class Runner:
             self._close_iteration(evaluator, writer, iteration,
                                   {"partial": 1.0, **s.method.time_so_far()}, start)
         s.finished = True
-        self._finish_closing(writer, last=True)
+        self._finish_closing(evaluator, writer, last=True)
         if drawn:
             self._save()
 
     def _close_iteration(self, evaluator: Evaluator, writer: MetricsWriter, iteration: int,
                          metrics: Record, start: float | None) -> None:
         """Log the iteration's times, and start the re-evaluation of its candidates (the center
-        first); the record is written when the previous one is and this one's episodes are in."""
+        first, then the queries the schedule plays in its first round); the record is written
+        when the previous one is and this one's episodes are in."""
         s, run = self.state, self.config.run
         eval_start = time.perf_counter()
-        self._finish_closing(writer)  # its best-so-far decides which candidates are worth playing
+        self._finish_closing(evaluator, writer)  # its best so far screens this one's queries
         assert s.center is not None
-        chosen = select_candidates(run.eval_candidates, s.estimates, s.best_return,
-                                   s.best_objective, run.eval_margin)
-        candidates = [s.center] + [s.candidates[i] for i in chosen]
-        jobs = [EvalJob(p, tuple(episode_seed(run.seed, EVALUATE, iteration, i, e)
-                                 for e in range(run.eval_episodes)), record=False)
-                for i, p in zip([0, *[i + 1 for i in chosen]], candidates, strict=True)]
+        counts = first_round(run.eval_candidates, s.estimates, (s.best_return, s.best_objective),
+                             Noise.pooled(s.noise), run.eval_z, run.eval_episodes)
+        candidates = [s.center, *s.candidates]
+        played = [(0, run.eval_episodes)] + [(i + 1, n) for i, n in enumerate(counts) if n]
+        jobs = [self._eval_job(iteration, candidates[i], i, 0, n) for i, n in played]
         self._pending = evaluator.submit(jobs)
-        score = s.method.evaluation_scorer(candidates)
-        s.eval_episodes += len(jobs) * run.eval_episodes
         self._add_time("time/evaluation", time.perf_counter() - eval_start)
         if start is not None:
             self._add_time("time/loop", time.perf_counter() - start)
         times = self._split_times(metrics)
         s.elapsed += times["time/total"]
-        head = {"iteration": iteration, "episodes": s.episodes, "eval_episodes": s.eval_episodes}
-        rest = {**{k: v for k, v in metrics.items() if not k.startswith("time/")},
-                "eval/candidates": float(len(candidates))}
-        s.closing = Closing(head, rest, {**times, "time/elapsed": s.elapsed}, candidates, jobs,
-                            score)
+        head = {"iteration": iteration, "episodes": s.episodes}
+        rest = {k: v for k, v in metrics.items() if not k.startswith("time/")}
+        s.closing = Closing(head, rest, {**times, "time/elapsed": s.elapsed}, candidates,
+                            s.estimates, [i for i, _ in played], jobs)
         s.center, s.candidates, s.estimates, s.policies_asked, s.times = None, [], [], 0, {}
 
-    def _finish_closing(self, writer: MetricsWriter, last: bool = False) -> None:
-        """Wait for the re-evaluation in flight, update the best so far and write its record.
-        The `last` wait, at the end of the run, counts in that record's own evaluation time
-        (other waits count in the iteration under way)."""
-        s = self.state
+    def _eval_job(self, iteration: int, policy: LinearPolicy, index: int, first: int,
+                  stop: int) -> EvalJob:
+        """Fresh episodes `first` .. `stop` − 1 of candidate `index` (0: the center): the seeds
+        do not depend on the schedule, so every schedule measures a candidate alike."""
+        seed = self.config.run.seed
+        return EvalJob(policy, tuple(episode_seed(seed, EVALUATE, iteration, index, e)
+                                     for e in range(first, stop)), record=False)
+
+    def _finish_closing(self, evaluator: Evaluator, writer: MetricsWriter,
+                        last: bool = False) -> None:
+        """Wait for the re-evaluation in flight, play the screened queries' second round, update
+        the best so far and write its record. The `last` wait, at the end of the run, counts in
+        that record's own evaluation time (other waits count in the iteration under way)."""
+        s, run = self.state, self.config.run
         closing, pending = s.closing, self._pending
         if closing is None:
             return
         assert pending is not None, "a closing iteration's episodes are submitted with it"
         wait = time.perf_counter()
-        fresh = [Estimate.of(g) for g in pending.result()]
+        fresh: list[list[Episode]] = [[] for _ in closing.candidates]
+        for i, group in zip(closing.played, pending.result(), strict=True):
+            fresh[i] = list(group)
+        full = run.eval_episodes
+        center = Estimate.of(fresh[0])
+        if full > 1:
+            s.noise.append(group_variance(fresh[0]))
+        bar = (max(s.best_return, center.ret), max(s.best_objective, center.objective))
+        more = second_round(run.eval_candidates, closing.estimates, fresh[1:], bar,
+                            Noise.pooled(s.noise), run.eval_z, full)
+        second = [(i + 1, n) for i, n in enumerate(more) if n]
+        if second:
+            jobs = [self._eval_job(closing.head["iteration"], closing.candidates[i], i, full - n,
+                                   full) for i, n in second]
+            for (i, _), group in zip(second, evaluator(jobs), strict=True):
+                fresh[i] += group
+                if full > 1:
+                    s.noise.append(group_variance(fresh[i]))
+        del s.noise[:-NOISE_GROUPS]
         if last:
             waited = time.perf_counter() - wait
             s.elapsed += waited
@@ -433,15 +471,19 @@ class Runner:
                 closing.times[key] = closing.times.get(key, 0.0) + waited
             closing.times["time/elapsed"] = s.elapsed
         s.closing, self._pending = None, None
-        best = int(np.argmax([f.ret for f in fresh]))
-        if fresh[best].ret > s.best_return:
-            s.best_return, s.best_policy = fresh[best].ret, closing.candidates[best]
-        objectives = [f.objective for f in fresh]
-        s.best_objective = max(s.best_objective, max(objectives))
-        record = {**closing.head, "best_return": s.best_return,
-                  "best_objective": s.best_objective, "center_return": fresh[0].ret,
-                  "center_objective": fresh[0].objective, **closing.metrics,
-                  **closing.score(objectives), **closing.times}
+        measured = [i for i, f in enumerate(fresh) if len(f) == full]
+        estimates = [Estimate.of(fresh[i]) for i in measured]
+        best = int(np.argmax([f.ret for f in estimates]))
+        if estimates[best].ret > s.best_return:
+            s.best_return, s.best_policy = estimates[best].ret, closing.candidates[measured[best]]
+        s.best_objective = max(s.best_objective, max(f.objective for f in estimates))
+        episodes = sum(len(f) for f in fresh)
+        s.eval_episodes += episodes
+        record = {**closing.head, "eval_episodes": s.eval_episodes, "best_return": s.best_return,
+                  "best_objective": s.best_objective, "center_return": center.ret,
+                  "center_objective": center.objective, **closing.metrics,
+                  "eval/candidates": float(len(measured)), "eval/episodes": float(episodes),
+                  **closing.times}
         writer.write(record)
         s.records += 1
         if self.on_record is not None:

@@ -47,11 +47,18 @@ class RunOutcome(NamedTuple):
 
 def plan(methods: list[str], tasks: list[str], seeds: int, out: Path,
          first_seed: int = 0) -> list[SweepRun]:
-    """The grid: seeds first_seed .. first_seed + seeds − 1 of every method on every task.
-    A folder is named by its seed, so the parts of a campaign split across machines by
+    """The grid: seeds first_seed .. first_seed + seeds − 1 of every method (a registered name
+    or a variant file) on every task, task by task in the order given (cheap tasks first end
+    first). A folder is named by its seed, so the parts of a campaign split across machines by
     `first_seed` merge into one sweep folder."""
-    return [SweepRun(m, t, s, out / f"{m}-{t}-s{s}") for m in methods for t in tasks
+    return [SweepRun(m, t, s, out / f"{_label(m)}-{t}-s{s}") for t in tasks for m in methods
             for s in range(first_seed, first_seed + seeds)]
+
+
+def _label(method: str) -> str:
+    from bps.variants import is_variant_file
+
+    return Path(method).stem if is_variant_file(method) else method
 
 
 def finished_at(folder: Path, episodes: int) -> bool:
