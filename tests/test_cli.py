@@ -9,15 +9,18 @@ import pytest
 
 from bps.cli import main
 from bps.methods.registry import METHODS
-from bps.policies import LinearPolicy
+from bps.policies import MLPPolicy, load_policy
+from tests.run.tiny import runnable
 
 TINY = ["--episodes", "30", "--bo.window", "6", "--bo.queries", "2", "--bo.gp-restarts", "4",
         "--bo.acquisition-restarts", "4", "--env.max-episode-steps", "50", "--eval-episodes", "1",
         "--workers", "1", "--no-progress", "--abs.hidden", "16", "--abs.td-steps-first", "20",
-        "--abs.td-steps-center", "20", "--abs.td-steps-query", "5", "--abs.max-states", "32"]
+        "--abs.td-steps-center", "20", "--abs.td-steps-query", "5", "--abs.max-states", "32",
+        "--deeprl.net-arch", "16", "16", "--deeprl.batch-size", "32", "--deeprl.learning-starts",
+        "50", "--deeprl.buffer-size", "5000", "--deeprl.iteration-episodes", "5"]
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", runnable(sorted(METHODS)))
 def test_every_method_runs_through_the_cli(tmp_path, method, capsys):
     # in-process: the console entry point itself is run as a process by the resume, sweep,
     # report and bad-input tests; here each method's own path through `main` is what is checked
@@ -29,7 +32,11 @@ def test_every_method_runs_through_the_cli(tmp_path, method, capsys):
     assert saved["config"]["method"] == method and "torch" in saved["versions"]
     squash = "clip" if method == "ars-original" else "tanh"  # the original ARS paper's policy
     assert saved["config"]["policy"]["squash"] == squash
-    assert LinearPolicy.load(out / "final_policy.npz")[0].squash == squash
+    final, _ = load_policy(out / "final_policy.npz")
+    if METHODS[method].reference:  # a deep actor: tanh on its last layer, none of θ's squash
+        assert isinstance(final, MLPPolicy) and final.hidden == (16, 16)
+    else:
+        assert final.squash == squash
     capsys.readouterr()
     assert main(["evaluate", str(out), "--episodes", "2", "--workers", "1"]) == 0
     shown = capsys.readouterr().out
@@ -60,6 +67,8 @@ def test_list_names_methods_and_tasks(capsys, monkeypatch):
         assert name in out
     lines = out.splitlines()
     assert all(len(line) <= 100 for line in lines)  # one line per method, cut to the terminal
+    marked = {line.split()[0] for line in lines if "[reference] " in line}
+    assert marked == {name for name, spec in METHODS.items() if spec.reference} == {"sac", "td3"}
     assert any(line.endswith("…") for line in lines) and "--long" in out
     assert main(["list", "--long"]) == 0
     long = capsys.readouterr().out

@@ -164,6 +164,9 @@ class _Progress:
             self.bar.__exit__(None, None, None)
 
 
+REFERENCE_MARK = "[reference]"
+
+
 @dataclass(frozen=True)
 class ListArgs:
     methods: Annotated[tyro.conf.Positional[tuple[str, ...]], tyro.conf.arg(metavar="[METHOD ...]")] = ()
@@ -196,12 +199,16 @@ def _list(argv: list[str]) -> None:
     whole = args.long or bool(args.methods)
     print("methods:")
     for spec in specs:
+        summary = f"{REFERENCE_MARK} {spec.summary}" if spec.reference else spec.summary
         if whole:
-            print(textwrap.fill(spec.summary, columns, initial_indent=f"  {spec.name:<{width}} ",
+            print(textwrap.fill(summary, columns, initial_indent=f"  {spec.name:<{width}} ",
                                 subsequent_indent=" " * (width + 3), break_on_hyphens=False,
                                 break_long_words=False))
         else:
-            print(f"  {spec.name:<{width}} {one_line(spec.summary, columns - width - 3)}")
+            print(f"  {spec.name:<{width}} {one_line(summary, columns - width - 3)}")
+    if any(spec.reference for spec in specs):
+        print(f"  {REFERENCE_MARK}: deep RL that explores with noise, not deterministic "
+              "exploration; same protocol")
     if args.methods:
         return
     if not whole:

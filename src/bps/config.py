@@ -7,6 +7,7 @@ what each method asks of them in its registry entry (`bps.methods.registry`).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal, NamedTuple
@@ -312,6 +313,47 @@ class ABSConfig(FillsNewFields):
 
 
 @dataclass(frozen=True)
+class DeepRLConfig(FillsNewFields):
+    """The deep-RL references (sac, td3): Stable-Baselines3's settings, with rl-zoo's tuned values
+    on the tasks where it has them (`bps.methods.zoo`), and how often the actor is measured."""
+
+    iteration_episodes: int = 10
+    """Learning episodes per iteration; after each iteration the deterministic actor is the
+    center, measured on --eval-episodes fresh episodes for the best-so-far curve."""
+    learning_rate: float = 3e-4
+    """Adam's step size for the actor and the critics (and SAC's entropy coefficient)."""
+    buffer_size: int = 1_000_000
+    """Transitions kept in the replay buffer."""
+    learning_starts: int = 100
+    """Environment steps of uniformly random actions before the first gradient step."""
+    batch_size: int = 256
+    """Transitions per gradient step."""
+    tau: float = 0.005
+    """How fast the target networks follow the critics (Polyak averaging) [τ]."""
+    gamma: float = 0.99
+    """Discount of the critics' TD targets (the task's --env.gamma only scores the measured
+    episodes) [γ]."""
+    gradient_steps: int = 1
+    """Gradient steps after each environment step."""
+    net_arch: tuple[int, ...] = (256, 256)
+    """Widths of the hidden layers of the actor and of each critic."""
+    ent_coef: str = "auto"
+    """SAC: the entropy coefficient α, a number, or auto (learned, starting at 1) or auto_X
+    (learned, starting at X)."""
+    action_noise: float = 0.1
+    """TD3: standard deviation of the Gaussian noise added to the actor's action (in the
+    action box scaled to [−1, 1]) while learning; 0: none."""
+    policy_delay: int = 2
+    """TD3: critic updates per actor (and target) update."""
+    target_policy_noise: float = 0.2
+    """TD3: standard deviation of the noise on the target action (target policy smoothing)."""
+    target_noise_clip: float = 0.5
+    """TD3: the target action noise is clipped to ± this."""
+    threads: int = 1
+    """Threads for the networks (0: torch's default)."""
+
+
+@dataclass(frozen=True)
 class RunConfig(FillsNewFields):
     """The run: budget, seed, output folder, parallel episodes, evaluation, checkpoints."""
 
@@ -367,6 +409,7 @@ class Config:
     bo: BOConfig = BOConfig()
     ars: ARSConfig = ARSConfig()
     abs: ABSConfig = ABSConfig()
+    deeprl: DeepRLConfig = DeepRLConfig()
     run: Annotated[RunConfig, tyro.conf.OmitArgPrefixes] = RunConfig()
 
     def replace(self, **sections: Any) -> Config:
@@ -422,6 +465,9 @@ class Config:
              f"{self.method} needs policy.squash=tanh (got {self.policy.squash!r}): its critics "
              "differentiate through the policy, and a clipped action has no gradient where it "
              "clips; drop --policy.squash")
+        need(_is_entropy_coefficient(config.deeprl.ent_coef),
+             f"deeprl.ent_coef must be a number > 0, auto or auto_X with X > 0, got "
+             f"{config.deeprl.ent_coef!r}")
         if requires.initial_design:
             first = b.center_rollouts + b.window - 1
             need(r.episodes >= first,
@@ -430,6 +476,17 @@ class Config:
         if problems:
             raise ConfigError("Invalid configuration: " + "; ".join(problems) + ".")
         return config
+
+
+def _is_entropy_coefficient(text: str) -> bool:
+    """SAC's ent_coef: a positive number, "auto", or "auto_X" with X a positive number."""
+    if text == "auto":
+        return True
+    try:
+        value = float(text.removeprefix("auto_"))
+    except ValueError:
+        return False
+    return math.isfinite(value) and value > 0
 
 
 def to_jsonable(obj: Any) -> Any:

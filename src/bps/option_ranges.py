@@ -93,6 +93,20 @@ RANGES: dict[str, Range] = {
     "abs.reset_count": AT_LEAST_ONE,  # none: --abs.no-reset-worst
     "abs.validation_states": NON_NEGATIVE,  # 0: all kept states
     "abs.gate_r2": Range(high=1),  # an R²: never above 1
+    "deeprl.iteration_episodes": AT_LEAST_ONE,
+    "deeprl.learning_rate": POSITIVE,
+    "deeprl.buffer_size": AT_LEAST_ONE,
+    "deeprl.learning_starts": NON_NEGATIVE,
+    "deeprl.batch_size": AT_LEAST_ONE,
+    "deeprl.tau": UNIT_OPEN_LEFT,
+    "deeprl.gamma": Range(0, 1),
+    "deeprl.gradient_steps": AT_LEAST_ONE,
+    "deeprl.net_arch": AT_LEAST_ONE,
+    "deeprl.action_noise": NON_NEGATIVE,  # 0: no exploration noise
+    "deeprl.policy_delay": AT_LEAST_ONE,
+    "deeprl.target_policy_noise": NON_NEGATIVE,
+    "deeprl.target_noise_clip": NON_NEGATIVE,
+    "deeprl.threads": NON_NEGATIVE,  # 0: torch's default
     "run.seed": NON_NEGATIVE,  # NumPy's SeedSequence takes non-negative entropy only
     "run.episodes": AT_LEAST_ONE,
     "run.workers": NON_NEGATIVE,  # 0: one per core
@@ -135,6 +149,14 @@ def _field_problem(key: str, value: Any, hint: Any) -> str | None:
         return None if bound.admits(value) else str(bound)
     if origin is Literal:
         return None if value in args else "one of " + ", ".join(map(repr, args))
+    if origin is tuple and len(args) == 2 and args[1] is Ellipsis:  # tuple[int, ...]
+        if not isinstance(value, tuple | list) or not value:
+            return "one or more numbers"
+        for v in value:
+            wrong = _field_problem(key, v, args[0])
+            if wrong is not None:
+                return f"one or more numbers, each {wrong}"
+        return None
     if origin is tuple:
         if not isinstance(value, tuple | list) or len(value) != len(args):
             return f"{len(args)} numbers"

@@ -7,7 +7,7 @@ import pytest
 
 from bps.run.records import read_metrics
 from bps.run.runner import Runner
-from tests.run.tiny import tiny_config
+from tests.run.tiny import runnable, tiny_config
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -17,7 +17,7 @@ def documented_keys():
     return set(re.findall(r"`([a-z_0-9]+(?:/[a-zA-Z_0-9]+)?)`", text))
 
 
-@pytest.mark.parametrize("method", ["mpd", "gibo", "abs", "ars"])
+@pytest.mark.parametrize("method", runnable(["mpd", "gibo", "abs", "ars", "sac", "td3"]))
 def test_every_metrics_key_is_documented(tmp_path, method):
     Runner(tiny_config(method, tmp_path / "r", episodes=24)).run()
     written = {key for row in read_metrics(tmp_path / "r") for key in row}

@@ -91,3 +91,18 @@ def imported_modules(path):
 def test_lower_layers_do_not_import_higher_ones(module, above):
     path = Path(bps.__file__).parent / f"{module}.py"
     assert not {m for m in imported_modules(path) if m.startswith(above)}
+
+
+@pytest.mark.parametrize("method", [name for name, spec in METHODS.items() if spec.reference])
+def test_a_reference_without_its_extra_says_how_to_install_it_and_leaves_no_folder(
+        tmp_path, capsys, monkeypatch, method):
+    import sys
+
+    from bps.cli import main
+
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # `import` raises ImportError
+    out = tmp_path / "x"
+    assert main(["run", method, "inverted-pendulum", "--episodes", "5", "--out", str(out),
+                 "--no-progress"]) == 1
+    assert "pip install -e '.[deeprl]'" in capsys.readouterr().err
+    assert not out.exists()

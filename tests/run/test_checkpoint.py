@@ -13,14 +13,16 @@ import torch
 
 from bps.cli import main
 from bps.errors import CheckpointError, UnsafeCheckpointError
+from bps.methods.base import Method
 from bps.methods.registry import METHODS
+from bps.policies.saved import load_policy
 from bps.run import checkpoint as checkpoint_module
 from bps.run import runner as runner_module
 from bps.run.checkpoint import CHECKPOINT_FILE, FORMAT, load_checkpoint
 from bps.run.records import read_metrics, write_config
 from bps.run.runner import Runner, RunState
 from bps.run.safe_pickle import ALLOWED, safe_load
-from tests.run.tiny import strip_times, tiny_config
+from tests.run.tiny import runnable, strip_times, tiny_config
 
 
 class Recorder(pickle.Unpickler):
@@ -35,7 +37,7 @@ class Recorder(pickle.Unpickler):
         return super().find_class(module, name)
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", runnable(sorted(METHODS)))
 def test_every_checkpoint_of_every_method_loads_through_the_allow_list(tmp_path, monkeypatch,
                                                                        method):
     written = []
@@ -54,8 +56,15 @@ def test_every_checkpoint_of_every_method_loads_through_the_allow_list(tmp_path,
         plain = Recorder(data, seen).load()
         assert seen <= ALLOWED | {("torch.storage", "_load_from_bytes")}, seen - ALLOWED
         assert_same(safe_load(io.BytesIO(data), "test"), plain)
-    theta = load_checkpoint(tmp_path / "r", RunState).method.theta
-    np.testing.assert_array_equal(theta, np.load(tmp_path / "r" / "final_policy.npz")["theta"])
+    center = load_checkpoint(tmp_path / "r", RunState).method.center
+    final, _ = load_policy(tmp_path / "r" / "final_policy.npz")
+    for a, b in zip(layers(center), layers(final), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def layers(policy):
+    """A deep actor's weight matrices, or a linear policy's θ."""
+    return policy.weights if hasattr(policy, "weights") else (policy.theta,)
 
 
 def assert_same(a, b, where="state", seen=None):
@@ -85,6 +94,8 @@ def assert_same(a, b, where="state", seen=None):
             assert_same(x, y, f"{where}[{i}]", seen)
     elif isinstance(a, float) and np.isnan(a):
         assert np.isnan(b), where
+    elif isinstance(a, Method) and hasattr(a, "state_dict"):  # it pickles through it
+        assert_same(a.state_dict(), b.state_dict(), where + ".state_dict()", seen)
     elif hasattr(a, "__dict__") and not isinstance(a, type):
         assert_same(vars(a), vars(b), where, seen)
     else:

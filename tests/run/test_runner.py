@@ -7,10 +7,11 @@ import signal
 import numpy as np
 import pytest
 
+from bps.methods.base import SELF_PLAYED
 from bps.methods.registry import METHODS
 from bps.run import RunInterrupted, Runner
 from bps.run.records import read_metrics
-from tests.run.tiny import strip_times, tiny_config
+from tests.run.tiny import DEEPRL, runnable, strip_times, tiny_config
 
 
 @pytest.mark.parametrize("method", ["mpd", "ars", "abs"])
@@ -25,10 +26,11 @@ def test_same_seed_gives_identical_metrics_serial_or_parallel(tmp_path, method):
     assert not np.array_equal(a.method.theta, c.method.theta)
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", runnable(sorted(METHODS)))
 def test_budget_counts_every_learning_episode(tmp_path, monkeypatch, method):
     """... and each method tells the cost of its next request before drawing it (what lets a
-    finished run be given more episodes)."""
+    finished run be given more episodes); a self-played request plays up to the budget, so the
+    least it costs is one episode."""
     runner = Runner(tiny_config(method, tmp_path / "r", episodes=30))
     cls, checked = type(runner.state.method), []
     original = cls.ask
@@ -36,7 +38,8 @@ def test_budget_counts_every_learning_episode(tmp_path, monkeypatch, method):
     def ask(self):
         expected = self.upcoming_episodes()
         request = original(self)
-        assert expected == len(request.policies) * request.episodes
+        self_played = request.role == SELF_PLAYED
+        assert expected == (1 if self_played else len(request.policies) * request.episodes)
         checked.append(request.role)
         return request
 
@@ -70,8 +73,9 @@ def _interrupt_after(monkeypatch, runner, tells):
     monkeypatch.setattr(cls, "tell", tell)
 
 
-@pytest.mark.parametrize("method,tells,workers", [("mpd", 5, 1), ("mpd", 9, 2), ("ars", 4, 1),
-                                                 ("abs", 6, 1)])
+@pytest.mark.parametrize("method,tells,workers", [
+    ("mpd", 5, 1), ("mpd", 9, 2), ("ars", 4, 1), ("abs", 6, 1),
+    pytest.param("sac", 3, 1, marks=DEEPRL), pytest.param("td3", 4, 2, marks=DEEPRL)])
 def test_resume_equals_uninterrupted(tmp_path, monkeypatch, method, tells, workers):
     full = Runner(tiny_config(method, tmp_path / "full")).run()
     runner = Runner(tiny_config(method, tmp_path / "cut", workers=workers))
@@ -82,7 +86,14 @@ def test_resume_equals_uninterrupted(tmp_path, monkeypatch, method, tells, worke
     resumed = Runner(tiny_config(method, tmp_path / "cut", workers=workers), resume=True).run()
     assert strip_times(read_metrics(tmp_path / "cut")) == strip_times(read_metrics(tmp_path / "full"))
     np.testing.assert_array_equal(resumed.method.theta, full.method.theta)
+    for a, b in zip(_layers(resumed.method.center), _layers(full.method.center), strict=True):
+        np.testing.assert_array_equal(a, b)  # a deep actor's weights, or θ
     assert resumed.episodes == full.episodes
+
+
+def _layers(policy):
+    """A deep actor's weight matrices, or a linear policy's θ."""
+    return policy.weights if hasattr(policy, "weights") else (policy.theta,)
 
 
 def test_a_run_folder_in_use_is_refused(tmp_path):
@@ -97,12 +108,12 @@ def test_a_run_folder_in_use_is_refused(tmp_path):
     assert again.run().finished  # once the other process is gone, it can go on
 
 
-@pytest.mark.parametrize("method", ["mpd", "ars", "abs"])
+@pytest.mark.parametrize("method", ["mpd", "ars", "abs", pytest.param("sac", marks=DEEPRL)])
 def test_a_finished_run_given_more_episodes_goes_on_as_if_it_had_them_from_the_start(tmp_path,
                                                                                    method):
     """`bps resume RUN --episodes N` on a finished run: the numbers, the final and the best
     policy of one uninterrupted run to N (the short run's partial last record is replaced)."""
-    from bps.policies.linear import LinearPolicy
+    from bps.policies.saved import load_policy
     from bps.run.records import is_finished
 
     Runner(tiny_config(method, tmp_path / "full", episodes=60)).run()
@@ -110,15 +121,17 @@ def test_a_finished_run_given_more_episodes_goes_on_as_if_it_had_them_from_the_s
     short = read_metrics(tmp_path / "r")
     assert is_finished(tmp_path / "r")
     assert short[-1].get("partial") == (None if method == "ars" else 1.0)  # ARS: no part way
+    # (sac: the budget cuts its iteration of 5 episodes after 3)
     state = Runner(tiny_config(method, tmp_path / "r", episodes=60), resume=True).run()
     assert state.finished and is_finished(tmp_path / "r")
     rows = read_metrics(tmp_path / "r")
     assert strip_times(rows) == strip_times(read_metrics(tmp_path / "full"))
     assert len(rows) > len(short)
     for name in ("final_policy.npz", "best_policy.npz"):
-        extended, _ = LinearPolicy.load(tmp_path / "r" / name)
-        uninterrupted, _ = LinearPolicy.load(tmp_path / "full" / name)
-        np.testing.assert_array_equal(extended.theta, uninterrupted.theta)
+        extended, _ = load_policy(tmp_path / "r" / name)
+        uninterrupted, _ = load_policy(tmp_path / "full" / name)
+        for a, b in zip(_layers(extended), _layers(uninterrupted), strict=True):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_a_finished_run_resumed_at_its_budget_stays_as_it_is_and_a_budget_below_it_is_refused(

@@ -1,6 +1,9 @@
 """A tiny but complete configuration, so that runner tests take seconds."""
 
 import dataclasses
+import importlib.util
+
+import pytest
 
 from bps.configure import make_config
 
@@ -16,6 +19,8 @@ def tiny_config(method: str, out, seed: int = 0, episodes: int = 40, workers: in
         abs=dataclasses.replace(config.abs, hidden=16, td_steps_first=20, td_steps_center=20,
                                 td_steps_query=min(config.abs.td_steps_query, 5), batch_size=32,
                                 max_states=32, **abs_fields),
+        deeprl=dataclasses.replace(config.deeprl, net_arch=(16, 16), batch_size=32,
+                                   learning_starts=50, buffer_size=5000, iteration_episodes=5),
         run=dataclasses.replace(config.run, seed=seed, episodes=episodes, out=out, workers=workers,
                                 eval_episodes=2, checkpoint_every=2))
 
@@ -36,3 +41,17 @@ def stop_after(monkeypatch, method_cls, tells, action):
         return out
 
     monkeypatch.setattr(method_cls, "tell", tell)
+
+
+
+DEEPRL = pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
+                            reason="needs the deeprl extra (Stable-Baselines3)")
+"""Marks a test of sac or td3: `make test` passes without their extra."""
+
+
+def runnable(names):
+    """`names` as pytest parameters, the reference methods (sac, td3) marked DEEPRL."""
+    from bps.methods.registry import METHODS
+
+    return [pytest.param(name, marks=DEEPRL) if METHODS[name].reference else name
+            for name in names]

@@ -26,7 +26,7 @@ from bps.config import EnvConfig
 from bps.envs.make import make_env
 from bps.envs.rollout import Episode, play_episode
 from bps.errors import BPSError
-from bps.policies.linear import LinearPolicy
+from bps.policies.saved import Policy
 
 log = logging.getLogger(__name__)
 
@@ -41,12 +41,12 @@ class WorkerLostError(BPSError):
 class EvalJob(NamedTuple):
     """Play `policy` once per seed; keep transitions when `record` (learning episodes)."""
 
-    policy: LinearPolicy
+    policy: Policy
     seeds: tuple[int, ...]
     record: bool = True
 
 
-Task = tuple[LinearPolicy, int, bool]
+Task = tuple[Policy, int, bool]
 
 _worker_env: Any = None
 _worker_config: EnvConfig | None = None

@@ -10,7 +10,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from bps.errors import RolloutError
-from bps.policies.linear import LinearPolicy
+from bps.policies.saved import Policy
 
 
 class Transitions(NamedTuple):
@@ -65,7 +65,7 @@ def _call_env(env: Any, what: str, seed: int, t: int, call: Callable[..., Any],
     return out
 
 
-def play_episode(env: Any, policy: LinearPolicy, seed: int, gamma: float, reward_scale: float,
+def play_episode(env: Any, policy: Policy, seed: int, gamma: float, reward_scale: float,
                  survival_bonus: float = 0.0, record: bool = True) -> Episode:
     """Run `policy` from `env.reset(seed=seed)` until termination or truncation."""
     act = policy.actor()

@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-LEARN, EVALUATE, DEPLOY = 0, 1, 2
-"""Seed streams: learning episodes, re-evaluations of candidates, `bps evaluate`."""
+LEARN, EVALUATE, DEPLOY, LEARN_ONLINE = 0, 1, 2, 3
+"""Seed streams: learning episodes, re-evaluations of candidates, `bps evaluate`, and the
+learning episodes of a method that plays them itself (deep RL), by their number in the run."""
 
 
 def episode_seed(run_seed: int, stream: int, iteration: int, policy: int, episode: int) -> int:

@@ -12,6 +12,7 @@ from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.policies.linear import LinearPolicy
 from bps.policies.normalizer import Normalizer
+from bps.policies.saved import Policy
 
 Metrics = dict[str, float]
 
@@ -22,6 +23,11 @@ such, and every other request's policies as candidates for the best so far."""
 RECHECK = "recheck"
 """The role of a request that plays the last kept center again (--bo.take-back-recheck): a
 center too, which the iteration may go on from."""
+SELF_PLAYED = "self-played"
+"""The role of a request whose learning episodes the method plays itself, learning within them
+(deep RL): the runner calls `play` with `episodes`, or what is left of the budget if that is
+less, instead of playing `policies` (none), and the method's center after `tell` is the
+iteration's center."""
 
 
 class Request(NamedTuple):
@@ -35,7 +41,17 @@ class Request(NamedTuple):
 
     @property
     def plays_center(self) -> bool:
-        return self.role in (CENTER, RECHECK)
+        """What the request plays gives the center the iteration goes on from (the runner
+        re-evaluates it as the center, not as a candidate)."""
+        return self.role in (CENTER, RECHECK, SELF_PLAYED)
+
+
+class Played(NamedTuple):
+    """The learning episodes a method played itself (SELF_PLAYED), in order, and the seconds
+    its environment spent stepping them."""
+
+    episodes: list[Episode]
+    simulation: float
 
 
 class Method(ABC):
@@ -60,7 +76,7 @@ class Method(ABC):
                             self.spec.action_low, self.spec.action_high, self.config.policy.squash)
 
     @property
-    def center(self) -> LinearPolicy:
+    def center(self) -> Policy:
         """The current center policy: what a user would deploy."""
         return self.policy(self.theta)
 
@@ -75,6 +91,13 @@ class Method(ABC):
 
     @abstractmethod
     def tell(self, episodes: list[list[Episode]]) -> Metrics: ...
+
+    def play(self, episodes: int) -> Played:
+        """Play `episodes` learning episodes and learn within them: the SELF_PLAYED requests
+        of a method that runs its own environment (deep RL). `tell` then gets them as one
+        group."""
+        raise NotImplementedError(f"{self.name} plays no episodes itself: it asks for none "
+                                  f"with the role {SELF_PLAYED!r}")
 
     def time_so_far(self) -> Metrics:
         """The `time/...` seconds of the iteration in progress (the runner logs them when the

@@ -107,7 +107,7 @@ class LocalBO(Method):
     def _next_request(self) -> Request:
         bo = self.config.bo
         if self.phase in (CENTER, RECHECK):  # a recheck plays the kept center, θ by then
-            return Request([self.center], bo.center_rollouts, self.phase, False)
+            return Request([self.policy(self.theta)], bo.center_rollouts, self.phase, False)
         if self.phase == "design":
             noise = bo.sigma * self.rng.standard_normal((bo.window - 1, self.theta.shape[0]))
             return Request([self.policy(self.theta + u) for u in noise], 1, "design", True)

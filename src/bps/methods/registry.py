@@ -36,6 +36,9 @@ class MethodSpec:
     ablation_of: str | None = None
     """The method of which this is an ablation arm (the report's Fig. 4 plots the arms beside
     it); None for a method in its own right."""
+    reference: bool = False
+    """A reference from outside policy search with deterministic exploration (deep RL: SAC,
+    TD3), run under the same protocol so that its curves share the axes; `bps list` marks it."""
 
     def build(self, config: Config, spec: EnvSpec, seed: int) -> Method:
         return self.factory()(config, spec, seed)
@@ -102,6 +105,30 @@ def _ars() -> type[Method]:
     return ARS
 
 
+def _deeprl_adapt(algorithm: str) -> Callable[[Config, TaskPreset], Config]:
+    """rl-zoo's hyperparameters of `algorithm` on the task (`bps.methods.zoo`); observations
+    are not normalized (the zoo's setting on these tasks)."""
+    def adapt(config: Config, preset: TaskPreset) -> Config:
+        from bps.methods.zoo import zoo_config
+
+        env = dataclasses.replace(config.env, normalize_observations=False)
+        return config.replace(env=env, deeprl=zoo_config(algorithm, preset.env_id))
+
+    return adapt
+
+
+def _sac() -> type[Method]:
+    from bps.methods.deeprl import SAC
+
+    return SAC
+
+
+def _td3() -> type[Method]:
+    from bps.methods.deeprl import TD3
+
+    return TD3
+
+
 DEFAULT_ABS: dict[str, Any] = {"aggregation": "stacked", "weight_gate": "held-out"}
 """`abs`'s two departures from the paper's ABS (results/decisions/2026-12-25-default-abs.md):
 the critics' weights fitted by non-negative least squares on the window, kept only while they
@@ -152,6 +179,13 @@ _SPECS = [
                summary="ARS with the original ARS paper's settings (undiscounted return minus "
                        "survival bonus, clipped linear action)",
                factory=_ars, adapt=_ars_original),
+    MethodSpec(name="sac", summary="SAC from Stable-Baselines3 (extra: deeprl), rl-zoo's tuned "
+               "hyperparameters; its deterministic actor measured every --deeprl.iteration-"
+               "episodes learning episodes", factory=_sac, adapt=_deeprl_adapt("sac"),
+               reference=True),
+    MethodSpec(name="td3", summary="TD3 from Stable-Baselines3 (extra: deeprl), rl-zoo's tuned "
+               "hyperparameters; its actor measured every --deeprl.iteration-episodes learning "
+               "episodes", factory=_td3, adapt=_deeprl_adapt("td3"), reference=True),
 ]
 
 METHODS: dict[str, MethodSpec] = {spec.name: spec for spec in _SPECS}

@@ -15,7 +15,7 @@ import numpy as np
 from bps.report.curves import RunData
 
 PARTS = ("simulation", "critic_training", "critic_validation", "gp_fit", "acquisition", "step",
-         "other", "evaluation")
+         "training", "other", "evaluation")
 
 
 def iteration_costs(rows: list[dict]) -> dict[str, np.ndarray]:

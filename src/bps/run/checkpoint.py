@@ -11,7 +11,7 @@ import pickle
 from pathlib import Path
 from typing import Any
 
-from bps.errors import CheckpointError, UnsafeCheckpointError
+from bps.errors import CheckpointError, ConfigError, UnsafeCheckpointError
 from bps.run.safe_pickle import safe_load
 
 CHECKPOINT_FILE = "checkpoint.pkl"
@@ -48,7 +48,7 @@ def load_checkpoint(folder: Path, expected: type | None = None, trust: bool = Fa
     try:
         with path.open("rb") as f:
             payload = pickle.load(f) if trust else safe_load(f, str(path))
-    except UnsafeCheckpointError:
+    except (UnsafeCheckpointError, ConfigError):  # refused, or a method's extra is missing
         raise
     except Exception as e:  # unpickling raises many types on damaged input
         raise CheckpointError(

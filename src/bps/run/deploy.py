@@ -11,7 +11,7 @@ from bps.envs.evaluator import EvalJob, Evaluator
 from bps.envs.make import inspect_env, require_trusted_env
 from bps.envs.seeds import DEPLOY, episode_seed
 from bps.errors import CheckpointError, ConfigError
-from bps.policies.linear import LinearPolicy
+from bps.policies.saved import load_policy
 from bps.run.records import read_config, resume_command
 
 
@@ -43,7 +43,7 @@ def evaluate_run(folder: Path, episodes: int, seed: int = 0, workers: int = 0,
         if not path.exists():
             raise CheckpointError(f"{path} is missing: the run has not finished. Finish it with "
                                   f"`{resume_command(folder)}`.")
-        policies[name] = LinearPolicy.load(path)[0]
+        policies[name] = load_policy(path)[0]
     spec = inspect_env(config.env)
     for name, policy in policies.items():
         if (policy.obs_dim, policy.act_dim) != (spec.obs_dim, spec.act_dim):

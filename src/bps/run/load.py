@@ -17,7 +17,7 @@ from typing import Any, Literal, NamedTuple
 from bps.config import EnvConfig
 from bps.envs.make import make_env, require_trusted_env
 from bps.errors import CheckpointError
-from bps.policies.linear import LinearPolicy
+from bps.policies.saved import Policy, load_policy
 from bps.run.records import BEST_POLICY, FINAL_POLICY, read_config, resume_command
 
 PolicyChoice = Literal["best", "final"]
@@ -33,7 +33,7 @@ class LoadedRun(NamedTuple):
     `render_mode="rgb_array"`.
     """
 
-    policy: LinearPolicy
+    policy: Policy
     make_env: Callable[..., Any]
     env: EnvConfig
     """What `make_env` builds: id, keyword arguments, v4 settings, episode limit, objective."""
@@ -74,7 +74,7 @@ def load_run(path: str | Path, policy: PolicyChoice = "best",
     if policy not in POLICY_FILES:
         raise CheckpointError(f"Unknown policy {policy!r}: expected 'best' or 'final'.")
     if path.is_file():
-        loaded, meta = LinearPolicy.load(path)
+        loaded, meta = load_policy(path)
         env = env_from_policy_file(path, meta)
         require_trusted_env(env, path, trust_env_entry_point)
         return LoadedRun(loaded, env_factory(env), env, path.parent)
@@ -86,5 +86,5 @@ def load_run(path: str | Path, policy: PolicyChoice = "best",
             f"{file} is missing: the run in {path} has not finished (policies are written at "
             f"the end). Finish it with `{resume_command(path)}`, or take the policy from a "
             "finished run.")
-    loaded, _ = LinearPolicy.load(file)
+    loaded, _ = load_policy(file)
     return LoadedRun(loaded, env_factory(config.env), config.env, path)

@@ -34,7 +34,8 @@ def resume_command(folder: Path) -> str:
 def is_finished(folder: Path) -> bool:
     """The run in `folder` reached its budget (it wrote its final policy)."""
     return (folder / FINAL_POLICY).exists()
-PACKAGES = ("bps", "torch", "gymnasium", "mujoco", "gpytorch", "botorch", "numpy", "scipy")
+PACKAGES = ("bps", "torch", "gymnasium", "mujoco", "gpytorch", "botorch", "numpy", "scipy",
+            "stable-baselines3")
 
 
 def package_versions() -> dict[str, str]:

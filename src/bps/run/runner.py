@@ -37,9 +37,9 @@ from bps.envs.make import inspect_env, require_trusted_env
 from bps.envs.rollout import Episode
 from bps.envs.seeds import EVALUATE, LEARN, episode_seed
 from bps.errors import BPSError, CheckpointError, ConfigError
-from bps.methods.base import Method
+from bps.methods.base import SELF_PLAYED, Method
 from bps.methods.registry import get_method
-from bps.policies.linear import LinearPolicy
+from bps.policies.saved import Policy
 from bps.run.checkpoint import CHECKPOINT_FILE, load_checkpoint, save_checkpoint
 from bps.run.records import (
     BEST_POLICY,
@@ -79,16 +79,18 @@ class RunState(FillsNewFields):
 
     method: Method
     episodes: int = 0
+    env_steps: int = 0
+    """Environment steps of the learning episodes (not of the re-evaluations)."""
     eval_episodes: int = 0
     records: int = 0
-    center: LinearPolicy | None = None
-    candidates: list[LinearPolicy] = field(default_factory=list)
+    center: Policy | None = None
+    candidates: list[Policy] = field(default_factory=list)
     estimates: list[Estimate] = field(default_factory=list)
     """The learning episodes' mean (return, objective) of each candidate."""
     policies_asked: int = 0
     best_return: float = -np.inf
     best_objective: float = -np.inf
-    best_policy: LinearPolicy | None = None
+    best_policy: Policy | None = None
     times: dict[str, float] = field(default_factory=dict)
     elapsed: float = 0.0
     finished: bool = False
@@ -104,10 +106,10 @@ class Closing:
     pickles (the jobs carry their seeds), so a checkpoint can hold it and a resume replay it."""
 
     head: Record
-    """iteration, episodes, eval_episodes: what goes before the best-so-far."""
+    """iteration, episodes, env_steps: what goes before the best-so-far."""
     metrics: Record
     times: Record
-    candidates: list[LinearPolicy]
+    candidates: list[Policy]
     """The center, then every query."""
     estimates: list[Estimate]
     """The queries' learning estimates."""
@@ -363,13 +365,25 @@ class Runner:
             return
         if request is None:
             request = method.ask()
-        jobs = [EvalJob(p, tuple(episode_seed(run.seed, LEARN, iteration, s.policies_asked + i, e)
-                                 for e in range(request.episodes)))
-                for i, p in enumerate(request.policies)]
-        sim_start = time.perf_counter()
-        results = evaluator(jobs)
-        self._add_time("time/simulation", time.perf_counter() - sim_start)
+        cut = False  # a self-played iteration that the budget ends part way
+        if request.role == SELF_PLAYED:  # deep RL: it learns within its episodes
+            cost = min(request.episodes, run.episodes - s.episodes)
+            cut = cost < request.episodes
+            if cut:  # the checkpoint stays before it, as before a partial iteration (_end)
+                self._save()
+            played = method.play(cost)
+            results = [played.episodes]
+            self._add_time("time/simulation", played.simulation)
+        else:
+            jobs = [EvalJob(p, tuple(episode_seed(run.seed, LEARN, iteration,
+                                                  s.policies_asked + i, e)
+                                     for e in range(request.episodes)))
+                    for i, p in enumerate(request.policies)]
+            sim_start = time.perf_counter()
+            results = evaluator(jobs)
+            self._add_time("time/simulation", time.perf_counter() - sim_start)
         s.episodes += cost
+        s.env_steps += sum(e.length for group in results for e in group)
         s.policies_asked += len(request.policies)
         if not request.plays_center:
             s.candidates.extend(request.policies)
@@ -378,7 +392,11 @@ class Runner:
         if request.plays_center:  # the center the iteration goes on from (--bo.take-back)
             s.center = method.center
         self._add_time("time/loop", time.perf_counter() - start)
-        if request.ends_iteration:
+        if cut:
+            self._close_iteration(evaluator, writer, iteration, {**metrics, "partial": 1.0}, None)
+            s.finished = True
+            self._finish_closing(evaluator, writer, last=True)
+        elif request.ends_iteration:
             self._close_iteration(evaluator, writer, iteration, metrics, None)
             if method.iteration % run.checkpoint_every == 0:
                 self._save()  # with the iteration being re-evaluated, if any: no waiting
@@ -420,13 +438,13 @@ class Runner:
             self._add_time("time/loop", time.perf_counter() - start)
         times = self._split_times(metrics)
         s.elapsed += times["time/total"]
-        head = {"iteration": iteration, "episodes": s.episodes}
+        head = {"iteration": iteration, "episodes": s.episodes, "env_steps": s.env_steps}
         rest = {k: v for k, v in metrics.items() if not k.startswith("time/")}
         s.closing = Closing(head, rest, {**times, "time/elapsed": s.elapsed}, candidates,
                             s.estimates, [i for i, _ in played], jobs)
         s.center, s.candidates, s.estimates, s.policies_asked, s.times = None, [], [], 0, {}
 
-    def _eval_job(self, iteration: int, policy: LinearPolicy, index: int, first: int,
+    def _eval_job(self, iteration: int, policy: Policy, index: int, first: int,
                   stop: int) -> EvalJob:
         """Fresh episodes `first` .. `stop` − 1 of candidate `index` (0: the center): the seeds
         do not depend on the schedule, so every schedule measures a candidate alike."""

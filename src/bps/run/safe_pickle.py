@@ -22,7 +22,7 @@ from bps.errors import UnsafeCheckpointError
 BPS_CLASSES: frozenset[tuple[str, str]] = frozenset({
     ("bps.config", "Config"), ("bps.config", "EnvConfig"), ("bps.config", "PolicyConfig"),
     ("bps.config", "BOConfig"), ("bps.config", "ARSConfig"), ("bps.config", "ABSConfig"),
-    ("bps.config", "RunConfig"),
+    ("bps.config", "RunConfig"), ("bps.config", "DeepRLConfig"),
     ("bps.critics.advantage_mean", "AdvantageMean"),
     ("bps.critics.advantage_mean", "CenterAdvantages"),
     ("bps.critics.ensemble", "CriticEnsemble"),
@@ -41,6 +41,9 @@ BPS_CLASSES: frozenset[tuple[str, str]] = frozenset({
     ("bps.run.reevaluation", "Estimate"), ("bps.run.runner", "RunState"),
     ("bps.run.runner", "Closing"), ("bps.envs.evaluator", "EvalJob"),
     ("bps.methods.base", "NoScores"), ("bps.methods.abs", "TestR2"),
+    # the deep-RL references pickle through their state_dict: arrays and plain values
+    ("bps.methods.deeprl", "SAC"), ("bps.methods.deeprl", "TD3"),
+    ("bps.policies.mlp", "MLPPolicy"),
 })
 """Every BPS class found in a checkpoint. Their constructors and __setstate__ only store
 values, so building one from hostile input gives a wrong object at worst, never a call."""

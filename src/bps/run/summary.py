@@ -8,7 +8,7 @@ from typing import NamedTuple
 from bps.run.records import is_finished, read_config, read_metrics_checked
 
 TIME_PARTS = ("simulation", "evaluation", "gp_fit", "acquisition", "step", "critic_training",
-              "critic_validation", "other")
+              "critic_validation", "training", "other")
 """The `time/...` keys of metrics.jsonl that add up to `time/total` (seconds)."""
 
 

@@ -1,0 +1,37 @@
+"""Every kind of policy a run produces, and reading a saved one back whatever its kind.
+
+Local BO and ARS search linear policies (`LinearPolicy`); the deep-RL references train an MLP
+actor (`MLPPolicy`). Both are deterministic maps from the raw observation to an action in the
+box, with `actor()` for the step loop and `save` to a `.npz` of plain arrays; a file says which
+kind it holds by its `kind` entry (linear policy files have none).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from bps.errors import CheckpointError
+from bps.policies.linear import LinearPolicy
+from bps.policies.mlp import KIND as MLP_KIND
+from bps.policies.mlp import MLPPolicy
+
+Policy = LinearPolicy | MLPPolicy
+
+
+def load_policy(path: str | Path) -> tuple[Policy, dict[str, str]]:
+    """The policy saved in `path` (either kind) with its metadata."""
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            kind = str(f["kind"]) if "kind" in f.files else "linear"
+    except (OSError, ValueError) as e:
+        raise CheckpointError(
+            f"Cannot read a policy from {path}: {e}. Expected a .npz written by BPS (a run "
+            "folder's final_policy.npz or best_policy.npz).") from e
+    if kind == MLP_KIND:
+        return MLPPolicy.load(path)
+    if kind != "linear":
+        raise CheckpointError(f"{path} holds a policy of kind {kind!r}; this BPS reads linear "
+                              f"and {MLP_KIND!r} policies. Read it with the BPS that wrote it.")
+    return LinearPolicy.load(path)
