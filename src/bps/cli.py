@@ -299,13 +299,15 @@ class PlotArgs:
     """Run folders, or folders that contain them."""
     out: Path = Path("curves.png")
     """The PNG to write."""
+    axis: Literal["episodes", "env_steps", "seconds"] = "episodes"
+    """The x-axis: learning episodes, their environment steps, or wall-clock seconds."""
 
 
 def _plot(argv: list[str]) -> None:
     from bps.report.curves import find_runs, plot_learning_curves
 
     args = tyro.cli(PlotArgs, args=argv, prog="bps plot")
-    path = plot_learning_curves(find_runs(args.run_dirs), args.out)
+    path = plot_learning_curves(find_runs(args.run_dirs), args.out, axis=args.axis)
     print(f"wrote {path}")
 
 

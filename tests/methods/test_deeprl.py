@@ -13,6 +13,7 @@ from bps.cli import main
 from bps.configure import make_config
 from bps.envs.make import inspect_env, make_env
 from bps.envs.seeds import LEARN_ONLINE, episode_seed
+from bps.policies import MLPPolicy, load_policy
 from bps.run import runner as runner_module
 from bps.run.records import read_metrics
 from bps.run.runner import Runner
@@ -141,6 +142,16 @@ def test_show_evaluate_and_report_read_the_folder_and_crafted_files_run_nothing(
     assert main(["report", str(folder), "--out", str(tmp_path / "report")]) == 0
     assert method in (tmp_path / "report" / "table.md").read_text()
     capsys.readouterr()
+    actor, meta = load_policy(folder / "best_policy.npz")
+    narrower = MLPPolicy((actor.weights[0][:8], actor.weights[-1][:, :8]),
+                         (actor.biases[0][:8], actor.biases[-1]), actor.action_low,
+                         actor.action_high)
+    narrower.save(tmp_path / "other.npz", **meta)
+    shutil.copy(folder / "best_policy.npz", tmp_path / "own.npz")
+    shutil.copy(tmp_path / "other.npz", folder / "best_policy.npz")
+    assert main(["evaluate", str(folder), "--episodes", "1", "--workers", "1"]) == 1
+    assert "does not belong to this run folder" in capsys.readouterr().err
+    shutil.copy(tmp_path / "own.npz", folder / "best_policy.npz")
     marker = tmp_path / "pwned"
     write_payload(folder, {"format": 1, "state": WritesMarker("os.system", marker)})
     assert main(["resume", str(folder), "--no-progress"]) == 1

@@ -30,8 +30,8 @@ def test_table_pools_seeds(tmp_path: Path):
     line = next(line for line in text.splitlines() if line.startswith("| abs | hopper"))
     cells = [c.strip() for c in line.split("|")[1:-1]]
     assert cells[:5] == ["abs", "hopper", "2", "3", "1.33"]
-    assert cells[7] == "4.00" and cells[11] == "5.33"
-    assert cells[12] == "2.0×" and cells[13] == "4.0×" and cells[14] == "1.00"
+    assert cells[7] == "4.00" and cells[12] == "5.33"  # cells[10]: training (deep RL), 0 here
+    assert cells[13] == "2.0×" and cells[14] == "4.0×" and cells[15] == "1.00"
 
 
 def test_no_table_without_timed_iterations(tmp_path: Path):

@@ -4,6 +4,8 @@ only where its arms ran."""
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+import pytest
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -101,3 +103,26 @@ def test_r_squared_draws_the_papers_best_critic_curve_where_it_was_logged(tmp_pa
     legends = [t.get_text() for ax in axes if not ax.get_title() and ax.get_legend()
                for t in ax.get_legend().get_texts()]
     assert f"{best} (median 0.50)" in legends
+
+
+def test_the_curves_are_also_drawn_against_environment_steps_and_seconds(tmp_path, monkeypatch):
+    def timed(seed, steps_per_episode):
+        rows = [{"episodes": e, "env_steps": steps_per_episode * e, "time/elapsed": 3.0 * e + seed,
+                 "best_return": float(e * (seed + 1)), "best_objective": e / 100}
+                for e in range(10, 101, 10)]
+        return RunData(Path("."), "sac", "hopper", seed, 100, rows, True)
+
+    runs = [timed(0, 20), timed(1, 50)]
+    for axis, key in (("env_steps", "env_steps"), ("seconds", "time/elapsed")):
+        axes = saved_axes(monkeypatch)
+        plot_learning_curves(runs, tmp_path / f"{axis}.png", axis=axis)
+        ax = axes[1]  # best undiscounted return
+        assert ax.get_xscale() == "log" and ax.get_xlabel().split()[0] in ("environment",
+                                                                         "wall-clock")
+        (line,) = ax.get_lines()
+        for x, y in zip(line.get_xdata(), line.get_ydata(), strict=True):
+            known = [max((r["best_return"] for r in run.rows if r[key] <= x), default=None)
+                     for run in runs if x <= run.rows[-1][key]]
+            known = [k for k in known if k is not None]
+            assert (np.isnan(y) and not known) or y == pytest.approx(np.mean(known))
+        monkeypatch.undo()

@@ -31,6 +31,8 @@ def test_a_report_writes_only_into_its_own_folders(runs, tmp_path):
     out = tmp_path / "report"
     report = make_report([runs], out)
     assert (out / MARKER).is_file() and (out / "table.md") in report.files
+    for name in ("curves.png", "curves-env-steps.png", "curves-seconds.png"):  # three axes
+        assert (out / name) in report.files
     make_report([runs], out)  # its own folder: written again
     foreign = tmp_path / "mine"
     foreign.mkdir()

@@ -7,12 +7,14 @@ from typing import NamedTuple
 
 from bps.errors import BPSError
 from bps.report.costs import write_costs
-from bps.report.curves import find_runs_checked, plot_learning_curves
+from bps.report.curves import find_runs_checked, has_axis, plot_learning_curves
 from bps.report.figures import plot_ablation, plot_r_squared
 from bps.report.output import claim_folder
 from bps.report.table import build_rows, write_table
 
-OUTPUTS = {"table": "table.md", "csv": "table.csv", "curves": "curves.png", "costs": "costs.md",
+OUTPUTS = {"table": "table.md", "csv": "table.csv", "curves": "curves.png",
+           "curves_env_steps": "curves-env-steps.png", "curves_seconds": "curves-seconds.png",
+           "costs": "costs.md",
            "ablation": "ablation.png", "r_squared": "r_squared.png", "missing": "missing.txt"}
 """The file names of a report, the only place they are chosen. In a report's folder every one
 of them that a report does not write this time is removed, so that no file describes runs that
@@ -27,7 +29,8 @@ class Report(NamedTuple):
 
 
 def make_report(folders: list[Path], out: Path, force: bool = False) -> Report:
-    """Table, cost split, curves, ablation and R² figures from the run folders, into `out`.
+    """Table, cost split, curves (against learning episodes, environment steps and wall-clock
+    seconds), ablation and R² figures from the run folders, into `out`.
 
     `out` must be new, empty or an earlier report's folder; `force` writes into another folder
     (replacing files with the report's names)."""
@@ -46,6 +49,10 @@ def make_report(folders: list[Path], out: Path, force: bool = False) -> Report:
         logged = [r for r in runs if r.rows]
         if logged:
             files.append(plot_learning_curves(logged, path["curves"]))
+        for axis in ("env_steps", "seconds"):  # the same curves on the other two axes
+            drawn = [r for r in logged if has_axis(r, axis)]
+            if drawn:
+                files.append(plot_learning_curves(drawn, path[f"curves_{axis}"], axis=axis))
         for written in (write_costs(logged, path["costs"]), plot_ablation(logged, path["ablation"]),
                         plot_r_squared(logged, path["r_squared"])):
             if written is not None:

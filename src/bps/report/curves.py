@@ -1,4 +1,5 @@
-"""Learning curves from run folders: mean ± 68% band over seeds on the episode axis."""
+"""Learning curves from run folders: mean ± 68% band over seeds, against learning episodes,
+environment steps or wall-clock seconds (`AXES`)."""
 
 from __future__ import annotations
 
@@ -70,13 +71,34 @@ def find_runs_checked(paths: list[Path]) -> tuple[list[RunData], list[str]]:
     return runs, problems
 
 
+class Axis(NamedTuple):
+    """What a curve is drawn against: a cumulative metrics key, its label, and its scale."""
+
+    key: str
+    label: str
+    log: bool
+
+
+AXES = {"episodes": Axis("episodes", "learning episodes", False),
+        "env_steps": Axis("env_steps", "environment steps (learning episodes)", True),
+        "seconds": Axis("time/elapsed", "wall-clock seconds (the machine that ran it)", True)}
+"""The x-axes of the curves. Steps and seconds are logarithmic: methods differ by orders of
+magnitude in both."""
+
+
+def has_axis(run: RunData, axis: str) -> bool:
+    """Every record of `run` logged the axis (`env_steps` is written since 0.2.0)."""
+    return bool(run.rows) and all(AXES[axis].key in r for r in run.rows)
+
+
 def step_curve(rows: list[dict[str, Any]], key: str, grid: np.ndarray,
-               until: float = float("inf")) -> np.ndarray:
-    """The last logged value of `key` at or before each episode count of `grid`; NaN before
-    the first record and after `until` (where a partial run knows nothing)."""
-    episodes = np.array([r["episodes"] for r in rows], dtype=float)
+               until: float = float("inf"), x: str = "episodes") -> np.ndarray:
+    """The last logged value of `key` at or before each value of `grid` on the cumulative
+    axis `x` (a metrics key); NaN before the first record and after `until` (where a partial
+    run knows nothing)."""
+    at = np.array([r[x] for r in rows], dtype=float)
     values = np.array([r[key] for r in rows], dtype=float)
-    index = np.searchsorted(episodes, grid, side="right") - 1
+    index = np.searchsorted(at, grid, side="right") - 1
     return np.where((index >= 0) & (grid <= until), values[np.clip(index, 0, None)], np.nan)
 
 
@@ -95,17 +117,33 @@ METRICS = (("best_objective", "best discounted scaled return"),
            ("best_return", "best undiscounted return"))
 
 
+def _grid(group: list[RunData], axis: str) -> tuple[np.ndarray, list[float]]:
+    """The points at which a task's curves are drawn, and how far each run's curve is known."""
+    a = AXES[axis]
+    if axis == "episodes":
+        return np.linspace(0, max(r.budget for r in group), 200), [r.logged_until for r in group]
+    ends = [float(r.rows[-1][a.key]) for r in group]
+    first = min(float(r.rows[0][a.key]) for r in group)
+    if a.log and first > 0:
+        return np.geomspace(first, max(ends), 200), ends
+    return np.linspace(0, max(ends), 200), ends
+
+
 def plot_learning_curves(runs: list[RunData], out: Path,
-                         metrics: tuple[tuple[str, str], ...] = METRICS) -> Path:
-    """One column per task, one row per metric, one line per method (mean ± SEM over seeds)."""
+                         metrics: tuple[tuple[str, str], ...] = METRICS,
+                         axis: str = "episodes") -> Path:
+    """One column per task, one row per metric, one line per method (mean ± SEM over seeds),
+    against `axis` (a key of AXES)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs = [r for r in runs if r.rows]
+    runs = [r for r in runs if has_axis(r, axis)]
     if not runs:
-        raise BPSError("No run with logged iterations to plot; check the folders.")
+        raise BPSError("No run with logged iterations to plot" + (
+            "" if axis == "episodes" else f" against {axis} (its records lack "
+            f"{AXES[axis].key!r}, written since BPS 0.2.0)") + "; check the folders.")
     by_task: dict[str, dict[str, list[RunData]]] = defaultdict(lambda: defaultdict(list))
     for r in runs:
         by_task[r.task][r.method].append(r)
@@ -114,17 +152,19 @@ def plot_learning_curves(runs: list[RunData], out: Path,
     fig, axes = plt.subplots(len(metrics), len(tasks), figsize=(4.5 * len(tasks), 3.4 * len(metrics)),
                              squeeze=False)
     for j, task in enumerate(tasks):
-        budget = max(r.budget for m in by_task[task].values() for r in m)
-        grid = np.linspace(0, budget, 200)
+        grid, _ = _grid([r for m in by_task[task].values() for r in m], axis)
         for i, (key, label) in enumerate(metrics):
             ax = axes[i][j]
             for method, group in sorted(by_task[task].items()):
-                curves = np.stack([step_curve(r.rows, key, grid, r.logged_until)
-                                   for r in group])
+                _, until = _grid(group, axis)
+                curves = np.stack([step_curve(r.rows, key, grid, end, AXES[axis].key)
+                                   for r, end in zip(group, until, strict=True)])
                 mean, sem = band(curves)
                 ax.plot(grid, mean, color=colors[method], label=f"{method} ({len(group)} seeds)")
                 ax.fill_between(grid, mean - sem, mean + sem, color=colors[method], alpha=0.25)
-            ax.set_xlabel("learning episodes")
+            ax.set_xlabel(AXES[axis].label)
+            if AXES[axis].log:
+                ax.set_xscale("log")
             ax.set_ylabel(label)
             ax.set_title(task)
             ax.grid(alpha=0.3)

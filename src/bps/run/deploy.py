@@ -11,6 +11,7 @@ from bps.envs.evaluator import EvalJob, Evaluator
 from bps.envs.make import inspect_env, require_trusted_env
 from bps.envs.seeds import DEPLOY, episode_seed
 from bps.errors import CheckpointError, ConfigError
+from bps.policies.mlp import MLPPolicy
 from bps.policies.saved import load_policy
 from bps.run.records import read_config, resume_command
 
@@ -52,6 +53,12 @@ def evaluate_run(folder: Path, episodes: int, seed: int = 0, workers: int = 0,
                 f"{policy.act_dim} actions, but the folder's environment {config.env.env_id} "
                 f"has {spec.obs_dim} and {spec.act_dim}: the policy file does not belong to "
                 "this run folder. Restore the folder's own policy files, or rerun the run.")
+        if isinstance(policy, MLPPolicy) and policy.hidden != config.deeprl.net_arch:
+            raise CheckpointError(
+                f"{folder / f'{name}_policy.npz'} is an actor with hidden layers "
+                f"{policy.hidden}, but the folder's run trained {config.deeprl.net_arch} "
+                "(--deeprl.net-arch): the policy file does not belong to this run folder. "
+                "Restore the folder's own policy files, or rerun the run.")
     jobs = [EvalJob(p, tuple(episode_seed(seed, DEPLOY, 0, i, e) for e in range(episodes)), False)
             for i, p in enumerate(policies.values())]
     with Evaluator(config.env, workers) as evaluator:
