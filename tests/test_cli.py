@@ -177,3 +177,41 @@ def test_help_names_every_command(capsys):
     out = capsys.readouterr().out
     assert all(f"  {name}" in out for name in COMMANDS)
 
+
+
+def test_rerun_repeats_a_run_from_its_folder_and_checks_the_numbers(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "mpd", "inverted-pendulum", *TINY, "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["rerun", str(out), "--no-progress"]) == 0
+    assert "identical metrics" in capsys.readouterr().out
+    repeat = tmp_path / "r-rerun"
+    original = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    again = [json.loads(line) for line in (repeat / "metrics.jsonl").read_text().splitlines()]
+    untimed = [[{k: v for k, v in m.items() if not k.startswith("time/")} for m in rows]
+               for rows in (original, again)]
+    assert untimed[0] == untimed[1]
+    # a repeat that computes something else is reported, and the status says so
+    lines = (repeat / "metrics.jsonl").read_text().splitlines()
+    first = json.loads(lines[0])
+    first["best_return"] += 1.0
+    (repeat / "metrics.jsonl").write_text("\n".join([json.dumps(first), *lines[1:]]) + "\n")
+    from bps.run.rerun import check
+
+    result = check(out, repeat)
+    assert not result.identical and result.first_difference == 0 and result.key == "best_return"
+    # the repeat never goes over a folder that exists
+    assert main(["rerun", str(out), "--no-progress"]) == 1
+    assert "exists" in capsys.readouterr().err
+
+
+def test_variant_flag_and_a_variant_file_in_place_of_the_method(tmp_path, capsys):
+    variant = tmp_path / "v.toml"
+    variant.write_text('method = "mpd"\nsummary = "mpd with a smaller window"\n[bo]\nwindow = 5\n')
+    for argv in (["--variant", str(variant)], [f"--variant={variant}"], [str(variant)]):
+        out = tmp_path / f"r{len(list(tmp_path.iterdir()))}"
+        assert main(["run", *argv, "inverted-pendulum", *TINY[:2], *TINY[4:], "--out", str(out)]) == 0
+        saved = json.loads((out / "config.json").read_text())["config"]
+        assert saved["method"] == "mpd" and saved["bo"]["window"] == 5
+    assert main(["run", "--variant", "mpd", "inverted-pendulum"]) == 1
+    assert "variant file" in capsys.readouterr().err

@@ -22,6 +22,7 @@ USAGE = """usage: bps COMMAND ...
 commands:
   run METHOD TASK [options]   run a method on a task (`bps run METHOD TASK --help` for options)
   resume RUN_DIR              continue an interrupted run with the options stored in its folder
+  rerun RUN_DIR [--out DIR]   repeat a run from its folder alone, and check the numbers match
   list                        methods, tasks and presets
   show RUN_DIR                what a run folder holds: method, task, budget, best return, times
   evaluate RUN_DIR            fresh episodes of a run's final and best policy (--video FILE.mp4)
@@ -43,13 +44,20 @@ def _run(argv: list[str]) -> None:
     from bps.protocol import split_protocol
 
     if argv[:1] in (["-h"], ["--help"]):
-        print("usage: bps run METHOD TASK [options]\n\nRuns METHOD on TASK (`bps list` shows "
-              "them). METHOD may also be a variant file (FILE.toml: a method and the options it "
-              "changes; see benchmarks/variants/). `--protocol paper` applies the paper's GP "
+        print("usage: bps run METHOD TASK [options]\n       bps run --variant FILE.toml TASK "
+              "[options]\n\nRuns METHOD on TASK (`bps list` shows them). A variant file "
+              "(FILE.toml: a method and the options it changes; see benchmarks/variants/) "
+              "stands in for METHOD, with or without --variant. `--protocol paper` applies the paper's GP "
               "fits and re-evaluation before the other options. "
               "`bps run METHOD TASK --help` lists the options with their defaults for "
               "that task.")
         return
+    if argv[:1] == ["--variant"] or argv[:1] and argv[0].startswith("--variant="):
+        file = argv[0].partition("=")[2] if "=" in argv[0] else (argv[1] if len(argv) > 1 else "")
+        argv = [file, *argv[1 if "=" in argv[0] else 2:]]
+        if not file.endswith(".toml"):
+            raise ConfigError(f"--variant takes a variant file (FILE.toml), got {file!r}; e.g. "
+                              "`bps run --variant benchmarks/variants/abs-critic-v8.toml hopper`.")
     if len(argv) < 2 or argv[0].startswith("-") or argv[1].startswith("-"):
         raise BPSError("Usage: bps run METHOD TASK [options]; e.g. `bps run mpd inverted-pendulum`."
                        " `bps list` shows the methods and tasks.")
@@ -112,6 +120,38 @@ def _resume(argv: list[str]) -> None:
     config = resume_config(args.run_dir, args.trust_env_entry_point, episodes=args.episodes,
                            workers=args.workers, checkpoint_every=args.checkpoint_every)
     _run_to_budget(config, True, args.trust_checkpoint, args.progress)
+
+
+@dataclass(frozen=True)
+class RerunArgs:
+    run_dir: Annotated[tyro.conf.Positional[Path], tyro.conf.arg(metavar="RUN_DIR")]
+    """The folder of a run (finished or not): its config.json is the whole recipe."""
+    out: Path | None = None
+    """Where the repeat goes (default: RUN_DIR-rerun; it must not exist yet)."""
+    episodes: int | None = None
+    """Play only this many learning episodes (default: the stored budget)."""
+    workers: int | None = None
+    """Rollout worker processes (default: the stored number; it does not change the numbers)."""
+    trust_env_entry_point: bool = False
+    """Allow the folder's environment entry point (module:attr): making it runs that code."""
+    progress: bool = True
+    """Show a progress bar."""
+
+
+def _rerun(argv: list[str]) -> None:
+    from bps.run.rerun import check, rerun_config
+
+    args = tyro.cli(RerunArgs, args=argv, prog="bps rerun",
+                    description="Repeat a run from its folder alone, then compare the records.")
+    config = rerun_config(args.run_dir, args.out, args.trust_env_entry_point, args.episodes,
+                          args.workers)
+    if config.run.out.exists():
+        raise ConfigError(f"{config.run.out} exists; give --out a new folder (or remove it).")
+    _run_to_budget(config, False, False, args.progress)
+    result = check(args.run_dir, config.run.out)
+    print(f"against {args.run_dir}: {result.describe()}")
+    if not result.identical:
+        raise SystemExit(1)
 
 
 class _Progress:
@@ -452,7 +492,7 @@ def _help(argv: list[str]) -> None:
 
 
 COMMANDS: dict[str, Callable[[list[str]], None]] = {
-    "run": _run, "resume": _resume, "list": _list, "show": _show, "evaluate": _evaluate, "plot": _plot,
+    "run": _run, "resume": _resume, "rerun": _rerun, "list": _list, "show": _show, "evaluate": _evaluate, "plot": _plot,
     "sweep": _sweep, "report": _report, "landscape": _landscape, "help": _help}
 
 
