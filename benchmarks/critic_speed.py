@@ -9,7 +9,7 @@
 2. Validation of one datum: R² predictions of a window of policies on their own states plus the
    advantage mean's setup, with every kept state and with a `--validation-states` sub-sample.
 3. `q_mean` on one datum's validation rows (window x states, own and center actions) in blocks
-   of `EVAL_ROWS` rows (what the code does) against one pass over all rows (before session 9),
+   of `EVAL_ROWS` rows (what the code does) against one pass over all rows (as before the blocks),
    and whether the values are bit for bit the same.
 Ratios are old / new time on the same machine and process (1 torch thread).
 """

@@ -1,4 +1,4 @@
-"""The learning guard: did a change that is not bit-identical keep the learning? (issue 15)
+"""The learning guard: did a change that is not bit-identical keep the learning?
 
     python benchmarks/guard.py --new benchmarks/out/guard/abs-hopper-s* \
         --old benchmarks/out/guard-paper-abs/abs-paper-hopper-s*

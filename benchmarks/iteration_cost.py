@@ -2,8 +2,8 @@
 
     python benchmarks/iteration_cost.py runs/mpd-hopper-s2 [more run folders] [--budget 14000]
 
-For each run folder: the pooled ratios time/total ÷ time/simulation (re-evaluation included:
-issue 15's metric) and (time/total − time/evaluation) ÷ time/simulation (learning only), the
+For each run folder: the pooled ratios time/total ÷ time/simulation (re-evaluation included)
+and (time/total − time/evaluation) ÷ time/simulation (learning only), the
 mean seconds per iteration of every part, and, with --budget, the wall-clock a run of that many
 learning episodes would take at this run's mean cost per learning episode.
 """

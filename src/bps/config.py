@@ -112,7 +112,7 @@ class BOConfig(FillsNewFields):
     the length for each take-back in a row. The standard error of the fall is σ̂·√(2/E), σ̂
     the window's mean center-rollout spread. 0: off, every step is kept (the paper; MPD and
     GIBO too). Not the paper: v6's stalled Hopper seeds fell after capped steps and never
-    came back (BENCHMARKS.md, session 25)."""
+    came back (docs/findings.md)."""
     take_back_limit: int = 1
     """--bo.take-back: at most this many take-backs in a row; the center after them is kept
     whatever it measures. The kept center's measurement ages: a lucky one stays the bar, and
@@ -122,7 +122,7 @@ class BOConfig(FillsNewFields):
     """--bo.take-back: before a fallen center is given up, play the last kept center E more times
     (learning episodes, under the current normalizer) and judge the fallen one against that
     fresh measurement, which then is the kept center's; the window keeps both. Not the paper:
-    it answers the aging of the kept measurement that take_back_limit only bounds (session 26:
+    it answers the aging of the kept measurement that take_back_limit only bounds (0.1.0:
     Hopper seed 1 of abs-critic-v8 fell from 0.42 to 0.05 on the center after a take-back and
     never came back)."""
 
@@ -233,7 +233,7 @@ class ABSConfig(FillsNewFields):
     fixed between the queries, so each policy's predictions are computed once, not again after
     every datum (the weights still follow every new datum's R²), and the step still sees
     critics trained on the iteration's queries: the same TD steps, ~30% less time per Hopper
-    iteration, but in the learning guard it learned less (`abs-fast`, BENCHMARKS.md)."""
+    iteration, but in the learning guard it learned less (`abs-fast`, docs/findings.md)."""
     max_states: int = 256
     """States per episode used to compare policies with the critics (0: all)."""
     replay_capacity: int = 1_000_000
@@ -249,9 +249,9 @@ class ABSConfig(FillsNewFields):
     """The largest step, as mean_j |Δ_j| in units of the upper lengthscale bound b: a longer
     step is rescaled to it (the paper: 1, a step of b). Δ = lr·Σ′⁻¹μ′ grows as the GP grows
     sure of the gradient. Capped steps lose against half their length with common seeds
-    (sessions 19 and 23); on Hopper abs-critic-v6 capped 32–71 % of its steps, `abs-gated` 21–50 %.
-    Half the cap released a stalled Hopper seed and stalled two others (BENCHMARKS.md, session
-    23). Not the paper below 1."""
+    (docs/findings.md); on Hopper abs-critic-v6 capped 32–71 % of its steps, `abs-gated` 21–50 %.
+    Half the cap released a stalled Hopper seed and stalled two others (docs/findings.md).
+    Not the paper below 1."""
     threads: int = 1
     """Threads for the critics (0: torch's default; 1 is as fast here, see BENCHMARKS.md)."""
     minibatch_indices: Literal["numpy", "torch"] = "numpy"
@@ -271,7 +271,7 @@ class ABSConfig(FillsNewFields):
     see (the newest transitions too, however many they are; not the paper). With
     recent_fraction = 1 every TD minibatch comes from the window's own episodes, whose Bellman
     residuals the window R² sums: on four Swimmer checkpoints at 2,000 TD steps of 256 that lifted
-    the median aggregate R² from 0.39 to 0.54 (BENCHMARKS.md, session 22)."""
+    the median aggregate R² from 0.39 to 0.54 (docs/findings.md)."""
     center_return_fraction: float = 0.0
     """Share of each TD minibatch taken from the current center's own rollouts with Monte-Carlo
     targets Σ_t' γ^(t'−t) r/scale, bootstrapped by the target networks only where an episode was
@@ -282,7 +282,7 @@ class ABSConfig(FillsNewFields):
     """How many critics the reset rule may re-initialize at each new center: the worst ones
     whose R² < 0, up to this many (the paper: 1, the worst). More resets mean more critics
     trained afresh for the current center alone, fewer that carry over from earlier ones.
-    Measured (BENCHMARKS.md, session 18): 2 lifted Hopper's held-out R² on 2 of 3 seeds and left
+    Measured (docs/findings.md): 2 lifted Hopper's held-out R² on 2 of 3 seeds and left
     Swimmer's unchanged; with no reset at all Swimmer's R² fell."""
     reset_grace: int = 0
     """A critic re-initialized at a center is not judged by the reset rule at the next
@@ -298,7 +298,7 @@ class ABSConfig(FillsNewFields):
     (stacked weights rescale each critic, so one whose advantages are 5× too large is as useful
     as an exact one). critics/r2_k stays the anchored R² (the paper's); the scores the rules use
     are logged as critics/score_k. Measured with stacked weights: neither lifts the window R²
-    (BENCHMARKS.md, session 18)."""
+    (docs/findings.md)."""
     validation_states: int = 0
     """States per window policy used for the R² validation (a sub-sample of the max_states kept,
     ∝ γ^t, unbiased); 0: all of them (the paper: every state). 64 scores the critics 4× cheaper
@@ -308,7 +308,7 @@ class ABSConfig(FillsNewFields):
     the critics predict for R²: today's (as the GP sees every θ), or the one it was played
     under (measured; not the paper). On tasks with normalization (Hopper) the window's older
     returns were measured under earlier normalizers, so with `current` even exact critics are
-    scored against returns of other controllers (BENCHMARKS.md, "How high can R² be")."""
+    scored against returns of other controllers (docs/findings.md)."""
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ def wait_for(condition, timeout, what):
 
 
 def processes_in_session(session):
-    """Pids of the live processes whose session id is `session` (from /proc)."""
+    """Pids of the live processes whose POSIX sid is the given one (from /proc)."""
     pids = []
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
@@ -164,7 +164,7 @@ def test_a_stopped_sweep_stops_its_workers_with_checkpoints(tmp_path, stop):
     command[command.index("mpd"):command.index("--tasks")] = ["abs"]
     command[command.index("--seeds") + 1] = "3"  # one run queued behind the two in flight
     command[command.index("--abs.td-steps-query") + 1] = "1000"
-    # a session of its own: every worker the sweep starts can be found by its session id; and
+    # start_new_session: every worker the sweep starts can be found by its sid (setsid); and
     # Ctrl-C's default action, as in a terminal's foreground (a background job of a script, as
     # CI may run the tests, inherits it ignored)
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,

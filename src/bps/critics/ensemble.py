@@ -27,7 +27,7 @@ from bps.policies.torch_form import PolicyForm
 EVAL_ROWS = 256
 """`q_mean` runs its rows through the networks in blocks of this many: each block's hidden
 layers (2K x 256 x h) stay in the CPU's cache, which made the evaluation 2–3× faster than one
-pass over all rows (BENCHMARKS.md, "Critic evaluation in blocks"). A row's value does not depend
+pass over all rows (docs/findings.md, "Critic evaluation in blocks"). A row's value does not depend
 on the block it is in, so the numbers are the same."""
 MIN_BLOCK_ROWS = 64
 """No block is smaller than this (unless all the rows are): torch multiplies very small matrices

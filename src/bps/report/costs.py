@@ -1,8 +1,8 @@
 """Where the wall-clock goes: seconds per iteration by part, per method × task (`costs.md`).
 
 Learning work is everything but the re-evaluations for the best-so-far metric (they are not
-part of the method); its ratio to the simulation time of the learning episodes is what
-issue 3's goal (≤ 10× on Hopper) measures. Iteration 0 (the initial design) is left out.
+part of the method); its ratio to the simulation time of the learning episodes is the cost
+ratio of BENCHMARKS.md. Iteration 0 (the initial design) is left out.
 """
 
 from __future__ import annotations

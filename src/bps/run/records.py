@@ -173,7 +173,7 @@ def read_metrics(folder: Path) -> list[dict[str, Any]]:
 
 
 FIRST_SCORED_ITERATION = 3
-"""The critics' R² is summarized from this iteration on (issue 14): the windows before it hold
+"""The critics' R² is summarized from this iteration on: the windows before it hold
 mostly the random initial design."""
 
 
