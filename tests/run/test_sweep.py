@@ -33,7 +33,7 @@ def wait_for(condition, timeout, what):
     return value
 
 
-def processes_in_session(session):
+def processes_in_session(sid):
     """Pids of the live processes whose POSIX sid is the given one (from /proc)."""
     pids = []
     for stat in Path("/proc").glob("[0-9]*/stat"):
@@ -41,7 +41,7 @@ def processes_in_session(session):
             fields = stat.read_text().rsplit(")", 1)[1].split()
         except OSError:  # exited while we looked
             continue
-        if int(fields[3]) == session and fields[0] != "Z":
+        if int(fields[3]) == sid and fields[0] != "Z":
             pids.append(int(stat.parent.name))
     return pids
 
