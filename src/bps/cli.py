@@ -47,7 +47,8 @@ def _run(argv: list[str]) -> None:
         print("usage: bps run METHOD TASK [options]\n       bps run --variant FILE.toml TASK "
               "[options]\n\nRuns METHOD on TASK (`bps list` shows them). A variant file "
               "(FILE.toml: a method and the options it changes; see benchmarks/variants/) "
-              "stands in for METHOD, with or without --variant. `--protocol paper` applies the paper's GP "
+              "stands in for METHOD, with or without --variant. `--protocol paper` applies the "
+              "paper's GP "
               "fits and re-evaluation before the other options. "
               "`bps run METHOD TASK --help` lists the options with their defaults for "
               "that task.")
@@ -492,8 +493,8 @@ def _help(argv: list[str]) -> None:
 
 
 COMMANDS: dict[str, Callable[[list[str]], None]] = {
-    "run": _run, "resume": _resume, "rerun": _rerun, "list": _list, "show": _show, "evaluate": _evaluate, "plot": _plot,
-    "sweep": _sweep, "report": _report, "landscape": _landscape, "help": _help}
+    "run": _run, "resume": _resume, "rerun": _rerun, "list": _list, "show": _show,
+    "evaluate": _evaluate, "plot": _plot, "sweep": _sweep, "report": _report, "landscape": _landscape, "help": _help}
 
 
 ALIASES = {"train": "run", "fit": "run", "eval": "evaluate", "test": "evaluate", "video": "evaluate",
