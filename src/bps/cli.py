@@ -146,10 +146,11 @@ def _rerun(argv: list[str]) -> None:
                     description="Repeat a run from its folder alone, then compare the records.")
     config = rerun_config(args.run_dir, args.out, args.trust_env_entry_point, args.episodes,
                           args.workers)
-    if config.run.out.exists():
-        raise ConfigError(f"{config.run.out} exists; give --out a new folder (or remove it).")
+    target = config.run.out or args.run_dir  # rerun_config always sets it
+    if target.exists():
+        raise ConfigError(f"{target} exists; give --out a new folder (or remove it).")
     _run_to_budget(config, False, False, args.progress)
-    result = check(args.run_dir, config.run.out)
+    result = check(args.run_dir, target)
     print(f"against {args.run_dir}: {result.describe()}")
     if not result.identical:
         raise SystemExit(1)
@@ -494,7 +495,8 @@ def _help(argv: list[str]) -> None:
 
 COMMANDS: dict[str, Callable[[list[str]], None]] = {
     "run": _run, "resume": _resume, "rerun": _rerun, "list": _list, "show": _show,
-    "evaluate": _evaluate, "plot": _plot, "sweep": _sweep, "report": _report, "landscape": _landscape, "help": _help}
+    "evaluate": _evaluate, "plot": _plot, "sweep": _sweep, "report": _report,
+    "landscape": _landscape, "help": _help}
 
 
 ALIASES = {"train": "run", "fit": "run", "eval": "evaluate", "test": "evaluate", "video": "evaluate",

@@ -26,9 +26,11 @@ def rerun_config(folder: Path, out: Path | None, trust_env_entry_point: bool = F
     target = out if out is not None else folder.with_name(folder.name + "-rerun")
     if target.resolve() == folder.resolve():
         raise ConfigError(f"--out {target} is the run being repeated; give another folder.")
-    run = dataclasses.replace(stored.run, out=target,
-                              **{k: v for k, v in (("episodes", episodes), ("workers", workers))
-                                 if v is not None})
+    run = dataclasses.replace(stored.run, out=target)
+    if episodes is not None:
+        run = dataclasses.replace(run, episodes=episodes)
+    if workers is not None:
+        run = dataclasses.replace(run, workers=workers)
     return stored.replace(run=run)
 
 
