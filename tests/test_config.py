@@ -30,3 +30,12 @@ def test_a_checkpoint_from_before_a_new_option_unpickles_with_its_default():
         restored = pickle.loads(pickle.dumps(old))
         assert getattr(restored, newest) == getattr(type(section)(), newest)
         assert restored == section
+
+
+def test_the_task_table_names_its_measurement_and_options_override_it():
+    from bps.configure import make_config
+
+    assert make_config("mpd", "ant").run.eval_candidates == "centers"
+    assert make_config("abs", "hopper").run.eval_candidates == "screened"
+    assert make_config("mpd", "ant", protocol="paper").run.eval_candidates == "all"
+    assert make_config("ars", "ant", eval_candidates="screened").run.eval_candidates == "screened"

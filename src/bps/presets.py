@@ -9,7 +9,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from bps.config import ARSConfig, BOConfig, Config, EnvConfig, RunConfig
+from bps.config import ARSConfig, BOConfig, Config, EnvConfig, EvalSchedule, RunConfig
 from bps.errors import EnvironmentSpecError
 
 
@@ -47,6 +47,10 @@ class TaskPreset:
     """The original ARS paper subtracts this from every training reward."""
     ars_original: ARSConfig | None = None
     """The original ARS paper's settings where they differ from the ABS paper's."""
+    measure: EvalSchedule = "screened"
+    """Which candidates the best-so-far curve measures on fresh episodes (`--eval-candidates`):
+    `centers` where re-evaluating the queries would play more episodes than learning
+    (results/decisions/2026-12-25-measurement.md); the same for every method."""
 
     def config(self, method: str, task: str, v4_compatible: bool) -> Config:
         """The task's part of the configuration of `method`; the method's registry entry
@@ -59,7 +63,7 @@ class TaskPreset:
                       center_rollouts=self.center_rollouts,
                       lengthscale_bounds=self.lengthscale_bounds)
         return Config(method=method, task=task, env=env, bo=bo, ars=self.ars,
-                      run=RunConfig(episodes=self.episodes))
+                      run=RunConfig(episodes=self.episodes, eval_candidates=self.measure))
 
 
 TASKS: dict[str, TaskPreset] = {
@@ -100,7 +104,8 @@ TASKS: dict[str, TaskPreset] = {
         v4_kwargs=(("include_cfrc_ext_in_observation", False), ("contact_cost_weight", 0.0)),
         survival_bonus=1.0,
         ars_original=ARSConfig(variant="v2-t", step_size=0.015, noise=0.025, directions=60,
-                               top_b=20)),
+                               top_b=20),
+        measure="centers"),
 }
 
 PLAIN_V5_SUFFIX = "-v5"

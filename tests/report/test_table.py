@@ -28,7 +28,7 @@ def test_rows_compare_at_the_tasks_shared_budget(tmp_path):
     assert rows["ars"].undiscounted[1].mean == 151.0  # 50% of 300 episodes
     md, csv = write_table(list(rows.values()), tmp_path / "t.md", tmp_path / "t.csv")
     assert "101.0 ± 1.0 @ 100" in md.read_text()
-    assert "ars,hopper,300,2,0,best_return_shared,0.333" in csv.read_text()
+    assert "ars,hopper,screened,300,2,0,best_return_shared,0.333" in csv.read_text()
 
 
 def test_no_shared_column_when_budgets_agree(tmp_path):
@@ -55,3 +55,25 @@ def test_one_seed_shows_its_value_without_a_spread(tmp_path):
     assert np.isnan(rows[0].undiscounted[-1].sem)
     md, _ = write_table(rows, tmp_path / "t.md", tmp_path / "t.csv")
     assert "100.5 |" in md.read_text() and "±" not in md.read_text()
+
+
+def test_rows_keep_apart_what_was_measured_and_seeds_give_every_runs_values(tmp_path):
+    from bps.report.table import write_seeds
+
+    def run(seed, measured, best):
+        rows = [{"episodes": 50, "best_return": best / 2, "best_objective": best / 200,
+                 "center_return": 0.0},
+                {"episodes": 100, "best_return": best, "best_objective": best / 100,
+                 "center_return": 0.0}]
+        return RunData(Path("."), "abs", "ant", seed, 100, rows, True, (), measured)
+
+    runs = [run(0, "centers", 10.0), run(1, "centers", 30.0), run(0, "screened", 50.0)]
+    rows = {r.measured: r for r in build_rows(runs)}
+    assert rows["centers"].undiscounted[-1].mean == 20.0 and rows["centers"].seeds == 2
+    assert rows["screened"].undiscounted[-1].mean == 50.0 and rows["screened"].seeds == 1
+    lines = write_seeds(runs, tmp_path / "s.csv").read_text().splitlines()
+    assert lines[0].startswith("method,task,measured,seed,budget,finished,episodes,best_return_0.25")
+    # before its first record (25 of 100 episodes) a run has no value yet
+    assert lines[1:] == ["abs,ant,centers,0,100,1,100,nan,5.0,10.0,nan,0.05,0.1",
+                         "abs,ant,centers,1,100,1,100,nan,15.0,30.0,nan,0.15,0.3",
+                         "abs,ant,screened,0,100,1,100,nan,25.0,50.0,nan,0.25,0.5"]

@@ -144,7 +144,7 @@ def test_report_says_what_is_missing(tmp_path):
     assert any("ars-inverted-pendulum-s1: no iteration logged" in m for m in report.missing)
     assert any("ars-inverted-pendulum-s2: stopped at" in m for m in report.missing)
     table = (tmp_path / "out/table.md").read_text()
-    assert "| ars | inverted-pendulum | 30 | 2 (1 partial) |" in table
+    assert "| ars | inverted-pendulum | screened | 30 | 2 (1 partial) |" in table
     assert (tmp_path / "out/curves.png").exists() and (tmp_path / "out/table.csv").exists()
     for run in runs[1:]:  # both finish after all
         (run.folder / "metrics.jsonl").write_text("\n".join(lines) + "\n")

@@ -10,9 +10,9 @@ from bps.report.costs import write_costs
 from bps.report.curves import find_runs_checked, plot_learning_curves
 from bps.report.figures import plot_ablation, plot_r_squared
 from bps.report.output import claim_folder
-from bps.report.table import build_rows, write_table
+from bps.report.table import build_rows, write_seeds, write_table
 
-OUTPUTS = {"table": "table.md", "csv": "table.csv", "curves": "curves.png", "costs": "costs.md",
+OUTPUTS = {"table": "table.md", "csv": "table.csv", "seeds": "seeds.csv", "curves": "curves.png", "costs": "costs.md",
            "ablation": "ablation.png", "r_squared": "r_squared.png", "missing": "missing.txt"}
 """The file names of a report, the only place they are chosen. In a report's folder every one
 of them that a report does not write this time is removed, so that no file describes runs that
@@ -42,7 +42,8 @@ def make_report(folders: list[Path], out: Path, force: bool = False) -> Report:
     missing += problems
     with claim_folder(out, force):
         path = {key: out / name for key, name in OUTPUTS.items()}
-        files = list(write_table(build_rows(runs), path["table"], path["csv"]))
+        files = [*write_table(build_rows(runs), path["table"], path["csv"]),
+                 write_seeds(runs, path["seeds"])]
         logged = [r for r in runs if r.rows]
         if logged:
             files.append(plot_learning_curves(logged, path["curves"]))

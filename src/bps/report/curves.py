@@ -27,6 +27,8 @@ class RunData(NamedTuple):
     """The run reached its budget (it wrote its final policy)."""
     problems: tuple[str, ...] = ()
     """Lines of metrics.jsonl that could not be read (skipped)."""
+    measured: str = "screened"
+    """Which candidates its best-so-far curve measured (`run.eval_candidates`)."""
 
     @property
     def logged_until(self) -> float:
@@ -66,7 +68,7 @@ def find_runs_checked(paths: list[Path]) -> tuple[list[RunData], list[str]]:
         problems += metrics.problems
         runs.append(RunData(folder, config.label, config.task, config.run.seed,
                             config.run.episodes, metrics.rows, is_finished(folder),
-                            tuple(metrics.problems)))
+                            tuple(metrics.problems), config.run.eval_candidates))
     return runs, problems
 
 

@@ -58,6 +58,8 @@ class Row(NamedTuple):
     shared_budget: int
     shared: Cell
     """Best return (undiscounted) at `shared_budget`, the smallest budget of the task's methods."""
+    measured: str = "screened"
+    """Which candidates the best-so-far curve measured (`--eval-candidates`)."""
 
 
 def at(run: RunData, key: str, episodes: float) -> float:
@@ -66,15 +68,15 @@ def at(run: RunData, key: str, episodes: float) -> float:
 
 
 def build_rows(runs: list[RunData]) -> list[Row]:
-    groups: dict[tuple[str, str], list[RunData]] = defaultdict(list)
+    groups: dict[tuple[str, str, str], list[RunData]] = defaultdict(list)
     for r in runs:
-        groups[(r.method, r.task)].append(r)
+        groups[(r.method, r.task, r.measured)].append(r)
     shared_budgets: dict[str, int] = {}
-    for (_, task), group in groups.items():
+    for (_, task, _), group in groups.items():
         budget = max(r.budget for r in group)
         shared_budgets[task] = min(shared_budgets.get(task, budget), budget)
     rows = []
-    for (method, task), group in sorted(groups.items()):
+    for (method, task, measured), group in sorted(groups.items()):
         budget, shared_budget = max(r.budget for r in group), shared_budgets[task]
         logged = [r for r in group if r.rows]
         partial = sum(1 for r in logged if not r.finished)
@@ -85,7 +87,7 @@ def build_rows(runs: list[RunData]) -> list[Row]:
         shared = summarize([at(r, "best_return", shared_budget) for r in logged])
         rows.append(Row(method, task, budget, len(logged), partial, cells["best_return"],
                         cells["best_objective"], center, PAPER.get((method, task)),
-                        shared_budget, shared))
+                        shared_budget, shared, measured))
     return rows
 
 
@@ -94,13 +96,13 @@ def write_table(rows: list[Row], md_path: Path, csv_path: Path) -> tuple[Path, P
     md_path.parent.mkdir(parents=True, exist_ok=True)
     heads = [f"{f:.0%}" for f in FRACTIONS]
     cut = any(r.shared_budget != r.budget for r in rows)
-    md = ["| method | task | budget | seeds | best return " + " | ".join(heads)
+    md = ["| method | task | measured | budget | seeds | best return " + " | ".join(heads)
           + " | best discounted " + " | ".join(heads) + " | final center return | paper |"
           + (" best return at the task's shared budget |" if cut else ""),
-          "|" + "---|" * (6 + 2 * len(FRACTIONS) + cut) + ""]
+          "|" + "---|" * (7 + 2 * len(FRACTIONS) + cut) + ""]
     for r in rows:
         note = f" ({r.partial} partial)" if r.partial else ""
-        md.append(f"| {r.method} | {r.task} | {r.budget} | {r.seeds}{note} | "
+        md.append(f"| {r.method} | {r.task} | {r.measured} | {r.budget} | {r.seeds}{note} | "
                   + " | ".join(c.text(1, r.seeds) for c in r.undiscounted) + " | "
                   + " | ".join(c.text(3, r.seeds) for c in r.discounted)
                   + f" | {r.center.text(1, r.seeds)} | "
@@ -109,15 +111,32 @@ def write_table(rows: list[Row], md_path: Path, csv_path: Path) -> tuple[Path, P
     md_path.write_text("\n".join(md) + "\n")
     with csv_path.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["method", "task", "budget", "seeds", "partial", "metric", "fraction", "mean",
-                    "sem", "n", "paper"])
+        w.writerow(["method", "task", "measured", "budget", "seeds", "partial", "metric",
+                    "fraction", "mean", "sem", "n", "paper"])
         for r in rows:
             for metric, cells in (("best_return", r.undiscounted), ("best_objective", r.discounted)):
                 for frac, c in zip(FRACTIONS, cells, strict=True):
                     paper = r.paper if metric == "best_return" and frac == 1.0 else None
-                    w.writerow([r.method, r.task, r.budget, r.seeds, r.partial, metric, frac,
-                                c.mean, c.sem, c.n, "" if paper is None else paper])
+                    w.writerow([r.method, r.task, r.measured, r.budget, r.seeds, r.partial,
+                                metric, frac, c.mean, c.sem, c.n, "" if paper is None else paper])
             if r.shared_budget != r.budget:
-                w.writerow([r.method, r.task, r.budget, r.seeds, r.partial, "best_return_shared",
+                w.writerow([r.method, r.task, r.measured, r.budget, r.seeds, r.partial,
+                            "best_return_shared",
                             r.shared_budget / r.budget, r.shared.mean, r.shared.sem, r.shared.n, ""])
     return md_path, csv_path
+
+
+def write_seeds(runs: list[RunData], path: Path) -> Path:
+    """Every run's own values behind the table: best return and best discounted objective at
+    each fraction of its budget (NaN where a partial run has not got there)."""
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["method", "task", "measured", "seed", "budget", "finished", "episodes",
+                    *(f"best_return_{frac:g}" for frac in FRACTIONS),
+                    *(f"best_objective_{frac:g}" for frac in FRACTIONS)])
+        for r in sorted(runs, key=lambda r: (r.task, r.method, r.measured, r.seed)):
+            w.writerow([r.method, r.task, r.measured, r.seed, r.budget, int(r.finished),
+                        r.rows[-1]["episodes"] if r.rows else 0,
+                        *(at(r, key, frac * r.budget) if r.rows else float("nan")
+                          for key in ("best_return", "best_objective") for frac in FRACTIONS)])
+    return path
