@@ -13,7 +13,8 @@ from bps.report.output import claim_folder
 from bps.report.table import build_rows, write_seeds, write_table
 
 OUTPUTS = {"table": "table.md", "csv": "table.csv", "seeds": "seeds.csv", "curves": "curves.png",
-           "costs": "costs.md", "ablation": "ablation.png", "r_squared": "r_squared.png", "missing": "missing.txt"}
+           "costs": "costs.md", "ablation": "ablation.png", "r_squared": "r_squared.png",
+           "missing": "missing.txt"}
 """The file names of a report, the only place they are chosen. In a report's folder every one
 of them that a report does not write this time is removed, so that no file describes runs that
 are no longer there; other files (landscape.png, a README) are left alone."""
