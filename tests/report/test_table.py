@@ -77,3 +77,28 @@ def test_rows_keep_apart_what_was_measured_and_seeds_give_every_runs_values(tmp_
     assert lines[1:] == ["abs,ant,centers,0,100,1,100,nan,5.0,10.0,nan,0.05,0.1",
                          "abs,ant,centers,1,100,1,100,nan,15.0,30.0,nan,0.15,0.3",
                          "abs,ant,screened,0,100,1,100,nan,25.0,50.0,nan,0.25,0.5"]
+
+
+def test_the_centers_only_measurement_of_a_run_equals_a_centers_run(tmp_path):
+    """Two runs of one seed, one measuring every candidate and one only the centers: the
+    report's centers-only rows of the first are the second's records."""
+    from bps.report.curves import find_runs
+    from bps.report.table import centers_only, with_centers_only
+    from bps.run.runner import Runner
+    from tests.run.tiny import tiny_config
+
+    import dataclasses
+
+    for schedule in ("all", "centers"):
+        config = tiny_config("mpd", tmp_path / schedule, episodes=40)
+        Runner(config.replace(run=dataclasses.replace(config.run,
+                                                      eval_candidates=schedule))).run()
+    full, centers = (next(r for r in find_runs([tmp_path]) if r.measured == m)
+                     for m in ("all", "centers"))
+    derived = centers_only(full)
+    assert derived.measured == "centers"
+    for key in ("best_return", "best_objective"):
+        assert [r[key] for r in derived.rows] == [r[key] for r in centers.rows]
+    # the queries did raise the full measurement somewhere, so the check is not vacuous
+    assert any(a["best_objective"] > b["best_objective"] for a, b in zip(full.rows, centers.rows))
+    assert len(with_centers_only([full, centers])) == 3

@@ -10,7 +10,7 @@ from bps.report.costs import write_costs
 from bps.report.curves import find_runs_checked, plot_learning_curves
 from bps.report.figures import plot_ablation, plot_r_squared
 from bps.report.output import claim_folder
-from bps.report.table import build_rows, write_seeds, write_table
+from bps.report.table import build_rows, with_centers_only, write_seeds, write_table
 
 OUTPUTS = {"table": "table.md", "csv": "table.csv", "seeds": "seeds.csv", "curves": "curves.png",
            "costs": "costs.md", "ablation": "ablation.png", "r_squared": "r_squared.png",
@@ -43,8 +43,9 @@ def make_report(folders: list[Path], out: Path, force: bool = False) -> Report:
     missing += problems
     with claim_folder(out, force):
         path = {key: out / name for key, name in OUTPUTS.items()}
-        files = [*write_table(build_rows(runs), path["table"], path["csv"]),
-                 write_seeds(runs, path["seeds"])]
+        measured = with_centers_only(runs)
+        files = [*write_table(build_rows(measured), path["table"], path["csv"]),
+                 write_seeds(measured, path["seeds"])]
         logged = [r for r in runs if r.rows]
         if logged:
             files.append(plot_learning_curves(logged, path["curves"]))

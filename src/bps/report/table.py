@@ -62,6 +62,25 @@ class Row(NamedTuple):
     """Which candidates the best-so-far curve measured (`--eval-candidates`)."""
 
 
+def centers_only(run: RunData) -> RunData:
+    """The centers-only measurement of a run that measured more: the best so far over its
+    iterations' centers, each on its fresh episodes. A center's fresh episodes have the same
+    seeds under every schedule, so this is exactly what `--eval-candidates centers` records."""
+    if run.measured == "centers":
+        return run
+    rows, best = [], (-np.inf, -np.inf)
+    for r in run.rows:
+        best = (max(best[0], r["center_return"]), max(best[1], r["center_objective"]))
+        rows.append({**r, "best_return": best[0], "best_objective": best[1]})
+    return run._replace(rows=rows, measured="centers")
+
+
+def with_centers_only(runs: list[RunData]) -> list[RunData]:
+    """`runs`, and the centers-only measurement of each that measured more (table rows of
+    their own, so every task has the centers-only metric whatever its runs measured)."""
+    return [*runs, *(centers_only(r) for r in runs if r.measured != "centers")]
+
+
 def at(run: RunData, key: str, episodes: float) -> float:
     """`key` at `episodes` (NaN where a partial run has not got to yet)."""
     return float(step_curve(run.rows, key, np.array([episodes]), run.logged_until)[0])
