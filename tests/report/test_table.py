@@ -82,12 +82,12 @@ def test_rows_keep_apart_what_was_measured_and_seeds_give_every_runs_values(tmp_
 def test_the_centers_only_measurement_of_a_run_equals_a_centers_run(tmp_path):
     """Two runs of one seed, one measuring every candidate and one only the centers: the
     report's centers-only rows of the first are the second's records."""
+    import dataclasses
+
     from bps.report.curves import find_runs
     from bps.report.table import centers_only, with_centers_only
     from bps.run.runner import Runner
     from tests.run.tiny import tiny_config
-
-    import dataclasses
 
     for schedule in ("all", "centers"):
         config = tiny_config("mpd", tmp_path / schedule, episodes=40)
