@@ -100,5 +100,6 @@ def test_the_centers_only_measurement_of_a_run_equals_a_centers_run(tmp_path):
     for key in ("best_return", "best_objective"):
         assert [r[key] for r in derived.rows] == [r[key] for r in centers.rows]
     # the queries did raise the full measurement somewhere, so the check is not vacuous
-    assert any(a["best_objective"] > b["best_objective"] for a, b in zip(full.rows, centers.rows))
+    assert any(a["best_objective"] > b["best_objective"] for a, b in zip(full.rows, centers.rows,
+                                                                         strict=True))
     assert len(with_centers_only([full, centers])) == 3
