@@ -25,6 +25,7 @@ commands:
   list                        methods, tasks and presets
   show RUN_DIR                what a run folder holds: method, task, budget, best return, times
   evaluate RUN_DIR            fresh episodes of a run's final and best policy (--video FILE.mp4)
+  export RUN_DIR --out FILE   the best policy as a controller: FILE.onnx, FILE.npz or FILE.json
   plot RUN_DIR...             learning curves (mean ± 68% band over seeds) as PNG
   sweep --methods ... --tasks ... --seeds N [--first-seed S] --out DIR [-- run options]
                               a grid of runs on a local pool or a Ray cluster (resumable)
@@ -451,12 +452,20 @@ def _help(argv: list[str]) -> None:
     print(USAGE, end="")
 
 
+def _export(argv: list[str]) -> None:
+    from bps.run.export import export_command
+
+    print(export_command(argv))
+
+
 COMMANDS: dict[str, Callable[[list[str]], None]] = {
-    "run": _run, "resume": _resume, "list": _list, "show": _show, "evaluate": _evaluate, "plot": _plot,
-    "sweep": _sweep, "report": _report, "landscape": _landscape, "help": _help}
+    "run": _run, "resume": _resume, "list": _list, "show": _show, "evaluate": _evaluate,
+    "export": _export, "plot": _plot, "sweep": _sweep, "report": _report, "landscape": _landscape,
+    "help": _help}
 
 
 ALIASES = {"train": "run", "fit": "run", "eval": "evaluate", "test": "evaluate", "video": "evaluate",
+           "deploy": "export", "save": "export", "onnx": "export",
            "info": "show", "status": "show", "summary": "show", "ls": "list", "curves": "plot",
            "table": "report"}
 """Words that other tools use for BPS's commands: only for the did-you-mean of an unknown one."""

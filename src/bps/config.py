@@ -338,6 +338,9 @@ class RunConfig(FillsNewFields):
     """Write a checkpoint every this many iterations (and on SIGTERM / Ctrl-C)."""
     tensorboard: bool = False
     """Also write the metrics as TensorBoard scalars to RUN_DIR/tensorboard (extra: tensorboard)."""
+    init_policy: Path | None = None
+    """Start from this policy instead of θ₀ = 0, with its observation normalizer: a run folder
+    (its best policy), a policy .npz of one, or a `bps export` .npz or .json of the same task."""
 
 
 class MethodRequirements(NamedTuple):

@@ -51,8 +51,15 @@ class Method(ABC):
         self.config, self.spec = config, spec
         self.rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(99,)))
         self.iteration = 0
-        self.theta = np.zeros(spec.policy_dim)  # θ₀ = 0 for every method
+        self.theta = np.zeros(spec.policy_dim)  # θ₀ = 0 for every method, unless start_at
         self.normalizer = Normalizer.identity(spec.obs_dim)
+
+    def start_at(self, policy: LinearPolicy) -> None:
+        """Start from `policy` instead of θ₀ = 0: its θ and its normalizer (which the method
+        goes on updating where it updates one). Only before the first `ask`."""
+        assert self.iteration == 0, "a warm start is given before the first iteration"
+        self.theta = np.array(policy.theta, dtype=np.float64)
+        self.normalizer = policy.normalizer
 
     def policy(self, theta: np.ndarray) -> LinearPolicy:
         """The policy with parameters θ and the current (frozen) normalizer."""

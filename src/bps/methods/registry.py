@@ -15,6 +15,7 @@ from bps.errors import ConfigError
 if TYPE_CHECKING:
     from bps.envs.make import EnvSpec
     from bps.methods.base import Method
+    from bps.policies.linear import LinearPolicy
     from bps.presets import TaskPreset
 
 
@@ -37,8 +38,13 @@ class MethodSpec:
     """The method of which this is an ablation arm (the report's Fig. 4 plots the arms beside
     it); None for a method in its own right."""
 
-    def build(self, config: Config, spec: EnvSpec, seed: int) -> Method:
-        return self.factory()(config, spec, seed)
+    def build(self, config: Config, spec: EnvSpec, seed: int,
+              start: LinearPolicy | None = None) -> Method:
+        """The method on `spec`, from θ₀ = 0 or, given a `start` policy, from that."""
+        method = self.factory()(config, spec, seed)
+        if start is not None:
+            method.start_at(start)
+        return method
 
     def validate(self, config: Config) -> Config:
         """`config.validate` with this method's requirements."""

@@ -60,6 +60,7 @@ from bps.run.reevaluation import (
     group_variance,
     second_round,
 )
+from bps.run.warm_start import INIT_POLICY, start_policy
 
 log = logging.getLogger(__name__)
 
@@ -211,6 +212,7 @@ class Runner:
         config = config.replace(run=dataclasses.replace(config.run, out=self.folder))
         self.env_spec = inspect_env(config.env)
         self.resume = resume
+        self.start: LinearPolicy | None = None
         self.extends = False  # a finished run given more episodes (--resume)
         self.was_finished = False  # a finished run resumed at its budget: nothing to play
         if resume:
@@ -223,7 +225,8 @@ class Runner:
             self._check_budget(stored.run.episodes, config.run.episodes)
         else:
             check_new_folder(self.folder)
-            method = self.spec_method.build(config, self.env_spec, config.run.seed)
+            self.start = start_policy(config, self.env_spec)  # --init-policy, else θ₀ = 0
+            method = self.spec_method.build(config, self.env_spec, config.run.seed, self.start)
             self.state = RunState(method)
         self.config = config
         self.on_record = on_record
@@ -303,6 +306,9 @@ class Runner:
     def _run_locked(self) -> RunState:
         self._started = True
         write_config(self.folder, self.config)  # on --resume too: it may change the budget
+        if self.start is not None:
+            self.start.save(self.folder / INIT_POLICY, **self._policy_metadata(),
+                            source=str(self.config.run.init_policy))
         if self.extends:  # not finished any more: its policies are written at the new budget
             for name in (FINAL_POLICY, BEST_POLICY):
                 (self.folder / name).unlink(missing_ok=True)
@@ -503,10 +509,13 @@ class Runner:
     def _add_time(self, key: str, seconds: float) -> None:
         self.state.times[key] = self.state.times.get(key, 0.0) + seconds
 
+    def _policy_metadata(self) -> dict[str, str]:
+        return {"env_id": self.config.env.env_id, "task": self.config.task,
+                "method": self.config.method,  # env: see bps.run.load
+                "env": json.dumps(to_jsonable(self.config.env))}
+
     def _finish(self) -> None:
-        s, meta = self.state, {"env_id": self.config.env.env_id, "task": self.config.task,
-                               "method": self.config.method,  # env: see bps.run.load
-                               "env": json.dumps(to_jsonable(self.config.env))}
+        s, meta = self.state, self._policy_metadata()
         s.method.center.save(self.folder / FINAL_POLICY, **meta)
         (s.best_policy or s.method.center).save(self.folder / BEST_POLICY, **meta)
         log.info("run finished: %d episodes, best return %.1f", s.episodes, s.best_return)
