@@ -138,11 +138,12 @@ def export_run(folder: Path, out: Path, policy: PolicyChoice = "best", kind: For
     difference = float(np.max(np.abs(theirs - ours))) if theirs.shape == ours.shape else np.inf
     if not difference <= TOLERANCE:
         out.unlink(missing_ok=True)
+        fix = ("Export --format npz or json instead, and report this with the versions of onnx "
+               "and onnxruntime." if kind == "onnx" else "Report this as a bug of BPS.")
         raise BPSError(
             f"The exported {kind} policy's actions differ from BPS's by up to {difference:.3g} "
             f"(allowed: {TOLERANCE:g}) on {len(states)} recorded states of {config.env.env_id}, so "
-            f"{out} was removed. Export --format npz or json instead, and report this with the "
-            "versions of onnx and onnxruntime.")
+            f"{out} was removed. {fix}")
     return ExportResult(out, kind, policy, config.env.env_id, len(states), difference)
 
 
