@@ -71,12 +71,14 @@ TASKS: dict[str, TaskPreset] = {
         env_id="InvertedPendulum-v5", gamma=0.99, reward_scale=100, normalize=False, sigma=0.02,
         queries=6, window=21, center_rollouts=2, lengthscale_bounds=(0.0025, 0.05),
         episodes=1000, abs_lr=0.005,
-        ars=ARSConfig(variant="v1-t", step_size=0.02, noise=0.02, directions=3, top_b=2)),
+        ars=ARSConfig(variant="v1-t", step_size=0.02, noise=0.02, directions=3, top_b=2),
+        measure="centers"),
     "swimmer": TaskPreset(
         env_id="Swimmer-v5", gamma=0.995, reward_scale=65, normalize=False, sigma=0.01,
         queries=12, window=39, center_rollouts=3, lengthscale_bounds=(0.0025, 0.05),
         episodes=1000, abs_lr=0.005,
-        ars=ARSConfig(variant="v1", step_size=0.02, noise=0.01, directions=1, top_b=1)),
+        ars=ARSConfig(variant="v1", step_size=0.02, noise=0.01, directions=1, top_b=1),
+        measure="centers"),
     "hopper": TaskPreset(
         env_id="Hopper-v5", gamma=0.99, reward_scale=270, normalize=True, sigma=0.025,
         queries=16, window=51, center_rollouts=3, lengthscale_bounds=(0.00125, 0.025),
