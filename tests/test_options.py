@@ -36,6 +36,7 @@ WALK = {("bo", "mpd-step"), ("bo", "mpd-probability"), ("bo", "mpd-max-steps")}
     ("gibo", {"env", "policy", "bo"}, WALK),
     ("ars", {"env", "policy", "ars"}, set()),
     ("ars-original", {"env", "policy", "ars"}, set()),
+    ("cma-es", {"env", "policy", "cma"}, set()),
     ("abs", {"env", "policy", "bo", "abs"}, WALK | {("bo", "gibo-lr")}),
     ("abs-single", {"env", "policy", "bo", "abs"}, WALK | {("bo", "gibo-lr")})])
 def test_help_shows_only_what_the_method_reads(capsys, method, shown, unread):

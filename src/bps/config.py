@@ -152,6 +152,19 @@ class ARSConfig(FillsNewFields):
 
 
 @dataclass(frozen=True)
+class CMAESConfig(FillsNewFields):
+    """CMA-ES (pycma): samples a population around the mean of its search distribution and
+    moves the mean, the step size and the covariance towards the better candidates."""
+
+    sigma0: float = 0.02
+    """Initial step size: the first candidates are θ₀ + σ₀·N(0, I); the task presets set it to
+    ARS's exploration noise σ [σ₀]."""
+    popsize: int = 0
+    """Candidates per generation, one learning episode each; 0: pycma's default
+    4 + ⌊3 ln d⌋ [λ]."""
+
+
+@dataclass(frozen=True)
 class ABSConfig(FillsNewFields):
     """ABS: learned value estimates (critics) that give the model its prior guess of the score.
     Sized for a CPU (BENCHMARKS.md); the method abs-paper-budget has the paper's sizes."""
@@ -367,6 +380,7 @@ class Config:
     bo: BOConfig = BOConfig()
     ars: ARSConfig = ARSConfig()
     abs: ABSConfig = ABSConfig()
+    cma: CMAESConfig = CMAESConfig()
     run: Annotated[RunConfig, tyro.conf.OmitArgPrefixes] = RunConfig()
 
     def replace(self, **sections: Any) -> Config:
@@ -405,6 +419,9 @@ class Config:
              f"(bo.queries + 1 = {b.queries + 1}); the paper uses 3·(N+1)")
         need(a.top_b <= a.directions,
              f"ars.top_b must lie in [1, ars.directions={a.directions}], got {a.top_b}")
+        need(config.cma.popsize != 1,
+             "cma.popsize (--cma.popsize) must be 0 (pycma's default 4 + ⌊3 ln d⌋) or at least "
+             "2: CMA-ES recombines the better half of its candidates, got 1")
         need(not b.take_back_recheck or b.take_back > 0,
              "bo.take_back_recheck plays the kept center again before a fallen one is given up, "
              "so it needs --bo.take-back κ > 0 (e.g. 2)")

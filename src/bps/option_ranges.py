@@ -70,6 +70,8 @@ RANGES: dict[str, Range] = {
     "ars.noise": POSITIVE,
     "ars.directions": AT_LEAST_ONE,
     "ars.top_b": AT_LEAST_ONE,
+    "cma.sigma0": POSITIVE,
+    "cma.popsize": NON_NEGATIVE,  # 0: pycma's default; 1 is refused in Config.validate
     "abs.critics": AT_LEAST_ONE,
     "abs.hidden": AT_LEAST_ONE,
     "abs.dropout": Range(0, 1, high_open=True),

@@ -1,7 +1,7 @@
 """The options of `bps run METHOD TASK`, and its help with only the sections METHOD reads.
 
-A run's Config has a section per concern (env, policy, bo, ars, abs, run); MPD never reads the
-critics' settings nor ARS the GP's. `--help` is drawn from a dataclass made for the method's
+A run's Config has a section per concern (env, policy, bo, ars, abs, cma, run); MPD never reads
+the critics' settings nor ARS the GP's. `--help` is drawn from a dataclass made for the method's
 family, with the sections it does not read suppressed. Parsing accepts every section (a sweep
 passes one set of options to all its methods), and warns about options that cannot matter.
 """
@@ -50,6 +50,7 @@ def _family(method_class: type) -> tuple[tuple[str, ...], dict[str, tuple[str, .
     """(sections read, fields of those sections not read) of a method class's family."""
     from bps.methods.abs import ABS
     from bps.methods.ars import ARS
+    from bps.methods.cma_es import CMAES
     from bps.methods.gibo import GIBO
     from bps.methods.local_bo import LocalBO
     from bps.methods.mpd import MPD
@@ -57,7 +58,7 @@ def _family(method_class: type) -> tuple[tuple[str, ...], dict[str, tuple[str, .
     families: tuple[tuple[type, tuple[str, ...], dict[str, tuple[str, ...]]], ...] = (
         (ABS, ("bo", "abs"), {"bo": (*MPD_WALK, "gibo_lr")}),  # ABS takes its own step
         (MPD, ("bo",), {"bo": ("gibo_lr",)}), (GIBO, ("bo",), {"bo": MPD_WALK}),
-        (LocalBO, ("bo",), {}), (ARS, ("ars",), {}))
+        (LocalBO, ("bo",), {}), (ARS, ("ars",), {}), (CMAES, ("cma",), {}))
     for family, sections, unread in families:
         if issubclass(method_class, family):
             return ALWAYS + sections, unread

@@ -28,7 +28,7 @@ from bps.config import Config
 from bps.errors import ConfigError
 from bps.protocol import PROTOCOLS
 
-SECTIONS = ("env", "policy", "bo", "ars", "abs", "run")
+SECTIONS = ("env", "policy", "bo", "ars", "abs", "cma", "run")
 TOP_KEYS = {"method", "summary", "protocol", "tasks", *SECTIONS}
 
 

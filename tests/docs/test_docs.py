@@ -17,7 +17,7 @@ def documented_keys():
     return set(re.findall(r"`([a-z_0-9]+(?:/[a-zA-Z_0-9]+)?)`", text))
 
 
-@pytest.mark.parametrize("method", ["mpd", "gibo", "abs", "ars"])
+@pytest.mark.parametrize("method", ["mpd", "gibo", "abs", "ars", "cma-es"])
 def test_every_metrics_key_is_documented(tmp_path, method):
     Runner(tiny_config(method, tmp_path / "r", episodes=24)).run()
     written = {key for row in read_metrics(tmp_path / "r") for key in row}

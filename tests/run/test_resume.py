@@ -60,6 +60,26 @@ def test_interrupted_cli_run_resumes_from_its_folder_to_the_uninterrupted_number
     assert read_config(cut).run.episodes == 40  # the stored budget, not the preset's 1,000
 
 
+def test_a_cma_es_run_killed_with_sigkill_resumes_to_the_uninterrupted_numbers(tmp_path):
+    """kill -9 runs no handler: the folder keeps its last checkpoint (every iteration here),
+    and CMA-ES's told history replays pycma to the state it had there."""
+    options = ["--episodes", "480", "--env.max-episode-steps", "60", "--eval-episodes", "2",
+               "--checkpoint-every", "1", "--workers", "1", "--no-progress"]
+    full, cut = tmp_path / "full", tmp_path / "cut"
+    assert main(["run", "cma-es", "inverted-pendulum", *options, "--out", str(full)]) == 0
+    proc = subprocess.Popen(bps("run", "cma-es", "inverted-pendulum", *options, "--out", cut),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: len(read_metrics(cut)) >= 4, proc)
+    proc.kill()
+    proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    assert len(read_metrics(cut)) < len(read_metrics(full))
+    resumed = subprocess.run(bps("resume", cut, "--no-progress"), capture_output=True, text=True,
+                             timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert strip_times(read_metrics(cut)) == strip_times(read_metrics(full))
+
+
 @pytest.mark.parametrize("method", ["mpd", "abs"])
 def test_a_stop_in_the_first_iteration_leaves_a_folder_that_bps_resume_restarts(
         tmp_path, monkeypatch, capsys, method):

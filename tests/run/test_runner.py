@@ -13,7 +13,7 @@ from bps.run.records import read_metrics
 from tests.run.tiny import strip_times, tiny_config
 
 
-@pytest.mark.parametrize("method", ["mpd", "ars", "abs"])
+@pytest.mark.parametrize("method", ["mpd", "ars", "abs", "cma-es"])
 def test_same_seed_gives_identical_metrics_serial_or_parallel(tmp_path, method):
     a = Runner(tiny_config(method, tmp_path / "a", workers=1)).run()
     b = Runner(tiny_config(method, tmp_path / "b", workers=2)).run()
@@ -71,7 +71,8 @@ def _interrupt_after(monkeypatch, runner, tells):
 
 
 @pytest.mark.parametrize("method,tells,workers", [("mpd", 5, 1), ("mpd", 9, 2), ("ars", 4, 1),
-                                                 ("abs", 6, 1)])
+                                                 ("abs", 6, 1), ("cma-es", 3, 1),
+                                                 ("cma-es", 2, 2)])
 def test_resume_equals_uninterrupted(tmp_path, monkeypatch, method, tells, workers):
     full = Runner(tiny_config(method, tmp_path / "full")).run()
     runner = Runner(tiny_config(method, tmp_path / "cut", workers=workers))
@@ -97,7 +98,7 @@ def test_a_run_folder_in_use_is_refused(tmp_path):
     assert again.run().finished  # once the other process is gone, it can go on
 
 
-@pytest.mark.parametrize("method", ["mpd", "ars", "abs"])
+@pytest.mark.parametrize("method", ["mpd", "ars", "abs", "cma-es"])
 def test_a_finished_run_given_more_episodes_goes_on_as_if_it_had_them_from_the_start(tmp_path,
                                                                                    method):
     """`bps resume RUN --episodes N` on a finished run: the numbers, the final and the best
@@ -109,7 +110,8 @@ def test_a_finished_run_given_more_episodes_goes_on_as_if_it_had_them_from_the_s
     Runner(tiny_config(method, tmp_path / "r", episodes=33)).run()
     short = read_metrics(tmp_path / "r")
     assert is_finished(tmp_path / "r")
-    assert short[-1].get("partial") == (None if method == "ars" else 1.0)  # ARS: no part way
+    # ARS and CMA-ES play an iteration in one request: never part way
+    assert short[-1].get("partial") == (None if method in ("ars", "cma-es") else 1.0)
     state = Runner(tiny_config(method, tmp_path / "r", episodes=60), resume=True).run()
     assert state.finished and is_finished(tmp_path / "r")
     rows = read_metrics(tmp_path / "r")

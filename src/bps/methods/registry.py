@@ -68,6 +68,12 @@ def _ars_original(config: Config, preset: TaskPreset) -> Config:
                           policy=PolicyConfig(squash="clip"))
 
 
+def _cma_es(config: Config, preset: TaskPreset) -> Config:
+    """σ₀ = the task's ARS exploration noise σ: the spread at which ARS's perturbations, drawn
+    as CMA-ES's first generation is, tell the task's policies apart (`bps.methods.cma_es`)."""
+    return config.replace(cma=dataclasses.replace(config.cma, sigma0=preset.ars.noise))
+
+
 def _abs_adapt(changes: dict[str, Any]) -> Callable[[Config, TaskPreset], Config]:
     """ABS on a task: the task's step size lr, then `changes` of ABSConfig (the same on every
     task)."""
@@ -100,6 +106,12 @@ def _ars() -> type[Method]:
     from bps.methods.ars import ARS
 
     return ARS
+
+
+def _cmaes() -> type[Method]:
+    from bps.methods.cma_es import CMAES
+
+    return CMAES
 
 
 DEFAULT_ABS: dict[str, Any] = {"aggregation": "stacked", "weight_gate": "held-out"}
@@ -152,6 +164,10 @@ _SPECS = [
                summary="ARS with the original ARS paper's settings (undiscounted return minus "
                        "survival bonus, clipped linear action)",
                factory=_ars, adapt=_ars_original),
+    MethodSpec(name="cma-es",
+               summary="CMA-ES (pycma) on the linear policy: a baseline black-box optimizer "
+                       "(σ₀ = the task's ARS noise, pycma's population, one episode each)",
+               factory=_cmaes, adapt=_cma_es),
 ]
 
 METHODS: dict[str, MethodSpec] = {spec.name: spec for spec in _SPECS}

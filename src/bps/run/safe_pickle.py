@@ -22,7 +22,7 @@ from bps.errors import UnsafeCheckpointError
 BPS_CLASSES: frozenset[tuple[str, str]] = frozenset({
     ("bps.config", "Config"), ("bps.config", "EnvConfig"), ("bps.config", "PolicyConfig"),
     ("bps.config", "BOConfig"), ("bps.config", "ARSConfig"), ("bps.config", "ABSConfig"),
-    ("bps.config", "RunConfig"),
+    ("bps.config", "CMAESConfig"), ("bps.config", "RunConfig"),
     ("bps.critics.advantage_mean", "AdvantageMean"),
     ("bps.critics.advantage_mean", "CenterAdvantages"),
     ("bps.critics.ensemble", "CriticEnsemble"),
@@ -35,7 +35,7 @@ BPS_CLASSES: frozenset[tuple[str, str]] = frozenset({
     ("bps.gp.means", "ConstantMean"),
     ("bps.gp.model", "GradientGP"),
     ("bps.methods.abs", "ABS"), ("bps.methods.ars", "ARS"), ("bps.methods.gibo", "GIBO"),
-    ("bps.methods.mpd", "MPD"), ("bps.methods.base", "Request"),
+    ("bps.methods.mpd", "MPD"), ("bps.methods.cma_es", "CMAES"), ("bps.methods.base", "Request"),
     ("bps.policies.linear", "LinearPolicy"),
     ("bps.policies.normalizer", "Normalizer"), ("bps.policies.torch_form", "PolicyForm"),
     ("bps.run.reevaluation", "Estimate"), ("bps.run.runner", "RunState"),
