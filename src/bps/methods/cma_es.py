@@ -123,10 +123,9 @@ class CMAES(Method):
         self.told_f = np.concatenate([self.told_f, f[None]])
         step = es.mean - self.theta
         self.theta = np.array(es.mean, dtype=np.float64)
-        if self.config.env.normalize_observations:
-            states = [g for g in episodes if any(e.transitions is not None for e in g)]
-            if states:
-                self.normalizer = self.normalizer.update(visited_states(states))
+        if self.config.env.normalize_observations and any(
+                e.transitions is not None for g in episodes for e in g):
+            self.normalizer = self.normalizer.update(visited_states(episodes))
         self.iteration += 1
         self._asked = None
         return {"cma/sigma": float(es.sigma), "cma/mean_objective": float(objectives.mean()),

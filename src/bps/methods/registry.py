@@ -69,8 +69,8 @@ def _ars_original(config: Config, preset: TaskPreset) -> Config:
 
 
 def _cma_es(config: Config, preset: TaskPreset) -> Config:
-    """σ₀ = the task's ARS exploration noise σ: the spread at which ARS's perturbations, drawn
-    as CMA-ES's first generation is, tell the task's policies apart (`bps.methods.cma_es`)."""
+    """σ₀ = the task's ARS exploration noise σ, so that CMA-ES's first generation,
+    θ₀ + σ₀·N(0, I), is drawn as ARS draws its perturbations (`bps.methods.cma_es`)."""
     return config.replace(cma=dataclasses.replace(config.cma, sigma0=preset.ars.noise))
 
 
