@@ -1,9 +1,11 @@
 """BPS: Bayesian policy search with deterministic policies (ABS, MPD, GIBO, ARS).
 
     import bps
-    config = bps.make_config("mpd", "inverted-pendulum", seed=0)
-    folder = bps.run(config)
-    run = bps.load_run(folder)   # its best policy, and run.make_env() for its exact environment
+
+    if __name__ == "__main__":  # worker processes import a script again
+        config = bps.make_config("mpd", "inverted-pendulum", seed=0)
+        folder = bps.run(config)
+        run = bps.load_run(folder)  # its best policy, and run.make_env() for its environment
 """
 
 from importlib import metadata

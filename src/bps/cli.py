@@ -97,6 +97,8 @@ class ResumeArgs:
     """Rollout worker processes (default: the stored number; it does not change the numbers)."""
     checkpoint_every: int | None = None
     """Checkpoint every this many iterations (default: the stored value)."""
+    episode_timeout: float | None = None
+    """Longest wall-clock seconds of one episode, 0: no limit (default: the stored value)."""
     trust_env_entry_point: bool = False
     """Allow the folder's environment entry point (module:attr): making it runs that code."""
     trust_checkpoint: bool = False
@@ -110,7 +112,8 @@ def _resume(argv: list[str]) -> None:
 
     args = tyro.cli(ResumeArgs, args=argv, prog="bps resume")
     config = resume_config(args.run_dir, args.trust_env_entry_point, episodes=args.episodes,
-                           workers=args.workers, checkpoint_every=args.checkpoint_every)
+                           workers=args.workers, checkpoint_every=args.checkpoint_every,
+                           episode_timeout=args.episode_timeout)
     _run_to_budget(config, True, args.trust_checkpoint, args.progress)
 
 

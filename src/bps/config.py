@@ -338,6 +338,9 @@ class RunConfig(FillsNewFields):
     """Write a checkpoint every this many iterations (and on SIGTERM / Ctrl-C)."""
     tensorboard: bool = False
     """Also write the metrics as TensorBoard scalars to RUN_DIR/tensorboard (extra: tensorboard)."""
+    episode_timeout: float = 600.0
+    """Longest wall-clock time of one episode, in seconds: an environment that hangs in step or
+    reset stops the run with an error, its last checkpoint kept (0: no limit)."""
 
 
 class MethodRequirements(NamedTuple):

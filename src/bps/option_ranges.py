@@ -99,6 +99,7 @@ RANGES: dict[str, Range] = {
     "run.eval_episodes": AT_LEAST_ONE,
     "run.eval_z": NON_NEGATIVE,
     "run.checkpoint_every": AT_LEAST_ONE,
+    "run.episode_timeout": Range(0, 1e6),  # 0: no limit; at most 11.6 days
 }
 """Keyed by `section.field`; tests/test_option_ranges.py checks every numeric field has one."""
 

@@ -9,6 +9,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from bps.envs.time_limit import EpisodeTimeout
 from bps.errors import RolloutError
 from bps.policies.linear import LinearPolicy
 
@@ -54,6 +55,12 @@ def _call_env(env: Any, what: str, seed: int, t: int, call: Callable[..., Any],
     boundaries even where the original exception would not pickle)."""
     try:
         out = call(*args)
+    except EpisodeTimeout as e:
+        raise RolloutError(
+            f"The environment {_name(env)!r} did not return from {what}() at step {t} (episode "
+            f"seed {seed}) within the episode's limit of {e.seconds:g} s: it hangs, or needs "
+            f"more time. Fix the environment's {what}(), or raise --episode-timeout "
+            "(run.episode_timeout; 0: no limit).") from None
     except Exception as e:  # environments are user code: they may raise anything
         raise RolloutError(
             f"The environment {_name(env)!r} raised {type(e).__name__} in {what}() at step {t} "

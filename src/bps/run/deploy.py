@@ -54,7 +54,7 @@ def evaluate_run(folder: Path, episodes: int, seed: int = 0, workers: int = 0,
                 "this run folder. Restore the folder's own policy files, or rerun the run.")
     jobs = [EvalJob(p, tuple(episode_seed(seed, DEPLOY, 0, i, e) for e in range(episodes)), False)
             for i, p in enumerate(policies.values())]
-    with Evaluator(config.env, workers) as evaluator:
+    with Evaluator(config.env, workers, config.run.episode_timeout) as evaluator:
         results = evaluator(jobs)
     return {name: EvaluationStats(float(np.mean([e.ret for e in g])), float(np.std([e.ret for e in g])),
                                   float(np.mean([e.objective for e in g])),

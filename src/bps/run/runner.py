@@ -32,7 +32,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from bps.config import Config, FillsNewFields, to_jsonable
-from bps.envs.evaluator import EvalJob, Evaluator, Pending
+from bps.envs.evaluator import EvalJob, Evaluator, Pending, check_workers_can_start
 from bps.envs.make import inspect_env, require_trusted_env
 from bps.envs.rollout import Episode
 from bps.envs.seeds import EVALUATE, LEARN, episode_seed
@@ -40,6 +40,7 @@ from bps.errors import BPSError, CheckpointError, ConfigError
 from bps.methods.base import Method
 from bps.methods.registry import get_method
 from bps.policies.linear import LinearPolicy
+from bps.processes import WorkerStartError
 from bps.run.checkpoint import CHECKPOINT_FILE, load_checkpoint, save_checkpoint
 from bps.run.records import (
     BEST_POLICY,
@@ -65,7 +66,8 @@ log = logging.getLogger(__name__)
 
 Record = dict[str, Any]
 LOCK_FILE = ".lock"
-RESUMABLE_CHANGES = {"episodes", "workers", "out", "checkpoint_every", "tensorboard"}
+RESUMABLE_CHANGES = {"episodes", "workers", "out", "checkpoint_every", "tensorboard",
+                     "episode_timeout"}
 """RunConfig fields that may differ on --resume (they do not change the numbers)."""
 
 
@@ -187,7 +189,8 @@ def _check_resume_config(stored: Config, given: Config) -> Config:
         raise ConfigError(
             f"--resume with options that differ from the stored run: {', '.join(diffs)}. "
             "A resumed run must use the options it started with (only run.episodes, "
-            "run.workers and run.checkpoint_every may change); `bps resume RUN_DIR` reads them "
+            "run.workers, run.checkpoint_every and run.episode_timeout may change); "
+            "`bps resume RUN_DIR` reads them "
             "from the folder, so there is nothing to retype.")
     return stored.replace(run=dataclasses.replace(
         stored.run, **{name: getattr(given.run, name) for name in RESUMABLE_CHANGES}))
@@ -207,6 +210,7 @@ class Runner:
                  ) -> None:
         self.spec_method = get_method(config.method)
         config = self.spec_method.validate(config)
+        check_workers_can_start(config.run.workers)  # before anything is made
         self.folder = config.run.out or default_out(config)
         config = config.replace(run=dataclasses.replace(config.run, out=self.folder))
         self.env_spec = inspect_env(config.env)
@@ -274,8 +278,10 @@ class Runner:
                         tensorboard_log(self.folder, self.state.records, then=self.on_record))
                 return self._run_locked()
         except BaseException as e:
-            # a budget below the first request is bad input: it leaves no folder either
-            kept = self.resume or (is_resumable(self.folder) and not isinstance(e, ConfigError))
+            # a budget below the first request is bad input, and so is a script that cannot
+            # start worker processes: they leave no folder either
+            kept = self.resume or (is_resumable(self.folder)
+                                   and not isinstance(e, ConfigError | WorkerStartError))
             if not kept:
                 _remove_new_run(self.folder, created)  # a folder is resumable or gone
             if isinstance(e, KeyboardInterrupt):  # before or after the signal handlers' reign
@@ -313,7 +319,8 @@ class Runner:
         if threading.current_thread() is threading.main_thread():
             previous = {s: signal.signal(s, self._request_stop) for s in self.stop_signals}
         try:
-            with Evaluator(self.config.env, self.config.run.workers) as evaluator, \
+            with Evaluator(self.config.env, self.config.run.workers,
+                           self.config.run.episode_timeout) as evaluator, \
                     threadpool_limits(limits=1, user_api="blas"):  # small GP algebra: see optim
                 if self.state.closing is not None:  # resumed while it was being re-evaluated
                     self._pending = evaluator.submit(self.state.closing.jobs)

@@ -5,13 +5,14 @@ budget than the sweep's go on to it, as `bps resume RUN --episodes N`), unfinish
 from their checkpoints, so rerunning the same sweep after a crash, a killed worker or a lost
 node completes it with nothing recomputed. A failing run is retried `retries` times; if it
 keeps failing it is reported with its error while the others go on. SIGTERM to the sweep
-stops its runs as Ctrl-C does: each checkpoints, and no worker is left running.
+stops its runs as Ctrl-C does: each checkpoints, and no worker is left running; a second
+signal kills the workers at once (their runs resume from their last periodic checkpoint). The
+workers end with the sweep, however it ends (`bps.processes`).
 """
 
 from __future__ import annotations
 
 import logging
-import os
 import shutil
 import signal
 import threading
@@ -25,6 +26,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from bps.errors import BPSError
+from bps.processes import WorkerPids, is_alive, require_main_guard, send_signal, start_worker
 from bps.run.checkpoint import CHECKPOINT_FILE
 from bps.run.records import is_finished, read_config, read_metrics_checked
 
@@ -132,6 +134,8 @@ def sweep(runs: list[SweepRun], options: list[str], parallel: int = 2, retries: 
     otherwise a local pool of `parallel` processes does. `on_progress` is called every
     `poll_seconds` with the outcomes so far (the run folders tell the episodes done).
     """
+    if ray_init is None:
+        require_main_guard("start the sweep with the `bps sweep` command")
     outcomes: dict[SweepRun, RunOutcome] = {
         r: RunOutcome(r, "skipped") for r in runs if is_complete(r, options)}
     backend: _Backend = _RayBackend(ray_init) if ray_init is not None else _PoolBackend(parallel)
@@ -166,9 +170,9 @@ def sweep(runs: list[SweepRun], options: list[str], parallel: int = 2, retries: 
     except KeyboardInterrupt:
         by_signal = True
     finally:
-        if interrupted:  # a second Ctrl-C must not cut the stopping of the workers short
-            with _signals_ignored(on_main_thread):
-                killed = backend.close(True, list(pending))
+        if interrupted:  # the workers checkpoint; a second Ctrl-C or SIGTERM kills them
+            with _second_signal(on_main_thread) as hurry:
+                killed = backend.close(True, list(pending), hurry)
         else:
             backend.close(False, [])
         if on_main_thread:
@@ -176,8 +180,9 @@ def sweep(runs: list[SweepRun], options: list[str], parallel: int = 2, retries: 
     if by_signal:
         raise SweepInterrupted(
             "Sweep stopped: the runs in flight wrote checkpoints"
-            + (f", except {killed} that did not stop within a minute and were killed (they "
-               "resume from their last periodic checkpoint)" if killed else "")
+            + (f", except {killed} that were killed (by a second signal, or not stopped "
+               "within a minute; they resume from their last periodic checkpoint)"
+               if killed else "")
             + ". Rerun the same command to go on: finished runs are skipped, the others resume.")
     return [outcomes[r] for r in runs]
 
@@ -187,13 +192,16 @@ class SweepInterrupted(BPSError):
 
 
 @contextmanager
-def _signals_ignored(active: bool) -> Iterator[None]:
+def _second_signal(active: bool) -> Iterator[threading.Event]:
+    """An event set by the next Ctrl-C or SIGTERM while the workers are being stopped."""
+    hurry = threading.Event()
     if not active:
-        yield
+        yield hurry
         return
-    previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, lambda signum, frame: hurry.set())
+                for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield hurry
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
@@ -211,9 +219,10 @@ class _Backend:
         """Handles that completed within `timeout`, with their error (None: success)."""
         raise NotImplementedError
 
-    def close(self, interrupted: bool, pending: list[Any]) -> int:
+    def close(self, interrupted: bool, pending: list[Any],
+              hurry: threading.Event | None = None) -> int:
         """Release the workers; when `interrupted`, stop the `pending` runs first (they write
-        checkpoints). Returns how many workers had to be killed instead."""
+        checkpoints), unless `hurry` is set. Returns how many workers were killed instead."""
         return 0
 
 
@@ -228,14 +237,13 @@ class _Worker:
         cls.stopping = True
 
 
-def _announce_worker(pids: Any) -> None:
-    """Pool initializer: tell the sweep this worker's pid, so that it can stop its own workers
-    without reaching into the executor. Ctrl-C in a terminal reaches the sweep and all its
-    workers; the workers ignore it and wait for the sweep's single SIGTERM, since a second
-    signal would make a Runner stop without writing its checkpoint."""
+def _prepare_worker() -> None:
+    """Pool initializer (after `start_worker` told the sweep this worker's pid). Ctrl-C in a
+    terminal reaches the sweep and all its workers; the workers ignore it and wait for the
+    sweep's single SIGTERM, since a second signal would make a Runner stop without writing its
+    checkpoint."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _stop_worker)
-    pids.put(os.getpid())
 
 
 def _stop_worker(signum: int, frame: object) -> None:
@@ -259,15 +267,6 @@ def _execute_in_pool(run: SweepRun, options: list[str]) -> str | None:
         _Worker.running = False
 
 
-def _signal(pid: int, signum: int) -> bool:
-    """Send `signum` to `pid`; False if no such process is left."""
-    try:
-        os.kill(pid, signum)
-    except (ProcessLookupError, PermissionError):  # gone (PermissionError: its pid was reused)
-        return False
-    return True
-
-
 class _PoolBackend(_Backend):
     def __init__(self, parallel: int) -> None:
         self.parallel = parallel
@@ -276,11 +275,11 @@ class _PoolBackend(_Backend):
         self._start_pool()
 
     def _start_pool(self) -> None:
-        # each pool has its own queue, so that only the current pool's pids are ever signalled
-        self.announced = self.context.SimpleQueue()
-        self.pids: set[int] = set()
+        # each pool has its own pids, so that only the current pool's are ever signalled
+        self.pids = WorkerPids(self.context)
         self.pool = ProcessPoolExecutor(max_workers=self.parallel, mp_context=self.context,
-                                        initializer=_announce_worker, initargs=(self.announced,))
+                                        initializer=start_worker,
+                                        initargs=(self.pids.queue, _prepare_worker))
 
     def submit(self, run: SweepRun, options: list[str]) -> Any:
         future = self.pool.submit(_execute_in_pool, run, options)
@@ -304,29 +303,31 @@ class _PoolBackend(_Backend):
 
     def worker_pids(self) -> list[int]:
         """The pids of the current pool's workers that have started."""
-        while not self.announced.empty():
-            self.pids.add(self.announced.get())
-        return sorted(self.pids)
+        return self.pids.current()
 
-    def close(self, interrupted: bool, pending: list[Any]) -> int:
+    def close(self, interrupted: bool, pending: list[Any],
+              hurry: threading.Event | None = None) -> int:
         if not interrupted:
             self.pool.shutdown(wait=True, cancel_futures=True)
             return 0
         # SIGTERM makes a worker's Runner checkpoint and stop, and the worker start no run
         # still queued to it. Each worker gets it once (a second one would make its Runner
-        # stop without a checkpoint), workers that start late too; SIGKILL after a minute.
+        # stop without a checkpoint), workers that start late too; SIGKILL after a minute,
+        # or at once on `hurry`.
         self.pool.shutdown(wait=False, cancel_futures=True)
+        hurry = hurry or threading.Event()
         signalled: set[int] = set()
         deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not hurry.is_set():
             pids = self.worker_pids()
             for pid in set(pids) - signalled:
-                _signal(pid, signal.SIGTERM)
+                send_signal(pid, signal.SIGTERM)
                 signalled.add(pid)
-            if not any(_signal(pid, 0) for pid in pids):
+            if not any(is_alive(pid) for pid in pids):
                 return 0
-            time.sleep(0.5)
-        return sum(_signal(pid, signal.SIGKILL) for pid in self.worker_pids())
+            hurry.wait(0.5)
+        return sum(send_signal(pid, signal.SIGKILL) for pid in self.worker_pids()
+                   if is_alive(pid))
 
 
 class _RayBackend(_Backend):
@@ -344,7 +345,8 @@ class _RayBackend(_Backend):
     def submit(self, run: SweepRun, options: list[str]) -> Any:
         return self.remote.remote(run, options)
 
-    def close(self, interrupted: bool, pending: list[Any]) -> int:
+    def close(self, interrupted: bool, pending: list[Any],
+              hurry: threading.Event | None = None) -> int:
         """Ray's cancel interrupts a running task like Ctrl-C: its Runner checkpoints."""
         if interrupted:
             for ref in pending:
