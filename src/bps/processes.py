@@ -197,8 +197,10 @@ def send_signal(pid: int, signum: int) -> bool:
 
 def is_alive(pid: int) -> bool:
     """`pid` runs (a zombie, exited but not yet reaped by its parent, does not)."""
+    if not Path("/proc/self/stat").exists():  # no /proc: a zombie counts as alive
+        return send_signal(pid, 0)
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return send_signal(pid, 0) if not Path("/proc/self").exists() else False
+    except OSError:  # gone
+        return False
     return stat.rsplit(")", 1)[1].split()[0] not in ("Z", "X")

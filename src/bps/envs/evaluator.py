@@ -206,7 +206,9 @@ class Evaluator:
     """Evaluates jobs on `workers` processes (1: in this process). Use as a context manager.
 
     With more than one worker, `submit` plays measurement episodes on `workers − 1` background
-    workers; serially, it plays them at once.
+    workers; serially, it plays them at once. An episode that takes longer than
+    `episode_timeout` seconds (0: no limit) raises a RolloutError, as an environment that
+    raises does.
     """
 
     def __init__(self, config: EnvConfig, workers: int = 0,
@@ -249,8 +251,10 @@ class Evaluator:
     def close(self, at_once: bool = False) -> None:
         """Release the workers: after the episodes in flight, or `at_once` (they are lost)."""
         for pool in (self._pool, self._background):
-            if pool is not None:
-                pool.kill() if at_once else pool.close()
+            if pool is not None and at_once:
+                pool.kill()
+            elif pool is not None:
+                pool.close()
         self._pool = self._background = None
 
     def __enter__(self) -> Evaluator:
