@@ -354,6 +354,9 @@ class RunConfig(FillsNewFields):
     init_policy: Path | None = None
     """Start from this policy instead of θ₀ = 0, with its observation normalizer: a run folder
     (its best policy), a policy .npz of one, or a `bps export` .npz or .json of the same task."""
+    episode_timeout: float = 600.0
+    """Longest wall-clock time of one episode, in seconds: an environment that hangs in step or
+    reset stops the run with an error, its last checkpoint kept (0: no limit)."""
 
 
 class MethodRequirements(NamedTuple):

@@ -56,7 +56,7 @@ def fresh_returns(config, policy, iteration, index, episodes):
 
 @pytest.mark.parametrize("name", sorted(METHODS))
 def test_every_method_starts_at_the_given_policy(tmp_path, name):
-    config = tiny_config(name, tmp_path / "run", episodes=FIRST_ITERATION)
+    config = tiny_config(name, tmp_path / "run", episodes=8 if name == "cma-es" else FIRST_ITERATION)
     config = config.replace(run=dataclasses.replace(config.run, eval_episodes=3))
     start = start_for(config)
     Runner(with_start(config, saved(start, config, tmp_path / "start.npz"))).run()

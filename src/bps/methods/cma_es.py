@@ -36,6 +36,7 @@ from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.errors import CheckpointError
 from bps.methods.base import Method, Metrics, Request, mean_objective, visited_states
+from bps.policies.linear import LinearPolicy
 from bps.policies.normalizer import Normalizer
 
 if TYPE_CHECKING:
@@ -54,12 +55,14 @@ def sampler_seed(seed: int) -> int:
 
 class CMAES(Method):
     name = "cma-es"
-    STATE_KEYS = ("told_x", "told_f")
+    STATE_KEYS = ("x0", "told_x", "told_f")
     """The keys this class adds to the base class's state (the checkpoint's data format)."""
 
     def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
         super().__init__(config, spec, seed)
         self.seed = seed
+        self.x0 = np.zeros(spec.policy_dim)
+        """The initial mean m₀: θ₀ = 0, or the policy of a warm start."""
         self.told_x = np.zeros((0, self.popsize, spec.policy_dim))
         """The candidates of every generation told so far, `g x λ x d`."""
         self.told_f = np.zeros((0, self.popsize))
@@ -87,7 +90,7 @@ class CMAES(Method):
         sampler = np.random.RandomState(sampler_seed(self.seed))
         options: dict[str, Any] = {"popsize": self.popsize, "randn": sampler.randn,
                                    "seed": np.nan, "verbose": -9, "verb_disp": 0, "verb_log": 0}
-        return cma.CMAEvolutionStrategy(np.zeros(self.spec.policy_dim), c.sigma0, options)
+        return cma.CMAEvolutionStrategy(self.x0.copy(), c.sigma0, options)
 
     def _replayed(self) -> cma.CMAEvolutionStrategy:
         es = self._fresh()
@@ -103,6 +106,12 @@ class CMAES(Method):
             raise CheckpointError("the saved CMA-ES history does not replay to the saved mean θ: "
                                   "the checkpoint is damaged. Start the run again.")
         return es
+
+    def start_at(self, policy: LinearPolicy) -> None:
+        """Start pycma's search at `policy` (its mean m₀) and with its normalizer."""
+        super().start_at(policy)
+        self.x0 = self.theta.copy()
+        self._es = None
 
     # --- ask / tell ------------------------------------------------------------------------
     def upcoming_episodes(self) -> int:
@@ -137,7 +146,7 @@ class CMAES(Method):
         """The state as plain values and arrays: the base class's (the generator is unused by
         CMA-ES, whose numbers come from the run seed) and the told generations."""
         return {"rng": dict(self.rng.bit_generator.state), "iteration": self.iteration,
-                "theta": self.theta, "normalizer": self.normalizer,
+                "theta": self.theta, "normalizer": self.normalizer, "x0": self.x0,
                 "told_x": self.told_x, "told_f": self.told_f}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -154,6 +163,7 @@ class CMAES(Method):
         if not isinstance(iteration, int) or isinstance(iteration, bool) or iteration < 0:
             raise CheckpointError(f"iteration is {iteration!r}, expected a whole number ≥ 0")
         theta = _array(state["theta"], (d,), "theta")
+        x0 = _array(state["x0"], (d,), "x0")
         told_x = _array(state["told_x"], (iteration, lam, d), "told_x")
         told_f = _array(state["told_f"], (iteration, lam), "told_f")
         n = state["normalizer"]
@@ -167,7 +177,7 @@ class CMAES(Method):
             raise CheckpointError(f"rng is not the state of a "
                                   f"{type(self.rng.bit_generator).__name__} generator ({e})") from e
         self.iteration, self.theta, self.normalizer = iteration, theta, n
-        self.told_x, self.told_f = told_x, told_f
+        self.x0, self.told_x, self.told_f = x0, told_x, told_f
         self._es, self._asked = None, None
 
     def __getstate__(self) -> dict[str, Any]:
