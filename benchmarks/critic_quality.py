@@ -1,6 +1,6 @@
 """Critic quality against critic seconds, per candidate critic configuration, on saved ABS runs.
 
-For every checkpoint (a `checkpoint.pkl` of an ABS run, or a copy of one) and every candidate
+For every checkpoint (a `checkpoint.zip` of an ABS run, or a copy of one) and every candidate
 configuration (ABSConfig fields), replay one iteration of critic work from the logged critics:
 the reset rule at the new center, then td_steps_center + N·td_steps_query TD steps against the
 checkpoint's last center with the candidate's options. Then measure:
@@ -15,7 +15,7 @@ checkpoint's last center with the candidate's options. Then measure:
 
 The fresh rollouts are played once per checkpoint and shared by all candidates.
 
-    python benchmarks/critic_quality.py CKPT.pkl ... --seeds 0 1 --out results/critic-quality.json \\
+    python benchmarks/critic_quality.py CKPT.zip ... --seeds 0 1 --out results/critic-quality.json \\
         --plot results/critic-frontier.png
     python benchmarks/critic_quality.py --from-json A.json B.json --plot results/critic-frontier.png
 """
@@ -26,7 +26,6 @@ import argparse
 import copy
 import dataclasses
 import json
-import pickle
 import time
 from pathlib import Path
 from typing import Any
@@ -48,6 +47,7 @@ from bps.critics.validation import (
 from bps.envs.evaluator import EvalJob, Evaluator
 from bps.policies.linear import LinearPolicy
 from bps.policies.torch_form import PolicyForm
+from bps.run.checkpoint import load_checkpoint
 
 CANDIDATES: dict[str, dict[str, Any]] = {
     "cpu-v1": {},
@@ -99,8 +99,8 @@ def subsample(sample: StateSample, m: int, rng: np.random.Generator) -> StateSam
 
 
 def load(path: Path) -> Any:
-    with path.open("rb") as f:
-        return pickle.load(f)["state"].method
+    """The method of the checkpoint file (or run folder) `path`."""
+    return load_checkpoint(path).method
 
 
 def validated(m: Any) -> tuple[np.ndarray, PolicyForm]:

@@ -30,7 +30,7 @@ The observation must be qpos[skip:] followed by qvel, with the skipped positions
 ones that neither the dynamics nor the rewards depend on: true of Swimmer, Hopper, HalfCheetah
 and Walker2d in Gymnasium; the script says so and stops where the check fails.
 
-    python benchmarks/exact_critic.py CKPT.pkl ... [--out results/exact-critic.json]
+    python benchmarks/exact_critic.py CKPT.zip ... [--out results/exact-critic.json]
 """
 
 from __future__ import annotations

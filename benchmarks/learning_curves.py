@@ -27,7 +27,7 @@ def run_one(method: str, task: str, seed: int, out: Path, extra: list[str]) -> P
     folder = out / f"{method}-{task}-s{seed}"
     if (folder / "final_policy.npz").exists():
         return folder
-    resume = ["--resume"] if (folder / "checkpoint.pkl").exists() else []
+    resume = ["--resume"] if (folder / "checkpoint.zip").exists() else []
     cmd = [sys.executable, "-m", "bps.cli", "run", method, task, "--seed", str(seed), "--out",
            str(folder), "--workers", "1", "--no-progress", *resume, *extra]
     subprocess.run(cmd, check=True, capture_output=True)

@@ -1,6 +1,6 @@
 """LSTD-Q on the critics' last-layer features against their TD-trained heads (issue 14, item 2).
 
-    python benchmarks/lstd_probe.py CHECKPOINT.pkl ...    # run checkpoints (critic_quality.load)
+    python benchmarks/lstd_probe.py CHECKPOINT.zip ...    # run checkpoints (critic_quality.load)
 
 For each checkpoint: every critic's window R² (each window policy predicted on its own states,
 as ABS scores its critics) with the critics as trained, then with each network's tanh head

@@ -26,14 +26,13 @@ window policy under today's. This script measures that ceiling on saved ABS chec
 
 Every median printed at the end is over the checkpoints at iteration 3 or later.
 
-    python benchmarks/r2_ceiling.py CKPT.pkl ... [--episodes 10] [--out results/r2-ceiling.json]
+    python benchmarks/r2_ceiling.py CKPT.zip ... [--episodes 10] [--out results/r2-ceiling.json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import pickle
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +47,7 @@ from bps.critics.validation import (
 )
 from bps.envs.evaluator import EvalJob, Evaluator
 from bps.policies.linear import LinearPolicy
+from bps.run.checkpoint import read_checkpoint
 from critic_quality import load, validated  # a checkpoint's ABS method; its center
 
 
@@ -145,8 +145,7 @@ def ceiling(m: Any, episodes: int, seed: int, workers: int) -> dict[str, Any]:
 
 def run_episodes(path: Path) -> int:
     """The learning episodes the run had played when it wrote the checkpoint `path`."""
-    with path.open("rb") as f:
-        return int(pickle.load(f)["state"].episodes)
+    return int(read_checkpoint(path).state["episodes"])
 
 
 def main() -> None:

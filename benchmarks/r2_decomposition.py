@@ -32,7 +32,7 @@ over the checkpoints given (all of them; pass the ones at iteration ≥ 3). Besi
 critic R² and the stacked held-out R² against the stepped `m.theta`, as the checkpoint probes
 before session 21 scored the critics (`critic_quality.validated` says why that was wrong).
 
-    python benchmarks/r2_decomposition.py CKPT.pkl ... [--out results/r2-decomposition.json]
+    python benchmarks/r2_decomposition.py CKPT.zip ... [--out results/r2-decomposition.json]
 """
 
 from __future__ import annotations

@@ -41,7 +41,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", type=Path, help="a finished Swimmer ABS run folder")
     folder = parser.parse_args().run
-    m = load_checkpoint(folder, trust=True).method
+    m = load_checkpoint(folder).method
     buffer, gamma = m.buffer, m.config.env.gamma
     assert buffer.size % STEPS == 0, "every episode must have 1,000 steps (Swimmer)"
     observations = buffer._arrays.obs[: buffer.size].double().numpy()

@@ -25,7 +25,7 @@ width (64 here, 256 in the paper) limits what TD reaches.
 
 Not an ABS option: a probe, with its seconds (the refresh of every row is its main cost).
 
-    python benchmarks/td_probe.py CKPT.pkl ... [--out results/td-probe.json]
+    python benchmarks/td_probe.py CKPT.zip ... [--out results/td-probe.json]
     python benchmarks/td_probe.py --from-json A.json ... --plot frontier.png [--exact EXACT.json]
 
 The plot is the frontier: each schedule's median aggregate R² against its median seconds, with

@@ -1,6 +1,6 @@
 """Held-out R² of three ways to weigh the critics, on run checkpoints (issue 14, item 4).
 
-    python benchmarks/weights_held_out.py CHECKPOINT.pkl ...   # e.g. every iteration's checkpoint
+    python benchmarks/weights_held_out.py CHECKPOINT.zip ...   # e.g. every iteration's checkpoint
 
 On each checkpoint's window (each policy predicted on its own states, as ABS scores its
 critics), the leave-one-out R² of the prior mean m_θ with weights fitted on the other points:

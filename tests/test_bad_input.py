@@ -147,7 +147,7 @@ def test_run_folders_that_are_not(tmp_path, capsys, command, what):
             Runner(tiny_config("ars", tmp_path / "src", episodes=12)).run()
             target.rmdir()
             (tmp_path / "src").rename(target)
-            (target / "checkpoint.pkl").unlink()
+            (target / "checkpoint.zip").unlink()
             (target / "final_policy.npz").unlink()
         else:
             (target / "config.json").write_text(text)
@@ -250,7 +250,7 @@ def test_an_entry_point_named_by_a_folder_is_not_imported_without_trust(tmp_path
 
     folder = tmp_path / "received"
     shutil.copytree(finished_run, folder)
-    (folder / "checkpoint.pkl").unlink()
+    (folder / "checkpoint.zip").unlink()
     (folder / "final_policy.npz").unlink()  # unfinished: resume would continue it
     payload = json.loads((folder / "config.json").read_text())
     payload["config"]["env"]["env_id"] = "tests.fixtures.marker_env:MarkerEnv"

@@ -105,7 +105,7 @@ def test_nan_observations_leave_a_resumable_folder(capsys, tmp_path):
     err = run_error(capsys, "ars", "tests.fixtures.nan_env:NanEnv", "--out", tmp_path / "x",
                     "--workers", "1")
     assert "non-finite observation" in err and f"bps resume {tmp_path / 'x'}" in err
-    assert {p.name for p in (tmp_path / "x").iterdir()} >= {"config.json", "checkpoint.pkl"}
+    assert {p.name for p in (tmp_path / "x").iterdir()} >= {"config.json", "checkpoint.zip"}
 
 
 def test_inconsistent_options_name_the_fields(capsys, tmp_path):
@@ -128,7 +128,7 @@ def test_existing_folder_without_resume_and_corrupt_checkpoint(capsys, tmp_path)
     out = tmp_path / "r"
     assert main(["run", "ars", "inverted-pendulum", *TINY, "--out", str(out)]) == 0
     assert "bps resume" in run_error(capsys, "ars", "inverted-pendulum", *TINY, "--out", out)
-    (out / "checkpoint.pkl").write_bytes(b"not a pickle")
+    (out / "checkpoint.zip").write_bytes(b"not a zip file")
     err = run_error(capsys, "ars", "inverted-pendulum", *TINY, "--out", out, "--resume")
     assert "damaged" in err
 

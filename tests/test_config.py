@@ -1,32 +1,17 @@
 """Configuration details that the command-line tests do not reach."""
 
-import pickle
+import dataclasses
 
-from bps.config import Config, PolicyConfig
+from bps.config import differences
 from bps.configure import make_config
 
 
-def test_a_checkpoint_from_before_a_section_existed_gets_its_defaults():
-    config = make_config("ars", "swimmer", seed=3)
-    old = pickle.loads(pickle.dumps(config))
-    del old.__dict__["policy"]  # as pickled by a version without the policy section
-    restored = pickle.loads(pickle.dumps(old))
-    assert restored.policy == PolicyConfig() and restored.run.seed == 3
-    assert isinstance(restored, Config) and restored == config
-
-
-def test_a_checkpoint_from_before_a_new_option_unpickles_with_its_default():
-    """Pickles store a frozen section's fields by name; fields added since get their defaults."""
-    import dataclasses
-
-    from bps.config import ABSConfig, BOConfig, EnvConfig, RunConfig
-
-    for section in (EnvConfig(gamma=0.9), BOConfig(queries=3), ABSConfig(critics=2),
-                    RunConfig(seed=4)):
-        newest = dataclasses.fields(section)[-1].name
-        blob = pickle.dumps(section)
-        old = pickle.loads(blob)
-        del old.__dict__[newest]  # as if written before the field existed
-        restored = pickle.loads(pickle.dumps(old))
-        assert getattr(restored, newest) == getattr(type(section)(), newest)
-        assert restored == section
+def test_differences_name_each_differing_field_apart_from_those_ignored():
+    a = make_config("abs", "swimmer", seed=3)
+    b = a.replace(method="mpd", bo=dataclasses.replace(a.bo, queries=3),
+                  run=dataclasses.replace(a.run, episodes=7))
+    assert differences(a, a) == []
+    assert differences(a, b) == ["method: 'abs' vs 'mpd'", f"bo.queries: {a.bo.queries} vs 3",
+                                 f"run.episodes: {a.run.episodes} vs 7"]
+    assert differences(a, b, ignore=("method", "run.episodes")) == [
+        f"bo.queries: {a.bo.queries} vs 3"]

@@ -53,13 +53,10 @@ def _run(argv: list[str]) -> None:
     default = make_config(method, task)
     config, front = parse_run_options(get_method(method).factory(), default, rest,
                                       prog=f"bps run {method} {task}")
-    if front["trust_checkpoint"] and not front["resume"]:
-        raise ConfigError("--trust-checkpoint applies only with --resume (a new run loads no "
-                          "checkpoint); drop it.")
-    _run_to_budget(config, front["resume"], front["trust_checkpoint"], front["progress"])
+    _run_to_budget(config, front["resume"], front["progress"])
 
 
-def _run_to_budget(config: Config, resume: bool, trust_checkpoint: bool, progress: bool) -> None:
+def _run_to_budget(config: Config, resume: bool, progress: bool) -> None:
     from bps.run.runner import Runner
 
     if config.run.tensorboard:
@@ -67,8 +64,7 @@ def _run_to_budget(config: Config, resume: bool, trust_checkpoint: bool, progres
 
         require_tensorboard()  # before the run folder exists
     with _Progress(config, enabled=progress) as bar:
-        runner = Runner(config, resume=resume, on_record=bar.update,
-                        trust_checkpoint=trust_checkpoint)
+        runner = Runner(config, resume=resume, on_record=bar.update)
         bar.start(runner.state.episodes)
         state = runner.run()
     if runner.was_finished:
@@ -94,8 +90,6 @@ class ResumeArgs:
     """Checkpoint every this many iterations (default: the stored value)."""
     trust_env_entry_point: bool = False
     """Allow the folder's environment entry point (module:attr): making it runs that code."""
-    trust_checkpoint: bool = False
-    """Load the checkpoint with plain pickle, which runs any code in it (only your own folders)."""
     progress: bool = True
     """Show a progress bar."""
 
@@ -106,7 +100,7 @@ def _resume(argv: list[str]) -> None:
     args = tyro.cli(ResumeArgs, args=argv, prog="bps resume")
     config = resume_config(args.run_dir, args.trust_env_entry_point, episodes=args.episodes,
                            workers=args.workers, checkpoint_every=args.checkpoint_every)
-    _run_to_budget(config, True, args.trust_checkpoint, args.progress)
+    _run_to_budget(config, True, args.progress)
 
 
 class _Progress:

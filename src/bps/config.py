@@ -7,6 +7,7 @@ what each method asks of them in its registry entry (`bps.methods.registry`).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal, NamedTuple
@@ -28,20 +29,8 @@ Squash = Literal["tanh", "clip"]
 """What maps a linear policy's W ŝ into (−1, 1) before the rescaling to the action box."""
 
 
-class FillsNewFields:
-    """Unpickles a section written before some of its fields existed: they get their defaults
-    (old checkpoints stay loadable when a release adds an option)."""
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        for f in dataclasses.fields(self):  # type: ignore[arg-type]
-            if f.name not in state:
-                state[f.name] = (f.default_factory() if f.default_factory is not dataclasses.MISSING
-                                 else f.default)
-        self.__dict__.update(state)
-
-
 @dataclass(frozen=True)
-class EnvConfig(FillsNewFields):
+class EnvConfig:
     """The task: which environment, and the score that learning maximizes on it."""
 
     env_id: str = "InvertedPendulum-v5"
@@ -64,7 +53,7 @@ class EnvConfig(FillsNewFields):
 
 
 @dataclass(frozen=True)
-class BOConfig(FillsNewFields):
+class BOConfig:
     """Local Bayesian optimization (MPD, GIBO, ABS): the model of the score, the choice of the
     policies to try, and the moves of the current policy."""
 
@@ -128,7 +117,7 @@ class BOConfig(FillsNewFields):
 
 
 @dataclass(frozen=True)
-class PolicyConfig(FillsNewFields):
+class PolicyConfig:
     """The policy: a squashed linear function of the observation, stretched to the action range."""
 
     squash: Squash = "tanh"
@@ -136,7 +125,7 @@ class PolicyConfig(FillsNewFields):
 
 
 @dataclass(frozen=True)
-class ARSConfig(FillsNewFields):
+class ARSConfig:
     """Augmented Random Search: tries opposite random changes and steps towards the better ones."""
 
     variant: Literal["v1", "v2", "v1-t", "v2-t"] = "v1-t"
@@ -152,7 +141,7 @@ class ARSConfig(FillsNewFields):
 
 
 @dataclass(frozen=True)
-class ABSConfig(FillsNewFields):
+class ABSConfig:
     """ABS: learned value estimates (critics) that give the model its prior guess of the score.
     Sized for a CPU (BENCHMARKS.md); the method abs-paper-budget has the paper's sizes."""
 
@@ -312,7 +301,7 @@ class ABSConfig(FillsNewFields):
 
 
 @dataclass(frozen=True)
-class RunConfig(FillsNewFields):
+class RunConfig:
     """The run: budget, seed, output folder, parallel episodes, evaluation, checkpoints."""
 
     seed: int = 0
@@ -368,13 +357,6 @@ class Config:
     def replace(self, **sections: Any) -> Config:
         return dataclasses.replace(self, **sections)
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """Unpickle, giving sections added since the checkpoint was written their defaults."""
-        for f in dataclasses.fields(self):
-            if f.name not in state and f.default is not dataclasses.MISSING:
-                state[f.name] = f.default
-        self.__dict__.update(state)
-
     def validate(self, requires: MethodRequirements) -> Config:
         """Raise ConfigError naming the fields (and their flags) if an option is out of its range
         (`bps.option_ranges`), the options are inconsistent, or they do not meet what the method
@@ -421,6 +403,22 @@ class Config:
         if problems:
             raise ConfigError("Invalid configuration: " + "; ".join(problems) + ".")
         return config
+
+
+def differences(a: Config, b: Config, ignore: Collection[str] = ()) -> list[str]:
+    """'name: a's value vs b's' for every field in which `a` and `b` differ (`method`, `task`, and
+    `section.field` for the sections' fields), apart from the names in `ignore`."""
+    found = []
+    for f in dataclasses.fields(Config):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if dataclasses.is_dataclass(x):
+            pairs = [(f"{f.name}.{g.name}", getattr(x, g.name), getattr(y, g.name))
+                     for g in dataclasses.fields(x)]
+        else:
+            pairs = [(f.name, x, y)]
+        found += [f"{name}: {p!r} vs {q!r}" for name, p, q in pairs
+                  if name not in ignore and p != q]
+    return found
 
 
 def to_jsonable(obj: Any) -> Any:

@@ -31,9 +31,5 @@ class CheckpointError(BPSError):
     """A run folder or checkpoint that cannot be used as asked."""
 
 
-class UnsafeCheckpointError(CheckpointError):
-    """A checkpoint that names code outside the allow-list: refused before anything runs."""
-
-
 class UntrustedEntryPointError(EnvironmentSpecError):
     """A run folder names an environment entry point (`module:attr`) the user did not allow."""

@@ -27,8 +27,6 @@ FRONT: tuple[tuple[str, Any, Any, str], ...] = (
     ("resume", bool, False, "Continue the interrupted run in --out from its checkpoint (same "
                             "numbers as an uninterrupted run; `bps resume RUN_DIR` does the same "
                             "without retyping the options)."),
-    ("trust_checkpoint", bool, False, "With --resume: load the checkpoint with plain pickle, "
-                                      "which runs any code in it (only your own folders)."),
     ("progress", bool, True, "Show a progress bar."),
 )
 """Options of the command itself, before the configuration's: (name, type, default, help)."""

@@ -13,4 +13,4 @@ def checkpoint(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("abs")
     Runner(tiny_config("abs", out, episodes=40)).run()
-    return out / "checkpoint.pkl"
+    return out / "checkpoint.zip"

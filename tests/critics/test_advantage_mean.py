@@ -260,3 +260,26 @@ def test_window_policies_act_under_the_normalizer_they_were_played_under():
     assert not torch.allclose(as_played, predict_advantages(ens, x[None], [sample], theta, policy))
     assert torch.equal(predict_advantages(ens, x[None], [sample], theta, policy, [norm]),
                        predict_advantages(ens, x[None], [sample], theta, policy))
+
+
+def test_a_checkpointed_advantage_mean_keeps_its_computed_advantages_and_gives_the_same_values():
+    """The advantages computed so far come back as they were (not recomputed), and new policies
+    are computed as the original computes them."""
+    from bps.critics.advantage_mean import CenterAdvantages
+    from tests.state_copy import through_checkpoint
+
+    ens, mean, theta, *_ = setup()
+    rng = np.random.default_rng(4)
+    X = theta + 0.1 * rng.standard_normal((20, OBS * ACT))
+    mean(X)  # 20 advantages in the cache, in two chunks
+    table = CenterAdvantages.from_state_dict(through_checkpoint(mean.advantages.state_dict()),
+                                             ens, OBS * ACT)
+    copy = AdvantageMean.from_state_dict(through_checkpoint(mean.state_dict()), table)
+    assert list(copy.advantages.known) == list(mean.advantages.known)
+    for k, v in mean.advantages.known.items():
+        assert torch.equal(copy.advantages.known[k], v)
+    new = theta + 0.1 * rng.standard_normal((5, OBS * ACT))
+    both = np.concatenate([X[:3], new])
+    np.testing.assert_array_equal(copy(both), mean(both))
+    np.testing.assert_array_equal(copy.gradient(new[0]), mean.gradient(new[0]))
+    assert copy.advantages.ensemble is ens

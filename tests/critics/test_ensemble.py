@@ -4,6 +4,7 @@ import copy
 import dataclasses
 
 import numpy as np
+import pytest
 import torch
 
 from bps.config import ABSConfig
@@ -13,6 +14,7 @@ from bps.critics.targets import TDBatch, TDProblem
 from bps.envs.rollout import Transitions
 from bps.policies import Normalizer
 from bps.policies.torch_form import PolicyForm
+from tests.state_copy import through_checkpoint
 
 
 def problem(W, gamma=0.9, scale=10.0, normalizer=None, dtype=torch.float32):
@@ -115,9 +117,7 @@ def test_training_reduces_td_loss_and_is_deterministic():
     assert losses[0][1] < 0.5 * losses[0][0]
 
 
-def test_reinitialize_changes_only_that_critic_and_survives_pickling():
-    import pickle
-
+def test_reinitialize_changes_only_that_critic_and_survives_a_checkpoint():
     ens = CriticEnsemble(3, 3, 2, 16, 0.01, 1e-3, seed=0)
     ens.train(5, buffer(), problem(np.zeros((2, 3))), settings(batch=16), np.random.default_rng(0))
     before = copy.deepcopy(ens.online.state_dict())
@@ -129,11 +129,38 @@ def test_reinitialize_changes_only_that_critic_and_survives_pickling():
             assert not torch.allclose(before[name][2:4], after[name][2:4])
     for p, q in zip(ens.target.parameters(), ens.online.parameters(), strict=True):
         assert torch.equal(p[2:4], q[2:4])
-    clone = pickle.loads(pickle.dumps(ens))
+    clone = CriticEnsemble(3, 3, 2, 16, 0.01, 1e-3, seed=7)  # other weights and generators
+    clone.load_state_dict(through_checkpoint(ens.state_dict()))
     rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
     for indices in ("numpy", "torch"):
         args = (buffer(), problem(np.zeros((2, 3))), settings(16, minibatch_indices=indices))
         assert ens.train(3, *args, rng_a) == clone.train(3, *args, rng_b)
+    for a, b in zip(ens.state_dict()["online"].values(), clone.state_dict()["online"].values(),
+                    strict=True):
+        assert torch.equal(a, b)
+
+
+def test_a_checkpointed_ensemble_keeps_its_adam_state_generators_and_dropout_bit_for_bit():
+    """The state mid-training (Adam's moments and step, dropout masks' and minibatches'
+    generators, the target schedule's counter) continues as the original does."""
+    ens = CriticEnsemble(2, 3, 2, 16, 0.2, 1e-3, seed=0)
+    args = (buffer(), problem(np.zeros((2, 3))), settings(16, every=3, minibatch_indices="torch",
+                                                          recent_fraction=0.25))
+    ens.train(7, *args, np.random.default_rng(0))
+    state = through_checkpoint(ens.state_dict())
+    assert state["optimizer"]["state"][0]["exp_avg"].dtype == torch.float32
+    clone = CriticEnsemble(2, 3, 2, 16, 0.2, 1e-3, seed=3)
+    clone.load_state_dict(state)
+    losses = [e.train(5, *args, np.random.default_rng(1)) for e in (ens, clone)]
+    assert losses[0] == losses[1] and ens.steps == clone.steps == 12
+    for a, b in zip(ens.optimizer.state_dict()["state"].values(),
+                    clone.optimizer.state_dict()["state"].values(), strict=True):
+        assert all(torch.equal(a[k], b[k]) for k in a)
+    assert torch.equal(ens.generator.get_state(), clone.generator.get_state())
+    assert torch.equal(ens.sampler.get_state(), clone.sampler.get_state())
+    ens.reset_optimizer()  # an empty Adam state goes through too
+    clone.load_state_dict(through_checkpoint(ens.state_dict()))
+    assert clone.optimizer.state_dict()["state"] == {}
 
 
 def test_td_targets_by_hand():
@@ -326,3 +353,27 @@ def test_train_draws_its_recent_rows_from_the_count_it_is_given():
     ens.train(5, buf, problem(np.zeros((2, 3))), s, np.random.default_rng(0))  # the setting's 400
     assert not all(((i >= 475) & (i < 500)).all() for i in drawn[5:])
     assert all(((i >= 100) & (i < 500)).all() for i in drawn[5:])
+
+
+def test_a_checkpointed_replay_buffer_gathers_and_grows_as_the_original():
+    from bps.errors import CheckpointError
+
+    original, rng = buffer(n=1200), np.random.default_rng(3)
+    original.normalized(Normalizer.identity(3))  # a cache, which the copy recomputes
+    copy = ReplayBuffer(3, 2)
+    copy.load_state_dict(through_checkpoint(original.state_dict()))
+    more = Transitions(rng.standard_normal((40, 3)), np.tanh(rng.standard_normal((40, 2))),
+                       rng.random(40), rng.standard_normal((40, 3)), rng.random(40) < 0.05)
+    norm = Normalizer(10.0, rng.standard_normal(3), rng.random(3) + 1)
+    for b in (original, copy):
+        b.add(more, -np.ones(2), np.ones(2))
+    assert (original.size, original.next, original.added) == (copy.size, copy.next, copy.added)
+    generators = [torch.Generator().manual_seed(0) for _ in range(2)]
+    batches = [b.gather(b.sample_torch(g, (2, 64), 0.5, 40), norm)
+               for b, g in zip((original, copy), generators, strict=True)]
+    for a, b in zip(*batches, strict=True):
+        assert torch.equal(a, b)
+    state = original.state_dict()
+    state["arrays"] = {**state["arrays"], "actions": state["arrays"]["actions"][:, :1]}
+    with pytest.raises(CheckpointError, match="replay actions"):
+        ReplayBuffer(3, 2).load_state_dict(state)

@@ -117,3 +117,22 @@ def test_ascent_probability_matches_monte_carlo():
     assert ascent.probability == pytest.approx(float(((g @ ascent.direction) > 0).mean()), abs=4e-3)
     q = post.mean @ np.linalg.solve(post.covariance, post.mean)
     assert ascent.probability == pytest.approx(0.5 * (1 + math.erf(math.sqrt(q / 2))), rel=1e-9)
+
+
+def test_a_checkpointed_gp_predicts_bit_for_bit_with_its_saved_factors():
+    from bps.errors import CheckpointError
+    from tests.state_copy import through_checkpoint
+
+    gp, rng = make_gp()
+    state = through_checkpoint(gp.state_dict())
+    copy = GradientGP.from_state_dict(state, gp.mean, 5)
+    Z = 0.05 * rng.standard_normal((4, 5))
+    for a, b in zip(gp.predict(Z), copy.predict(Z), strict=True):
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(gp.gradient_posterior(Z[0]), copy.gradient_posterior(Z[0]), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert gp.ascent(Z[1]).probability == copy.ascent(Z[1]).probability
+    with pytest.raises(CheckpointError, match=r"gp.L is a float64 array of shape \(12, 11\)"):
+        GradientGP.from_state_dict({**state, "L": state["L"][:, 1:]}, gp.mean, 5)
+    with pytest.raises(CheckpointError, match="lacks"):
+        GradientGP.from_state_dict({k: v for k, v in state.items() if k != "alpha"}, gp.mean, 5)

@@ -407,7 +407,7 @@ def test_paper_protocol_variants_train_after_each_query_and_score_every_kept_sta
     assert paper.validation_states == 0 and paper.query_training == "each-query"
 
 
-def test_a_checkpoint_with_centre_returns_loads_through_the_allow_list(tmp_path):
+def test_a_checkpoint_with_centre_returns_loads(tmp_path):
     from bps.run import Runner
     from bps.run.checkpoint import load_checkpoint
 

@@ -7,10 +7,11 @@ import shutil
 import pytest
 
 from bps.cli import main
+from bps.config import differences
 from bps.configure import make_config
 from bps.errors import BPSError
 from bps.report import make_report
-from bps.report.same_as import differences, parse_same_as
+from bps.report.same_as import UNCOMPARED, parse_same_as
 from bps.run.records import write_config
 
 
@@ -69,11 +70,12 @@ def test_differences_leave_out_the_name_seed_budget_folder_and_workers_only():
     v8 = make_config("abs-critic-v8", "hopper")
     moved = v8.replace(method="abs-critic-v6", run=dataclasses.replace(
         v8.run, seed=4, episodes=9, out=None, workers=3, checkpoint_every=1, tensorboard=True))
-    assert differences(moved, v8) == []
+    assert differences(moved, v8, ignore=UNCOMPARED) == []
+    assert differences(moved, v8)[0] == "method: 'abs-critic-v6' vs 'abs-critic-v8'"
     for section, field, value in [("run", "eval_candidates", "promising"), ("abs", "tau", 0.5),
                                   ("env", "gamma", 0.5), ("bo", "queries", 3)]:
         changed = v8.replace(**{section: dataclasses.replace(getattr(v8, section), **{field: value})})
-        assert differences(changed, v8) == [
+        assert differences(changed, v8, ignore=UNCOMPARED) == [
             f"{section}.{field}: {value!r} vs {getattr(getattr(v8, section), field)!r}"]
 
 

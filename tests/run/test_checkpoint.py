@@ -1,206 +1,309 @@
-"""Checkpoints load without running code: the allow-list admits every real checkpoint of every
-method and refuses anything else, before it is imported or called."""
+"""Checkpoints are data: every checkpoint of every method reads back to the state it saved and
+resumes to the uninterrupted numbers, and a hostile or damaged one is refused before anything
+runs."""
 
 import dataclasses
 import io
+import json
 import os
-import pickle
-from fractions import Fraction
+import shutil
+import zipfile
 
 import numpy as np
 import pytest
-import torch
 
 from bps.cli import main
-from bps.errors import CheckpointError, UnsafeCheckpointError
+from bps.errors import CheckpointError
 from bps.methods.registry import METHODS
-from bps.run import checkpoint as checkpoint_module
 from bps.run import runner as runner_module
-from bps.run.checkpoint import CHECKPOINT_FILE, FORMAT, load_checkpoint
-from bps.run.records import read_metrics, write_config
-from bps.run.runner import Runner, RunState
-from bps.run.safe_pickle import ALLOWED, safe_load
+from bps.run.checkpoint import (
+    CHECKPOINT_FILE,
+    FORMAT,
+    PICKLED_CHECKPOINT_FILE,
+    STATE_MEMBER,
+    load_checkpoint,
+    read_checkpoint,
+    save_checkpoint,
+)
+from bps.run.records import FINAL_POLICY, METRICS_FILE, read_metrics
+from bps.run.runner import Runner
 from tests.run.tiny import strip_times, tiny_config
 
 
-class Recorder(pickle.Unpickler):
-    """Plain unpickling that notes every global a pickle names."""
+def run_keeping_checkpoints(monkeypatch, config):
+    """Run `config` with a checkpoint after every iteration; the bytes of each, in order."""
+    written, original = [], runner_module.save_checkpoint
 
-    def __init__(self, data, seen):
-        super().__init__(io.BytesIO(data))
-        self.seen = seen
-
-    def find_class(self, module, name):
-        self.seen.add((module, name))
-        return super().find_class(module, name)
-
-
-@pytest.mark.parametrize("method", sorted(METHODS))
-def test_every_checkpoint_of_every_method_loads_through_the_allow_list(tmp_path, monkeypatch,
-                                                                       method):
-    written = []
-    original = checkpoint_module.save_checkpoint
-
-    def keep(folder, state):  # every checkpoint: the start, each iteration, the end
-        original(folder, state)
+    def keep(folder, *args):
+        original(folder, *args)
         written.append((folder / CHECKPOINT_FILE).read_bytes())
 
     monkeypatch.setattr(runner_module, "save_checkpoint", keep)
-    config = tiny_config(method, tmp_path / "r", episodes=30)
     Runner(config.replace(run=dataclasses.replace(config.run, checkpoint_every=1))).run()
+    monkeypatch.undo()
+    return written
+
+
+def crashed_copy(full, cut, checkpoint):
+    """`full`'s folder as a crash right after `checkpoint` would leave it: unfinished, and with
+    the records written after the checkpoint still in metrics.jsonl."""
+    shutil.copytree(full, cut)
+    for name in (FINAL_POLICY, "best_policy.npz"):
+        (cut / name).unlink()
+    (cut / CHECKPOINT_FILE).write_bytes(checkpoint)
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_every_checkpoint_of_every_method_reads_back_to_its_bytes_and_resumes_exactly(
+        tmp_path, monkeypatch, method):
+    full = tmp_path / "full"
+    written = run_keeping_checkpoints(monkeypatch, tiny_config(method, full, episodes=30))
     assert len(written) >= 3
-    for data in written:
-        seen = set()
-        plain = Recorder(data, seen).load()
-        assert seen <= ALLOWED | {("torch.storage", "_load_from_bytes")}, seen - ALLOWED
-        assert_same(safe_load(io.BytesIO(data), "test"), plain)
-    theta = load_checkpoint(tmp_path / "r", RunState).method.theta
-    np.testing.assert_array_equal(theta, np.load(tmp_path / "r" / "final_policy.npz")["theta"])
+    for data in written:  # the start, each iteration, the end
+        (tmp_path / "one").mkdir(exist_ok=True)
+        (tmp_path / "one" / CHECKPOINT_FILE).write_bytes(data)
+        checkpoint = read_checkpoint(tmp_path / "one")
+        state = load_checkpoint(tmp_path / "one")
+        save_checkpoint(tmp_path / "one", checkpoint.config, checkpoint.metrics, state.state_dict())
+        assert (tmp_path / "one" / CHECKPOINT_FILE).read_bytes() == data
+    theta = load_checkpoint(full).method.theta
+    np.testing.assert_array_equal(theta, np.load(full / FINAL_POLICY)["theta"])
+    middle = written[len(written) // 2]
+    crashed_copy(full, tmp_path / "cut", middle)
+    assert len(read_metrics(tmp_path / "cut")) > read_checkpoint(tmp_path / "cut").metrics.records
+    Runner(tiny_config(method, tmp_path / "cut", episodes=30), resume=True).run()
+    assert strip_times(read_metrics(tmp_path / "cut")) == strip_times(read_metrics(full))
+    assert load_checkpoint(tmp_path / "cut").method.iteration == load_checkpoint(
+        full).method.iteration
 
 
-def assert_same(a, b, where="state", seen=None):
-    """Structural equality of two unpickled states (arrays, tensors, generators, objects)."""
-    seen = set() if seen is None else seen
-    if (id(a), id(b)) in seen:
-        return
-    seen.add((id(a), id(b)))
-    assert type(a) is type(b), where
-    if isinstance(a, np.ndarray):
-        np.testing.assert_array_equal(a, b, err_msg=where)
-    elif isinstance(a, torch.Tensor):
-        assert torch.equal(a, b), where
-    elif isinstance(a, np.random.Generator):
-        assert a.bit_generator.state == b.bit_generator.state, where
-    elif isinstance(a, torch.Generator):
-        assert torch.equal(a.get_state(), b.get_state()), where
-    elif isinstance(a, torch.optim.Optimizer):
-        assert_same(a.state_dict(), b.state_dict(), where + ".state_dict()", seen)
-    elif isinstance(a, dict):
-        assert list(a) == list(b), where
-        for k in a:
-            assert_same(a[k], b[k], f"{where}[{k!r}]", seen)
-    elif isinstance(a, list | tuple):
-        assert len(a) == len(b), where
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            assert_same(x, y, f"{where}[{i}]", seen)
-    elif isinstance(a, float) and np.isnan(a):
-        assert np.isnan(b), where
-    elif hasattr(a, "__dict__") and not isinstance(a, type):
-        assert_same(vars(a), vars(b), where, seen)
-    else:
-        assert a == b, where
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished tiny MPD run and the checkpoints it wrote (after every iteration)."""
+    folder = tmp_path_factory.mktemp("mpd") / "full"
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        written = run_keeping_checkpoints(monkeypatch, tiny_config("mpd", folder))
+    return folder, written
+
+
+def members(data):
+    with zipfile.ZipFile(io.BytesIO(data)) as z:
+        return {name: z.read(name) for name in z.namelist()}
+
+
+def zipped(files, compression=zipfile.ZIP_STORED):
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", compression) as z:
+        for name, data in files.items():
+            z.writestr(name, data)
+    return out.getvalue()
+
+
+def edited(data, edit_head=None, **arrays):
+    """The checkpoint `data` with its state.json changed by `edit_head(head)` and the members
+    named in `arrays` (by the name of the state entry whose array they hold) replaced."""
+    files = members(data)
+    head = json.loads(files[STATE_MEMBER])
+    for entry, array in arrays.items():
+        buffer = io.BytesIO()
+        np.save(buffer, array, allow_pickle=array.dtype.hasobject)
+        files[head["state"]["method"][entry]["$array"]] = buffer.getvalue()
+    if edit_head is not None:
+        edit_head(head)
+    files[STATE_MEMBER] = json.dumps(head).encode()
+    return zipped(files)
 
 
 class WritesMarker:
-    """A pickle that, loaded by plain pickle, creates a file via `os.system`-like calls."""
+    """Unpickled, it creates the file `marker` (as any pickled callable could do anything)."""
 
-    def __init__(self, how, marker):
-        self.how, self.marker = how, str(marker)
+    def __init__(self, marker):
+        self.marker = str(marker)
 
     def __reduce__(self):
-        if self.how == "os.system":
-            return os.system, (f"touch {self.marker}",)
-        if self.how == "exec":
-            return exec, (f"open({self.marker!r}, 'w').write('x')",)
-        if self.how == "pathlib":
-            import pathlib
-
-            return pathlib.Path.write_text, (pathlib.Path(self.marker), "x")
-        if self.how == "torch-storage":  # torch's own nested loader, fed a hostile pickle
-            inner = pickle.dumps(WritesMarker("os.system", self.marker), protocol=2)
-            return torch.storage._load_from_bytes, (inner,)
-        raise AssertionError(self.how)
+        return os.system, (f"touch {self.marker}",)
 
 
-def write_payload(folder, payload):
-    folder.mkdir(exist_ok=True)
-    with (folder / CHECKPOINT_FILE).open("wb") as f:
-        pickle.dump(payload, f, protocol=pickle.HIGHEST_PROTOCOL)
+def first_value_named(node, name):
+    """The first `$value` node of type `name` in a state tree."""
+    if isinstance(node, dict):
+        if node.get("$value") == name:
+            return node
+        node = list(node.values())
+    if isinstance(node, list):
+        for child in node:
+            found = first_value_named(child, name)
+            if found is not None:
+                return found
+    return None
 
 
-@pytest.mark.parametrize("how", ["os.system", "exec", "pathlib", "torch-storage"])
-def test_a_malicious_checkpoint_is_refused_and_runs_nothing(tmp_path, how):
-    marker = tmp_path / "pwned"
-    write_payload(tmp_path / "r", {"format": FORMAT, "state": WritesMarker(how, marker)})
-    with pytest.raises(UnsafeCheckpointError) as error:
-        load_checkpoint(tmp_path / "r", RunState)
-    assert not marker.exists()
+def rename_a_normalizer(head):
+    first_value_named(head["state"], "Normalizer")["$value"] = "os.system"
+
+
+def hostile(case, data, marker):
+    """The bytes of a checkpoint.zip, or (name, bytes) of a file to put beside it."""
+    object_array = np.array([WritesMarker(marker)], dtype=object)
+    return {
+        "unknown type": lambda: edited(data, rename_a_normalizer),
+        "unexpected key": lambda: edited(data, lambda h: h["state"]["method"].update(extra=1)),
+        "missing key": lambda: edited(data, lambda h: h["state"]["method"].pop("theta")),
+        "wrong array shape": lambda: edited(data, theta=np.zeros(3)),
+        "wrong array dtype": lambda: edited(data, theta=np.zeros(4, np.float32)),
+        "object array": lambda: edited(data, theta=object_array),
+        "absent member": lambda: edited(data, lambda h: h["state"]["method"].update(
+            theta={"$array": "arrays/999.npy"})),
+        "unknown tag": lambda: edited(data, lambda h: h["state"]["method"].update(
+            theta={"$call": "os.system"})),
+        "unknown scalar": lambda: edited(data, lambda h: h["state"].update(
+            elapsed={"$scalar": "object", "value": 1})),
+        "edited config": lambda: edited(data, lambda h: h["config"]["bo"].update(queries=5)),
+        "other format": lambda: edited(data, lambda h: h.update(format=FORMAT + 1, bps="9.9")),
+        "not a zip": lambda: b"not a zip file",
+        "empty": lambda: b"",
+        "cut zip": lambda: data[: len(data) // 2],
+        "zip without state": lambda: zipped({"notes.txt": b"hello"}),
+        "compressed": lambda: zipped(members(data), zipfile.ZIP_DEFLATED),
+        "a pickle": lambda: b"\x80\x05" + b"\x00" * 20,
+    }[case]()
+
+
+EXPECTED = {
+    "unknown type": "'os.system', which is not among the value types",
+    "unexpected key": r"unexpected keys \['extra'\]", "missing key": r"lacks \['theta'\]",
+    "wrong array shape": r"theta is a float64 array of shape \(3,\), expected a float64 array "
+                         r"of shape \(4\)",
+    "wrong array dtype": "theta is a float32 array", "object array": "not a plain .npy array",
+    "absent member": "'arrays/999.npy', which the file does not hold",
+    "unknown tag": "tagged '\\$call'", "unknown scalar": "is not one of",
+    "edited config": "does not match its sha256",
+    "other format": f"written by BPS 9.9 in checkpoint format {FORMAT + 1}; this BPS .* reads "
+                    f"format {FORMAT}. Resume the run with BPS 9.9",
+    "not a zip": "damaged", "empty": "damaged", "cut zip": "damaged",
+    "zip without state": "not a BPS checkpoint", "compressed": "compressed member",
+    "a pickle": "older BPS \\(checkpoint format 1, a pickle\\).* bps 0.1.0",
+}
+
+
+@pytest.mark.parametrize("case", sorted(EXPECTED))
+def test_a_hostile_or_damaged_checkpoint_is_refused_and_nothing_runs(tmp_path, finished, case):
+    full, written = finished
+    folder, marker = tmp_path / "r", tmp_path / "pwned"
+    crashed_copy(full, folder, written[2])
+    (folder / CHECKPOINT_FILE).write_bytes(hostile(case, written[2], marker))
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    with pytest.raises(CheckpointError, match=EXPECTED[case]) as error:
+        Runner(tiny_config("mpd", folder), resume=True).run()
     message = str(error.value)
-    assert "refused" in message and "arbitrary code" in message and "corrupt" not in message
-    assert "--trust-checkpoint" in message
-
-
-def test_a_malicious_checkpoint_inside_a_real_run_folder_is_refused_by_the_cli(tmp_path, capsys):
-    folder = tmp_path / "r"
-    Runner(tiny_config("ars", folder, episodes=12)).run()
-    marker = tmp_path / "pwned"
-    write_payload(folder, {"format": FORMAT, "state": WritesMarker("os.system", marker)})
-    assert main(["resume", str(folder), "--no-progress"]) == 1
-    err = capsys.readouterr().err
-    assert "posix.system" in err and "refused" in err and "Traceback" not in err
+    if case not in ("not a zip", "empty", "cut zip", "zip without state"):
+        assert "BPS" in message and ("start it again" in message or "start the run" in message)
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
     assert not marker.exists()
 
 
-def test_dotted_names_and_persistent_ids_are_refused(tmp_path):
-    # protocol 4 resolves "a.b" names attribute by attribute: `RunState.__init__.__globals__`…
-    data = b"\x80\x04\x8c\x0ebps.run.runner\x94\x8c\rshutil.rmtree\x94\x93\x94."
-    with pytest.raises(UnsafeCheckpointError, match="bps.run.runner.shutil.rmtree"):
-        safe_load(io.BytesIO(data), "test")
-    persistent = b"\x80\x02P0\n."  # PERSID "0"
-    with pytest.raises(UnsafeCheckpointError, match="persistent"):
-        safe_load(io.BytesIO(persistent), "test")
-
-
-@pytest.mark.parametrize("payload,expected", [
-    ([1, 2, 3], "not a BPS checkpoint"),
-    ({"format": FORMAT, "state": {"episodes": 3}}, "not a BPS checkpoint"),
-    ({"something": "else"}, "not a BPS checkpoint"),
-    ({"format": FORMAT + 1, "state": None}, f"format {FORMAT + 1}"),
-])
-def test_a_valid_pickle_of_the_wrong_kind_gets_a_clear_error(tmp_path, payload, expected):
-    write_payload(tmp_path / "r", payload)
-    with pytest.raises(CheckpointError, match=expected) as error:
-        load_checkpoint(tmp_path / "r", RunState)
-    assert not isinstance(error.value, UnsafeCheckpointError)
-
-
-@pytest.mark.parametrize("data", [b"", b"not a pickle", b"\x80\x05\x95\xff\xff"])
-def test_damaged_checkpoints_say_so(tmp_path, data):
-    (tmp_path / "r").mkdir()
-    (tmp_path / "r" / CHECKPOINT_FILE).write_bytes(data)
-    with pytest.raises(CheckpointError, match="damaged"):
-        load_checkpoint(tmp_path / "r", RunState)
-
-
-def test_trust_checkpoint_loads_a_foreign_type_that_the_allow_list_refuses(tmp_path, capsys):
-    """An old or hand-edited checkpoint of one's own: refused by default, loaded when trusted,
-    and the run then ends as an uninterrupted one."""
-    full = tmp_path / "full"
-    Runner(tiny_config("ars", full, episodes=24)).run()
-    folder = tmp_path / "r"
-    runner = Runner(tiny_config("ars", folder, episodes=24))
-    runner.state.times = {"time/simulation": Fraction(0)}  # names fractions.Fraction
-    folder.mkdir()
-    write_config(folder, runner.config)
-    checkpoint_module.save_checkpoint(folder, runner.state)
-    assert main(["resume", str(folder), "--no-progress"]) == 1
-    assert "fractions.Fraction" in capsys.readouterr().err
-    assert main(["resume", str(folder), "--no-progress", "--trust-checkpoint"]) == 0
-    assert strip_times(read_metrics(folder)) == strip_times(read_metrics(full))
-
-
-def test_a_sweep_over_a_received_folder_refuses_its_malicious_checkpoint(tmp_path):
+def test_a_hostile_checkpoint_in_a_run_folder_is_refused_by_the_cli_and_by_a_sweep(
+        tmp_path, finished, capsys):
     from bps.configure import config_from_options
     from bps.run.sweep import plan, sweep
 
+    full, written = finished
+    marker = tmp_path / "pwned"
+    crashed_copy(full, tmp_path / "r", written[2])
+    (tmp_path / "r" / CHECKPOINT_FILE).write_bytes(hostile("object array", written[2], marker))
+    assert main(["resume", str(tmp_path / "r"), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "not a plain .npy array" in err and "Traceback" not in err and not marker.exists()
+
     options = ["--episodes", "12", "--env.max-episode-steps", "30", "--eval-episodes", "1"]
     (run,) = plan(["ars"], ["inverted-pendulum"], 1, tmp_path / "sweep")
-    config = config_from_options("ars", "inverted-pendulum", [
-        *options, "--seed", "0", "--out", str(run.folder), "--workers", "1"])
-    Runner(config).run()
-    (run.folder / "final_policy.npz").unlink()  # unfinished: the sweep will resume it
-    marker = tmp_path / "pwned"
-    write_payload(run.folder, {"format": FORMAT, "state": WritesMarker("os.system", marker)})
+    Runner(config_from_options("ars", "inverted-pendulum", [
+        *options, "--seed", "0", "--out", str(run.folder), "--workers", "1"])).run()
+    (run.folder / FINAL_POLICY).unlink()  # unfinished: the sweep will resume it
+    data = (run.folder / CHECKPOINT_FILE).read_bytes()
+    (run.folder / CHECKPOINT_FILE).write_bytes(edited(data, rename_a_normalizer))
     (outcome,) = sweep([run], options, parallel=1, retries=0, poll_seconds=0.2)
-    assert outcome.status == "failed" and "UnsafeCheckpointError" in outcome.error
-    assert "posix.system" in outcome.error and not marker.exists()
+    assert outcome.status == "failed" and "CheckpointError" in outcome.error
+    assert "not among the value types" in outcome.error
+
+
+def test_a_folder_with_a_pickled_checkpoint_says_which_bps_resumes_it(tmp_path, finished, capsys):
+    """A checkpoint.pkl of BPS ≤ 0.1.0 is never unpickled; `bps resume` and a sweep both name the
+    version that reads it (a sweep keeps the folder rather than starting the run again)."""
+    from bps.run.sweep import plan, sweep
+
+    full, _ = finished
+    folder = tmp_path / "old"
+    crashed_copy(full, folder, b"")
+    (folder / CHECKPOINT_FILE).unlink()
+    (folder / PICKLED_CHECKPOINT_FILE).write_bytes(b"\x80\x04K\x01.")
+    assert main(["resume", str(folder), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "written by an older BPS (checkpoint format 1, a pickle)" in err
+    assert "bps 0.1.0" in err and "Traceback" not in err
+    (run,) = plan(["mpd"], ["inverted-pendulum"], 1, tmp_path / "sweep")
+    shutil.copytree(folder, run.folder)
+    (outcome,) = sweep([run], ["--episodes", "40"], parallel=1, retries=0, poll_seconds=0.2)
+    assert outcome.status == "failed" and "checkpoint format 1" in outcome.error
+    assert (run.folder / PICKLED_CHECKPOINT_FILE).exists()
+
+
+@pytest.mark.parametrize("edit,shown", [
+    ({"method": "gibo"}, "method: 'mpd' vs 'gibo'"),
+    ({"bo": {"queries": 3}}, "bo.queries: 2 vs 3"),
+])
+def test_an_edited_config_json_is_refused(tmp_path, finished, capsys, edit, shown):
+    full, written = finished
+    folder = tmp_path / "r"
+    crashed_copy(full, folder, written[2])
+    payload = json.loads((folder / "config.json").read_text())
+    for key, value in edit.items():
+        if isinstance(value, dict):
+            payload["config"][key].update(value)
+        else:
+            payload["config"][key] = value
+    (folder / "config.json").write_text(json.dumps(payload))
+    before = (folder / METRICS_FILE).read_bytes()
+    assert main(["resume", str(folder), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "is not the configuration the run's checkpoint was written with" in err
+    assert shown in err and "(checkpoint vs config.json)" in err and "Traceback" not in err
+    assert (folder / METRICS_FILE).read_bytes() == before
+
+
+def test_a_metrics_file_with_a_cut_last_line_is_repaired_to_the_checkpoint_and_resumes(
+        tmp_path, finished):
+    full, written = finished
+    folder = tmp_path / "r"
+    crashed_copy(full, folder, written[2])
+    prefix = read_checkpoint(folder).metrics
+    assert prefix.records >= 1
+    kept = (full / METRICS_FILE).read_bytes()[: prefix.bytes]
+    (folder / METRICS_FILE).write_bytes(kept + b'{"iteration": 9, "epis')  # cut by a crash
+    Runner(tiny_config("mpd", folder), resume=True).run()
+    assert strip_times(read_metrics(folder)) == strip_times(read_metrics(full))
+    assert (folder / METRICS_FILE).read_bytes().startswith(kept)
+
+
+@pytest.mark.parametrize("damage,found", [
+    (lambda data, n: b"", "is empty"),
+    (lambda data, n: None, "is missing"),
+    (lambda data, n: data[: n - 5], "holds only"),
+    (lambda data, n: data.replace(b'"iteration": 0', b'"iteration": 7', 1), "differ from them"),
+])
+def test_a_metrics_file_that_lost_or_changed_checkpointed_records_is_refused(
+        tmp_path, finished, damage, found):
+    full, written = finished
+    folder = tmp_path / "r"
+    crashed_copy(full, folder, written[2])
+    n = read_checkpoint(folder).metrics.bytes
+    damaged = damage((folder / METRICS_FILE).read_bytes(), n)
+    if damaged is None:
+        (folder / METRICS_FILE).unlink()
+    else:
+        (folder / METRICS_FILE).write_bytes(damaged)
+    with pytest.raises(CheckpointError, match=found) as error:
+        Runner(tiny_config("mpd", folder), resume=True)
+    assert "cannot be continued from this folder" in str(error.value)
+    if damaged is not None:
+        assert (folder / METRICS_FILE).read_bytes() == damaged

@@ -163,7 +163,6 @@ def test_a_checkpoint_holds_the_iteration_being_re_evaluated_and_a_resume_replay
     """Checkpoints do not wait for the background re-evaluation: a crash right after one loses
     nothing, because the resumed run plays the held iteration's episodes again (same seeds)."""
     from bps.run.checkpoint import load_checkpoint
-    from bps.run.runner import RunState
 
     full = Runner(tiny_config(method, tmp_path / "full", workers=2)).run()
     config = tiny_config(method, tmp_path / "cut", workers=2)
@@ -180,7 +179,7 @@ def test_a_checkpoint_holds_the_iteration_being_re_evaluated_and_a_resume_replay
     with pytest.raises(RuntimeError, match="went down"):
         runner.run()
     monkeypatch.undo()
-    held = load_checkpoint(tmp_path / "cut", RunState)  # through the allow-list
+    held = load_checkpoint(tmp_path / "cut")
     assert held.closing is not None and held.closing.head["iteration"] == saved[0]
     assert held.records == saved[0]  # its record is not written yet
     resumed = Runner(tiny_config(method, tmp_path / "cut", workers=2), resume=True).run()

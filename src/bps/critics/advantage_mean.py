@@ -13,8 +13,6 @@ the float64 GP here.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import torch
 from torch import Tensor
@@ -22,6 +20,7 @@ from torch import Tensor
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.state_sample import StateSample
 from bps.policies.torch_form import PolicyForm
+from bps.state import State, array, check_keys, instance, normalizer, tensor
 
 
 def advantages(ensemble: CriticEnsemble, policy: PolicyForm, thetas: Tensor, q_center: Tensor,
@@ -48,6 +47,40 @@ class CenterAdvantages:
             self.q_center = ensemble.q_mean(self.obs,
                                             policy.actions_each(self.center[None], self.obs)[0])
         self.known: dict[bytes, Tensor] = {}  # x's bytes (float64) → A(x), `K`
+
+    def state_dict(self) -> State:
+        """Everything but the critics (the owner's): the center's states and values, and the
+        advantages computed so far (`known_thetas`, `n x d`, and `known`, `n x K`)."""
+        d, K = self.center.shape[0], self.ensemble.critics
+        thetas = [np.frombuffer(k) for k in self.known]
+        return {"policy": self.policy, "chunk": self.chunk, "center": self.center,
+                "obs": self.obs, "omega": self.omega, "q_center": self.q_center,
+                "known_thetas": np.stack(thetas) if thetas else np.zeros((0, d)),
+                "known": (torch.stack(list(self.known.values())) if self.known
+                          else torch.zeros(0, K, dtype=self.ensemble.dtype))}
+
+    @classmethod
+    def from_state_dict(cls, state: State, ensemble: CriticEnsemble, dim: int) -> CenterAdvantages:
+        """The advantages `state_dict` gave, of `ensemble`'s critics, for policies of `dim`
+        parameters."""
+        s = check_keys(state, ("policy", "chunk", "center", "obs", "omega", "q_center",
+                               "known_thetas", "known"), "center advantages")
+        dtype, K = ensemble.dtype, ensemble.critics
+        form = instance(s["policy"], PolicyForm, "center advantages policy")
+        normalizer(form.normalizer, form.obs_dim, "center advantages policy normalizer")
+        b = tensor(s["obs"], (None, form.obs_dim), "center advantages obs", dtype).shape[0]
+        tensor(s["center"], (dim,), "center advantages center", dtype)
+        tensor(s["omega"], (b,), "center advantages omega", dtype)
+        tensor(s["q_center"], (K, b), "center advantages q_center", dtype)
+        n = array(s["known_thetas"], (None, dim), "center advantages known_thetas").shape[0]
+        tensor(s["known"], (n, K), "center advantages known", dtype)
+        out = cls.__new__(cls)
+        out.ensemble, out.policy = ensemble, form
+        out.chunk = instance(s["chunk"], int, "center advantages chunk")
+        out.center, out.obs, out.omega, out.q_center = s["center"], s["obs"], s["omega"], \
+            s["q_center"]
+        out.known = {x.tobytes(): a for x, a in zip(s["known_thetas"], s["known"], strict=True)}
+        return out
 
     def __call__(self, X: np.ndarray) -> Tensor:
         """`K x q` for the policies `X` (`q x d`), in the critics' dtype."""
@@ -81,7 +114,6 @@ class AdvantageMean:
     the `advantages` of the same critics and center to share what they have computed."""
 
     learns_constant = False
-    offset = 0.0  # checkpoints from before mean_offset have none
 
     def __init__(self, ensemble: CriticEnsemble, weights: np.ndarray, center: np.ndarray,
                  center_return: float, sample: StateSample, policy: PolicyForm,
@@ -91,17 +123,20 @@ class AdvantageMean:
         self.w = torch.as_tensor(weights, dtype=ensemble.dtype)
         self.advantages = advantages or CenterAdvantages(ensemble, center, sample, policy, chunk)
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """Checkpoints from before CenterAdvantages hold its fields on the mean itself (the
-        oldest lack `policy`: their mean is only read, never evaluated)."""
-        if "advantages" not in state:
-            shared = CenterAdvantages.__new__(CenterAdvantages)
-            shared.__dict__.update({k: state.pop(k, None) for k in ("ensemble", "policy",
-                                                                     "chunk", "center", "obs",
-                                                                     "omega", "q_center")})
-            shared.known = {}
-            state["advantages"] = shared
-        self.__dict__.update(state)
+    def state_dict(self) -> State:
+        """The weights, Ĵ(θ) and b; not the advantages it reads, which the owner keeps."""
+        return {"w": self.w, "center_return": self.center_return, "offset": self.offset}
+
+    @classmethod
+    def from_state_dict(cls, state: State, advantages: CenterAdvantages) -> AdvantageMean:
+        s = check_keys(state, ("w", "center_return", "offset"), "an advantage mean")
+        ensemble = advantages.ensemble
+        out = cls.__new__(cls)
+        out.w = tensor(s["w"], (ensemble.critics,), "advantage mean w", ensemble.dtype)
+        out.center_return = instance(s["center_return"], float, "advantage mean center_return")
+        out.offset = instance(s["offset"], float, "advantage mean offset")
+        out.advantages = advantages
+        return out
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         if not len(X):

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 import torch
@@ -23,6 +22,17 @@ from bps.critics.networks import EnsembleMLP
 from bps.critics.replay import ReplayBuffer
 from bps.critics.targets import CenterReturns, TDBatch, TDProblem
 from bps.policies.torch_form import PolicyForm
+from bps.state import (
+    State,
+    check_keys,
+    instance,
+    load_module_state,
+    load_optimizer_state,
+    load_torch_generator_state,
+    module_state,
+    optimizer_state,
+    torch_generator_state,
+)
 
 EVAL_ROWS = 256
 """`q_mean` runs its rows through the networks in blocks of this many: each block's hidden
@@ -60,25 +70,30 @@ class CriticEnsemble:
         """Counts the changes to the critics' values (training, re-initialization): what was
         computed from them is valid while it stays the same."""
 
-    # --- state that pickles (torch generators do not) ---------------------------------------
-    def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        state["generator"] = self.generator.get_state()
-        state["sampler"] = self.sampler.get_state()
-        state["optimizer"] = self.optimizer.state_dict()
-        return state
+    # --- state ---------------------------------------------------------------------------------
+    STATE_KEYS = ("online", "target", "online_training", "optimizer", "generator", "sampler",
+                  "steps", "version")
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        generator, sampler = torch.Generator(), torch.Generator()
-        generator.set_state(state["generator"])
-        if "sampler" in state:  # checkpoints from before the torch sampling path lack it
-            sampler.set_state(state["sampler"])
-        optimizer_state = state["optimizer"]
-        state.setdefault("version", 0)
-        self.__dict__.update(state)
-        self.generator, self.sampler = generator, sampler
-        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=self.lr, fused=True)
-        self.optimizer.load_state_dict(optimizer_state)
+    def state_dict(self) -> State:
+        """The networks, Adam's state, both generators and the counters (the sizes, learning
+        rate and dtype are the constructor's)."""
+        return {"online": module_state(self.online), "target": module_state(self.target),
+                "online_training": self.online.training,
+                "optimizer": optimizer_state(self.optimizer),
+                "generator": torch_generator_state(self.generator),
+                "sampler": torch_generator_state(self.sampler),
+                "steps": self.steps, "version": self.version}
+
+    def load_state_dict(self, state: State) -> None:
+        s = check_keys(state, self.STATE_KEYS, "the critic ensemble")
+        load_module_state(self.online, s["online"], "critics.online")
+        load_module_state(self.target, s["target"], "critics.target")
+        self.online.train(instance(s["online_training"], bool, "critics.online_training"))
+        load_optimizer_state(self.optimizer, s["optimizer"], "critics.optimizer")
+        load_torch_generator_state(self.generator, s["generator"], "critics.generator")
+        load_torch_generator_state(self.sampler, s["sampler"], "critics.sampler")
+        self.steps = instance(s["steps"], int, "critics.steps")
+        self.version = instance(s["version"], int, "critics.version")
 
     # --- evaluation ------------------------------------------------------------------------------
     def q_mean(self, obs: Tensor, actions: Tensor,

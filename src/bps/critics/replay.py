@@ -7,14 +7,16 @@ between iterations) and extended as episodes arrive.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import torch
 from torch import Tensor
 
 from bps.envs.rollout import Transitions
+from bps.errors import CheckpointError
 from bps.policies.normalizer import Normalizer
+from bps.state import State, check_keys, instance, tensor
 
 
 class Batch(NamedTuple):
@@ -50,16 +52,31 @@ class ReplayBuffer:
                              torch.zeros(0, dtype=f32))
         self._cache: tuple[Normalizer, int, Normalized] | None = None
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """Checkpoints written before the buffer moved to torch hold NumPy arrays."""
-        arrays = state["_arrays"]
-        state["_arrays"] = Batch(*[torch.as_tensor(a) for a in arrays])
-        state.setdefault("added", state["size"])
-        state["_cache"] = None
-        self.__dict__.update(state)
+    def state_dict(self) -> State:
+        """The stored rows (all allocated, in float32) and the counters; not the cache of
+        normalized rows, which is recomputed with the same values."""
+        return {"size": self.size, "next": self.next, "added": self.added,
+                "arrays": self._arrays._asdict()}
 
-    def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "_cache": None}
+    def load_state_dict(self, state: State) -> None:
+        s = check_keys(state, ("size", "next", "added", "arrays"), "the replay buffer")
+        arrays = check_keys(s["arrays"], Batch._fields, "the replay buffer's arrays")
+        obs_dim, act_dim = self._arrays.obs.shape[1], self._arrays.actions.shape[1]
+        length = tensor(arrays["rewards"], (None,), "replay rewards", torch.float32).shape[0]
+        shapes = {"obs": (length, obs_dim), "actions": (length, act_dim), "rewards": (length,),
+                  "next_obs": (length, obs_dim), "terminated": (length,)}
+        for name, shape in shapes.items():
+            tensor(arrays[name], shape, f"replay {name}", torch.float32)
+        size, next_row, added = (instance(s[k], int, f"replay {k}") for k in ("size", "next",
+                                                                             "added"))
+        if not (0 <= size <= min(length, self.capacity) and size <= added
+                and 0 <= next_row <= length and next_row < max(self.capacity, 1)):
+            raise CheckpointError(f"the replay buffer's counters (size {size}, next {next_row}, "
+                                  f"added {added}) do not fit its {length} rows of capacity "
+                                  f"{self.capacity}")
+        self.size, self.next, self.added = size, next_row, added
+        self._arrays = Batch(**arrays)
+        self._cache = None
 
     def add(self, t: Transitions, action_low: np.ndarray, action_high: np.ndarray) -> None:
         """Store an episode's transitions (actions mapped back to the squashed space)."""

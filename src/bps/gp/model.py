@@ -19,6 +19,7 @@ from bps.gp.cholesky import cholesky, half_solve, solve
 from bps.gp.fit import HyperparameterBounds, Hyperparameters, fit_hyperparameters
 from bps.gp.kernel import rbf, rbf_grad_first, rbf_grad_prior
 from bps.gp.means import MeanFunction
+from bps.state import State, array, check_keys, instance
 
 
 class GradientPosterior(NamedTuple):
@@ -63,6 +64,26 @@ class GradientGP:
         self.L = cholesky(K, "GP covariance")
         self.residual = y - (mean(X) if mean_values is None else mean_values) - hypers.constant
         self.alpha = solve(self.L, self.residual)
+
+    def state_dict(self) -> State:
+        """The data, hyperparameters and factors; not the mean function, which the owner keeps."""
+        return {"X": self.X, "y": self.y, "hypers": self.hypers, "L": self.L,
+                "residual": self.residual, "alpha": self.alpha}
+
+    @classmethod
+    def from_state_dict(cls, state: State, mean: MeanFunction, dim: int) -> GradientGP:
+        """The GP `state_dict` gave, with prior mean `mean`, on `dim` parameters (nothing is
+        recomputed: the factors are the saved ones)."""
+        s = check_keys(state, ("X", "y", "hypers", "L", "residual", "alpha"), "the GP")
+        n = array(s["X"], (None, dim), "gp.X").shape[0]
+        for name, shape in (("y", (n,)), ("L", (n, n)), ("residual", (n,)), ("alpha", (n,))):
+            array(s[name], shape, f"gp.{name}")
+        hypers = instance(s["hypers"], Hyperparameters, "gp.hypers")
+        array(hypers.lengthscale, (dim,), "gp.hypers.lengthscale")
+        gp = cls.__new__(cls)
+        gp.X, gp.y, gp.mean, gp.hypers = s["X"], s["y"], mean, hypers
+        gp.L, gp.residual, gp.alpha = s["L"], s["residual"], s["alpha"]
+        return gp
 
     @classmethod
     def fit(cls, X: np.ndarray, y: np.ndarray, mean: MeanFunction, options: FitOptions,

@@ -35,6 +35,7 @@ from bps.critics.validation import (
 )
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
+from bps.errors import CheckpointError
 from bps.gp.means import MeanFunction, ZeroMean
 from bps.gp.model import GradientGP, GradientPosterior
 from bps.methods.base import CENTER, RECHECK, Metrics, NoScores, Request, mean_objective
@@ -42,6 +43,7 @@ from bps.methods.local_bo import LocalBO
 from bps.policies.linear import LinearPolicy
 from bps.policies.normalizer import Normalizer
 from bps.policies.torch_form import PolicyForm
+from bps.state import State, array, check_keys, instance, normalizer, tensor
 
 
 def td_steps_for(episodes: list[list[Episode]], samples_per_transition: float,
@@ -96,6 +98,12 @@ NEVER_RESET = 1 << 40
 
 class ABS(LocalBO):
     name = "abs"
+    STATE_KEYS = ("ensemble", "buffer", "samples", "validation_samples", "measured_normalizers",
+                  "transitions", "center_returns", "reset_age", "center_sample", "center_return",
+                  "kept_center_data", "fallen_center_data", "r2", "scores", "weights", "offset",
+                  "center_advantages", "advantage_means", "mean", "iteration_mean", "gp_mean",
+                  "advantages", "serials", "next_serial", "deferred_steps", "computed_for",
+                  "window_advantages")
 
     def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
         super().__init__(config, spec, seed)
@@ -135,25 +143,98 @@ class ABS(LocalBO):
         self.window_advantages: dict[int, torch.Tensor] = {}  # datum number → A_k on own states
         self.advantages: CenterAdvantages | None = None  # A_k(x) on the center's states
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """Checkpoints from before the critic options lack their state: give it its start."""
-        critics = state["config"].abs.critics
-        state.setdefault("validation_samples", [])
-        state.setdefault("center_returns", None)
-        state.setdefault("reset_age", np.full(critics, NEVER_RESET))
-        if "serials" not in state:
-            state.update(serials=list(range(len(state["samples"]))),
-                         next_serial=len(state["samples"]), computed_for=None,
-                         window_advantages={}, advantages=None)
-        state.setdefault("deferred_steps", 0)
-        state.setdefault("transitions", None)  # unknown before recent_rows: recent_transitions
-        state.setdefault("offset", 0.0)
-        state.setdefault("scores", state["r2"])  # before critic_score: anchored, the R² itself
-        if "measured_normalizers" not in state:  # older checkpoints: today's is all they know
-            state["measured_normalizers"] = [state["normalizer"]] * len(state["samples"])
-        state.setdefault("kept_center_data", None)
-        state.setdefault("fallen_center_data", None)
-        super().__setstate__(state)
+    # --- state -------------------------------------------------------------------------
+    def state_dict(self) -> State:
+        """The critics, the replay, the window's samples and scores, and the advantage means
+        (m_θ, the last iteration's and the GP's: shared ones once, with the computed advantages
+        they share)."""
+        means = _distinct([self.mean, self.iteration_mean,
+                           None if self.gp is None else self.gp.mean])
+        tables = _distinct([self.advantages, *[m.advantages for m in means]])
+        window = self.window_advantages
+        return {
+            **super().state_dict(),
+            "ensemble": self.ensemble.state_dict(), "buffer": self.buffer.state_dict(),
+            "samples": self.samples, "validation_samples": self.validation_samples,
+            "measured_normalizers": self.measured_normalizers, "transitions": self.transitions,
+            "center_returns": self.center_returns, "reset_age": self.reset_age,
+            "center_sample": self.center_sample, "center_return": self.center_return,
+            "kept_center_data": self.kept_center_data,
+            "fallen_center_data": self.fallen_center_data,
+            "r2": self.r2, "scores": self.scores, "weights": self.weights, "offset": self.offset,
+            "center_advantages": [t.state_dict() for t in tables],
+            "advantage_means": [{**m.state_dict(), "advantages": _index(tables, m.advantages)}
+                                for m in means],
+            "mean": _index(means, self.mean), "iteration_mean": _index(means, self.iteration_mean),
+            "gp_mean": None if self.gp is None else _index(means, self.gp.mean),
+            "advantages": _index(tables, self.advantages),
+            "serials": self.serials, "next_serial": self.next_serial,
+            "deferred_steps": self.deferred_steps, "computed_for": self.computed_for,
+            "window_advantages": {"serials": list(window),
+                                  "values": _stacked(list(window.values()), self.ensemble)},
+        }
+
+    def _restore(self, state: State) -> None:
+        critics, obs = self.config.abs.critics, self.spec.obs_dim
+        self.ensemble.load_state_dict(state["ensemble"])
+        self.buffer.load_state_dict(state["buffer"])
+        tables = [CenterAdvantages.from_state_dict(t, self.ensemble, self.spec.policy_dim)
+                  for t in instance(state["center_advantages"], list, "center_advantages")]
+        means = []
+        for i, m in enumerate(instance(state["advantage_means"], list, "advantage_means")):
+            m = check_keys(m, ("w", "center_return", "offset", "advantages"),
+                           f"advantage_means[{i}]")
+            shared = _entry(tables, m["advantages"], f"advantage_means[{i}].advantages")
+            means.append(AdvantageMean.from_state_dict(
+                {k: v for k, v in m.items() if k != "advantages"}, shared))
+        self.mean = _entry(means, state["mean"], "mean")
+        self.iteration_mean = _entry(means, state["iteration_mean"], "iteration_mean")
+        self.advantages = _entry(tables, state["advantages"], "advantages")
+        super()._restore(state)
+        if self.gp is not None:
+            gp_mean = _entry(means, state["gp_mean"], "gp_mean")
+            if gp_mean is None:
+                raise CheckpointError("gp_mean is None, but the state holds a GP")
+            self.gp.mean = gp_mean
+        self.samples = _samples(state["samples"], obs, "samples")
+        self.validation_samples = _samples(state["validation_samples"], obs, "validation_samples")
+        self.measured_normalizers = [
+            normalizer(n, obs, f"measured_normalizers[{i}]") for i, n in
+            enumerate(instance(state["measured_normalizers"], list, "measured_normalizers"))]
+        transitions = state["transitions"]
+        if transitions is not None:
+            transitions = [instance(t, int, "transitions")
+                           for t in instance(transitions, list, "transitions")]
+        self.transitions = transitions
+        self.center_returns = _center_returns(state["center_returns"], obs, "center_returns")
+        self.reset_age = array(state["reset_age"], (critics,), "reset_age", np.int64)
+        self.center_sample = (None if state["center_sample"] is None else
+                              _samples([state["center_sample"]], obs, "center_sample")[0])
+        self.center_return = instance(state["center_return"], float, "center_return")
+        self.kept_center_data = _center_data(state["kept_center_data"], obs, "kept_center_data")
+        self.fallen_center_data = _center_data(state["fallen_center_data"], obs,
+                                               "fallen_center_data")
+        for name in ("r2", "scores", "weights"):
+            setattr(self, name, array(state[name], (critics,), name))
+        self.offset = instance(state["offset"], float, "offset")
+        self.serials = [instance(v, int, "serials") for v in instance(state["serials"], list,
+                                                                      "serials")]
+        self.next_serial = instance(state["next_serial"], int, "next_serial")
+        self.deferred_steps = instance(state["deferred_steps"], int, "deferred_steps")
+        computed = state["computed_for"]
+        if computed is not None and not (isinstance(computed, tuple) and len(computed) == 2
+                                         and all(isinstance(v, int) for v in computed)):
+            raise CheckpointError(f"computed_for is {computed!r}, expected (version, iteration)")
+        self.computed_for = computed
+        window = check_keys(state["window_advantages"], ("serials", "values"), "window_advantages")
+        serials = instance(window["serials"], list, "window_advantages.serials")
+        values = tensor(window["values"], (len(serials), critics), "window_advantages.values",
+                        self.ensemble.dtype)
+        self.window_advantages = dict(zip(serials, values, strict=True))
+
+    def restored_gp_mean(self) -> MeanFunction:
+        """A stand-in: `_restore` gives a restored GP its advantage mean afterwards."""
+        return ZeroMean()
 
     def ask(self) -> Request:
         with torch_threads(self.config.abs.threads):
@@ -396,6 +477,67 @@ class ABS(LocalBO):
         if self.iteration_mean is None or len(queries) < 2:
             return NoScores()
         return TestR2(self.iteration_mean(np.stack(queries)))  # now: the method moves on
+
+
+def _distinct(items: list[Any]) -> list[Any]:
+    """The objects among `items` (None left out), each once, in order."""
+    out: list[Any] = []
+    for item in items:
+        if item is not None and not any(item is o for o in out):
+            out.append(item)
+    return out
+
+
+def _index(items: list[Any], item: Any) -> int | None:
+    return None if item is None else next(i for i, o in enumerate(items) if o is item)
+
+
+def _entry(items: list[Any], index: Any, owner: str) -> Any:
+    """The entry a state's `index` names (None: none)."""
+    if index is None:
+        return None
+    if not isinstance(index, int) or isinstance(index, bool) or not 0 <= index < len(items):
+        raise CheckpointError(f"{owner} is {index!r}, expected an index below {len(items)}")
+    return items[index]
+
+
+def _stacked(rows: list[torch.Tensor], ensemble: CriticEnsemble) -> torch.Tensor:
+    """`rows` (each `K`) as one `n x K` tensor."""
+    if not rows:
+        return torch.zeros(0, ensemble.critics, dtype=ensemble.dtype)
+    return torch.stack(rows)
+
+
+def _samples(value: Any, obs_dim: int, owner: str) -> list[StateSample]:
+    samples = instance(value, list, owner)
+    for i, sample in enumerate(samples):
+        instance(sample, StateSample, f"{owner}[{i}]")
+        m = array(sample.states, (None, obs_dim), f"{owner}[{i}].states", None).shape[0]
+        array(sample.weights, (m,), f"{owner}[{i}].weights")
+    return samples
+
+
+def _center_returns(value: Any, obs_dim: int, owner: str) -> CenterReturns | None:
+    if value is None:
+        return None
+    instance(value, CenterReturns, owner)
+    n = tensor(value.obs, (None, obs_dim), f"{owner}.obs").shape[0]
+    tensor(value.boot_obs, (n, obs_dim), f"{owner}.boot_obs")
+    tensor(value.actions, (n, None), f"{owner}.actions")
+    for name in ("base", "discount"):
+        tensor(getattr(value, name), (n,), f"{owner}.{name}")
+    return value
+
+
+def _center_data(value: Any, obs_dim: int, owner: str) -> CenterData | None:
+    """A center measurement (states, Ĵ, returns) of a state, or None."""
+    if value is None:
+        return None
+    if not isinstance(value, tuple) or len(value) != 3:
+        raise CheckpointError(f"{owner} is not a (states, return, returns) triple")
+    (sample,) = _samples([value[0]], obs_dim, owner)
+    return (sample, instance(value[1], float, f"{owner}[1]"),
+            _center_returns(value[2], obs_dim, f"{owner}[2]"))
 
 
 class TestR2:

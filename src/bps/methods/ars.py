@@ -8,14 +8,25 @@ from bps.config import Config
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.methods.base import Method, Metrics, Request, mean_objective, visited_states
+from bps.state import State, array
 
 
 class ARS(Method):
     name = "ars"
+    STATE_KEYS = ("deltas",)
 
     def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
         super().__init__(config, spec, seed)
         self.deltas: np.ndarray | None = None
+
+    def state_dict(self) -> State:
+        return {**super().state_dict(), "deltas": self.deltas}
+
+    def _restore(self, state: State) -> None:
+        super()._restore(state)
+        deltas = state["deltas"]
+        self.deltas = None if deltas is None else array(
+            deltas, (self.config.ars.directions, self.spec.policy_dim), "deltas")
 
     def upcoming_episodes(self) -> int:
         return 2 * self.config.ars.directions  # ± each direction, once

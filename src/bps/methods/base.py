@@ -13,6 +13,7 @@ from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.policies.linear import LinearPolicy
 from bps.policies.normalizer import Normalizer
+from bps.state import State, array, check_keys, instance, load_rng_state, normalizer, rng_state
 
 Metrics = dict[str, float]
 
@@ -40,13 +41,15 @@ class Request(NamedTuple):
 
 
 class Method(ABC):
-    """A policy-search method as an ask/tell object with explicit, picklable state.
+    """A policy-search method as an ask/tell object with explicit state (`state_dict`).
 
     `tell` returns the iteration's flat metrics when the request ended an iteration,
     else an empty dict. It never prints.
     """
 
     name = "method"
+    STATE_KEYS: tuple[str, ...] = ("rng", "iteration", "theta", "normalizer")
+    """The keys of `state_dict` that this class adds (subclasses add theirs)."""
 
     def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
         self.config, self.spec = config, spec
@@ -64,6 +67,30 @@ class Method(ABC):
     def center(self) -> LinearPolicy:
         """The current center policy: what a user would deploy."""
         return self.policy(self.theta)
+
+    # --- state -----------------------------------------------------------------------------
+    def state_keys(self) -> list[str]:
+        """The keys of `state_dict`: every class's STATE_KEYS, the base class's first."""
+        return [k for cls in reversed(type(self).__mro__) for k in vars(cls).get("STATE_KEYS", ())]
+
+    def state_dict(self) -> State:
+        """What the method has learned and drawn so far, as plain values (`bps.state`); the
+        configuration and the environment's dimensions are not in it (the method is built from
+        them). Arrays are the method's own, not copies."""
+        return {"rng": rng_state(self.rng), "iteration": self.iteration, "theta": self.theta,
+                "normalizer": self.normalizer}
+
+    def load_state_dict(self, state: State) -> None:
+        """Restore `state_dict`'s state on a method built from the same configuration;
+        CheckpointError (naming the part) if it is not one."""
+        self._restore(check_keys(state, self.state_keys(), f"the method {self.name}"))
+
+    def _restore(self, state: State) -> None:
+        """Take each class's part of a checked `state` (subclasses restore theirs and call this)."""
+        load_rng_state(self.rng, state["rng"], "rng")
+        self.iteration = instance(state["iteration"], int, "iteration")
+        self.theta = array(state["theta"], (self.spec.policy_dim,), "theta")
+        self.normalizer = normalizer(state["normalizer"], self.spec.obs_dim, "normalizer")
 
     @abstractmethod
     def ask(self) -> Request: ...
@@ -85,8 +112,8 @@ class Method(ABC):
     def evaluation_scorer(self, candidates: list[LinearPolicy]) -> Callable[[list[float]], Metrics]:
         """Called at the end of an iteration with the candidates the runner re-evaluates (the
         center first); the returned function turns their fresh objectives into metrics. It is
-        called later, when the re-evaluation is done, so it must not read the method's state,
-        and it pickles (a checkpoint may hold it until then)."""
+        called later, when the re-evaluation is done, so it must not read the method's state;
+        a resumed run asks for it again (the method has not moved since)."""
         return NoScores()
 
 

@@ -29,6 +29,7 @@ from bps.acquisition.optimize import maximize_in_box
 from bps.config import Config
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
+from bps.errors import CheckpointError
 from bps.gp.fit import Hyperparameters
 from bps.gp.means import MeanFunction
 from bps.gp.model import FitOptions, GradientGP
@@ -42,9 +43,15 @@ from bps.methods.base import (
     visited_states,
 )
 from bps.optim import Pruning
+from bps.state import State, array, instance, policy
+
+PHASES = (CENTER, RECHECK, "design", "query")
 
 
 class LocalBO(Method):
+    STATE_KEYS = ("X", "y", "center_noise", "gp", "queries_done", "phase", "query_states",
+                  "metrics", "pending", "kept_center", "taken_back", "fallen")
+
     def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
         super().__init__(config, spec, seed)
         self.X: list[np.ndarray] = []
@@ -60,12 +67,56 @@ class LocalBO(Method):
         self.taken_back = 0  # take-backs in a row: the last centers that fell
         self.fallen: tuple[np.ndarray, float] | None = None  # θ, objective: waits for a recheck
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """Checkpoints from before --bo.take-back: no center kept yet."""
-        state.setdefault("kept_center", None)
-        state.setdefault("taken_back", 0)
-        state.setdefault("fallen", None)
-        self.__dict__.update(state)
+    # --- state -------------------------------------------------------------------------
+    def state_dict(self) -> State:
+        return {**super().state_dict(), "X": self.X, "y": self.y,
+                "center_noise": self.center_noise,
+                "gp": None if self.gp is None else self.gp.state_dict(),
+                "queries_done": self.queries_done, "phase": self.phase,
+                "query_states": self.query_states, "metrics": self.metrics,
+                "pending": self.pending, "kept_center": self.kept_center,
+                "taken_back": self.taken_back, "fallen": self.fallen}
+
+    def _restore(self, state: State) -> None:
+        super()._restore(state)
+        d, spec = self.spec.policy_dim, self.spec
+        self.X = [array(x, (d,), f"X[{i}]") for i, x in enumerate(instance(state["X"], list, "X"))]
+        self.y = [instance(v, float, f"y[{i}]") for i, v in enumerate(instance(state["y"], list, "y"))]
+        self.center_noise = [v if v is None else instance(v, float, f"center_noise[{i}]")
+                             for i, v in enumerate(instance(state["center_noise"], list,
+                                                            "center_noise"))]
+        self.gp = None if state["gp"] is None else GradientGP.from_state_dict(
+            state["gp"], self.restored_gp_mean(), d)
+        self.queries_done = instance(state["queries_done"], int, "queries_done")
+        self.phase = state["phase"]
+        if self.phase not in PHASES:
+            raise CheckpointError(f"phase is {self.phase!r}, expected one of {PHASES}")
+        groups = instance(state["query_states"], list, "query_states")
+        self.query_states = [[instance(e, Episode, f"query_states[{i}]") for e in
+                              instance(g, list, f"query_states[{i}]")] for i, g in enumerate(groups)]
+        self.metrics = instance(state["metrics"], dict, "metrics")
+        self.pending = state["pending"]
+        if self.pending is not None:
+            instance(self.pending, Request, "pending")
+            for i, p in enumerate(instance(self.pending.policies, list, "pending.policies")):
+                policy(p, spec.obs_dim, spec.act_dim, f"pending.policies[{i}]")
+        self.kept_center = self._restored_center(state["kept_center"], "kept_center")
+        self.taken_back = instance(state["taken_back"], int, "taken_back")
+        self.fallen = self._restored_center(state["fallen"], "fallen")
+
+    def _restored_center(self, value: Any, owner: str) -> tuple[np.ndarray, float] | None:
+        """A (θ, objective) pair of a state, or None."""
+        if value is None:
+            return None
+        instance(value, tuple, owner)
+        if len(value) != 2:
+            raise CheckpointError(f"{owner} holds {len(value)} values, expected (θ, objective)")
+        return array(value[0], (self.spec.policy_dim,), f"{owner}[0]"), \
+            instance(value[1], float, f"{owner}[1]")
+
+    def restored_gp_mean(self) -> MeanFunction:
+        """The prior mean of a GP restored from a state: the method's own (stateless) one."""
+        return self.mean_function()
 
     # --- what subclasses provide -------------------------------------------------------
     @abstractmethod

@@ -8,18 +8,19 @@ preset plus flags that a later preset names (`abs-critic-v6 --bo.take-back 2` is
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
-from bps.config import Config
+from bps.config import differences
 from bps.errors import BPSError
 from bps.report.curves import RunData
 from bps.run.records import read_config
 
-UNCOMPARED = ("seed", "episodes", "out", "workers", "checkpoint_every", "tensorboard")
-"""RunConfig fields left out of the comparison: which seed and budget (the report shows them),
-where the run was written, and settings that leave its numbers as they are (workers and
-checkpoints are tested to; TensorBoard only writes a copy of the metrics)."""
+UNCOMPARED = ("method", "task", *(f"run.{name}" for name in (
+    "seed", "episodes", "out", "workers", "checkpoint_every", "tensorboard")))
+"""Fields left out of the comparison: the method's name and the task (the report's rows), which
+seed and budget (the report shows them), where the run was written, and settings that leave its
+numbers as they are (workers and checkpoints are tested to; TensorBoard only writes a copy of
+the metrics)."""
 
 
 def parse_same_as(pairs: tuple[str, ...] | list[str]) -> dict[str, str]:
@@ -35,23 +36,6 @@ def parse_same_as(pairs: tuple[str, ...] | list[str]) -> dict[str, str]:
                            "give each old name one new one.")
         names[old] = new
     return names
-
-
-def differences(stored: Config, expected: Config) -> list[str]:
-    """'section.field: stored vs expected' for every field in which the two differ, apart from
-    the method's name and `UNCOMPARED`."""
-    found = []
-    for section in dataclasses.fields(Config):
-        if section.name in ("method", "task"):  # the only fields that are not sections
-            continue
-        a, b = getattr(stored, section.name), getattr(expected, section.name)
-        for f in dataclasses.fields(a):
-            if section.name == "run" and f.name in UNCOMPARED:
-                continue
-            x, y = getattr(a, f.name), getattr(b, f.name)
-            if x != y:
-                found.append(f"{section.name}.{f.name}: {x!r} vs {y!r}")
-    return found
 
 
 def report_as(runs: list[RunData], names: dict[str, str]) -> list[RunData]:
@@ -77,7 +61,7 @@ def report_as(runs: list[RunData], names: dict[str, str]) -> list[RunData]:
         except BPSError as e:
             raise BPSError(f"--same-as {run.method}={new}: cannot make {new}'s configuration "
                            f"for {run.folder} (task {stored.task!r}): {e}") from None
-        diff = differences(stored, expected)
+        diff = differences(stored, expected, ignore=UNCOMPARED)
         if diff:
             shown = "; ".join(diff[:5]) + (f"; and {len(diff) - 5} more" if len(diff) > 5 else "")
             raise BPSError(f"{run.folder} ({run.method}) is not {new} on {stored.task}: it "

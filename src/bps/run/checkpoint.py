@@ -1,77 +1,209 @@
-"""Atomic checkpoints of a run: the method's state and the runner's, in one pickle.
+"""Checkpoints as data: one zip file that holds JSON and `.npy` arrays, and no code.
 
-Loading never runs code from the file: `safe_pickle` admits only the classes and functions a
-BPS checkpoint is made of, unless the caller trusts the folder (`trust=True`, plain pickle).
+`checkpoint.zip` (stored, not compressed) holds `state.json`: the format number, the BPS version
+that wrote it, the run's configuration (as config.json writes it) and its sha256, the prefix of
+metrics.jsonl it was written after, and the tree of state dicts (`bps.run.encoding`); the arrays
+it names are `arrays/N.npy` members, read with pickles disabled. It is written to a temporary
+file in the folder, synced, and renamed over the last one, so a crash never leaves half of one.
+Loading builds the method from the stored configuration and gives it its state
+(`load_state_dict`), so nothing in the file is ever executed.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
-import pickle
+import zipfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar
 
-from bps.errors import CheckpointError, UnsafeCheckpointError
-from bps.run.safe_pickle import safe_load
+from bps.config import Config, to_jsonable
+from bps.errors import CheckpointError
+from bps.run.encoding import decode, encode
+from bps.run.records import MetricsPrefix, config_from_json
 
-CHECKPOINT_FILE = "checkpoint.pkl"
-FORMAT = 1
+if TYPE_CHECKING:
+    from bps.run.runner import RunState
+
+CHECKPOINT_FILE = "checkpoint.zip"
+PICKLED_CHECKPOINT_FILE = "checkpoint.pkl"
+"""The checkpoint of format 1 (a pickle), which BPS up to 0.1.0 wrote."""
+LAST_PICKLING_VERSION = "0.1.0"
+FORMAT = 2
+STATE_MEMBER = "state.json"
+_DATE = (1980, 1, 1, 0, 0, 0)  # members carry no time: the same state gives the same bytes
+
+T = TypeVar("T")
 
 
-def save_checkpoint(folder: Path, state: Any) -> None:
-    """Write to a temporary file and rename, so a crash never leaves a half-written one."""
+def bps_version() -> str:
+    from bps import __version__
+
+    return __version__
+
+
+def config_digest(config: Config) -> str:
+    """The sha256 of the configuration's canonical JSON (sorted keys, no spaces)."""
+    text = json.dumps(to_jsonable(config), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+class Checkpoint(NamedTuple):
+    """A checkpoint as read: who wrote it, the run's configuration, the metrics.jsonl prefix it
+    was written after, and its state tree (`state`, plain values for `load_state_dict`)."""
+
+    path: Path
+    version: str
+    format: int
+    config: Config
+    metrics: MetricsPrefix
+    state: Any
+
+    def restore(self, build: Callable[[Any], T]) -> T:
+        """`build(state)`, with any mismatch between the state and this BPS's classes raised as a
+        CheckpointError that names the version that wrote the file."""
+        try:
+            return build(self.state)
+        except CheckpointError as e:
+            detail = str(e)
+        except (KeyError, IndexError, TypeError, ValueError, RuntimeError) as e:
+            detail = f"{type(e).__name__}: {e}"
+        raise CheckpointError(
+            f"{self.path} was written by BPS {self.version} (checkpoint format {self.format}) "
+            f"and its state does not fit this BPS {bps_version()}: {detail}. Resume the run "
+            f"with BPS {self.version}, or start it again.")
+
+
+def save_checkpoint(folder: Path, config: Config, metrics: MetricsPrefix, state: Any) -> None:
+    """Write `state` (a tree of state dicts) with `config` and the `metrics` prefix."""
+    tree, arrays = encode(state)
+    head = {"format": FORMAT, "bps": bps_version(), "config": to_jsonable(config),
+            "config_sha256": config_digest(config), "metrics": metrics._asdict(), "state": tree}
     path = folder / CHECKPOINT_FILE
-    tmp = path.with_suffix(".tmp")
+    tmp = folder / (CHECKPOINT_FILE + ".tmp")
     with tmp.open("wb") as f:
-        pickle.dump({"format": FORMAT, "state": state}, f, protocol=pickle.HIGHEST_PROTOCOL)
+        with zipfile.ZipFile(f, "w", zipfile.ZIP_STORED) as z:
+            z.writestr(zipfile.ZipInfo(STATE_MEMBER, _DATE), json.dumps(head))
+            for name, data in arrays.items():
+                z.writestr(zipfile.ZipInfo(name, _DATE), data)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+    _sync_folder(folder)
 
 
-def load_checkpoint(folder: Path, expected: type | None = None, trust: bool = False) -> Any:
-    """The state saved in `folder`, checked to be an `expected` instance (default: the
-    runner's RunState).
+def _sync_folder(folder: Path) -> None:
+    """Make the rename durable (the folder's entry is on disk, not only the file's bytes)."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
-    Raises UnsafeCheckpointError if the file names anything outside the allow-list (unless
-    `trust`), CheckpointError if it is missing, damaged or not a BPS checkpoint.
-    """
-    if expected is None:
-        from bps.run.runner import RunState  # the runner imports this module
 
-        expected = RunState
-    path = folder / CHECKPOINT_FILE
-    if not path.is_file():
-        raise CheckpointError(
-            f"No checkpoint in {folder}: nothing to resume. Start the run without --resume "
-            "(or point at the folder of an interrupted run).")
+def has_checkpoint(folder: Path) -> bool:
+    """The folder holds a checkpoint, of this format or a pickled one of an older BPS."""
+    return (folder / CHECKPOINT_FILE).is_file() or (folder / PICKLED_CHECKPOINT_FILE).is_file()
+
+
+def _pickled(path: Path) -> CheckpointError:
+    return CheckpointError(
+        f"{path} is a checkpoint written by an older BPS (checkpoint format 1, a pickle), which "
+        f"this BPS {bps_version()} (format {FORMAT}) does not read. Resume the run with bps "
+        f"{LAST_PICKLING_VERSION} (`pip install bps=={LAST_PICKLING_VERSION}`), or start it "
+        "again.")
+
+
+def read_checkpoint(path: Path) -> Checkpoint:
+    """The checkpoint in the run folder `path` (or the checkpoint file `path`).
+
+    CheckpointError if there is none, if it is a pickled one of an older BPS, damaged, not a
+    BPS checkpoint, or of another format."""
+    if path.is_dir():
+        if not (path / CHECKPOINT_FILE).is_file():
+            if (path / PICKLED_CHECKPOINT_FILE).is_file():
+                raise _pickled(path / PICKLED_CHECKPOINT_FILE)
+            raise CheckpointError(
+                f"No checkpoint in {path}: nothing to resume. Start the run without --resume "
+                "(or point at the folder of an interrupted run).")
+        path = path / CHECKPOINT_FILE
     try:
         with path.open("rb") as f:
-            payload = pickle.load(f) if trust else safe_load(f, str(path))
-    except UnsafeCheckpointError:
+            if f.read(1) == b"\x80":  # a pickle's protocol opcode
+                raise _pickled(path)
+        with zipfile.ZipFile(path) as z:
+            for info in z.infolist():
+                if info.compress_type != zipfile.ZIP_STORED:
+                    raise CheckpointError(
+                        f"{path} holds the compressed member {info.filename}, but BPS writes "
+                        "its checkpoints uncompressed, so it was not written by BPS. Delete it "
+                        "and start the run again.")
+            if STATE_MEMBER not in z.namelist():
+                raise CheckpointError(
+                    f"{path} is a zip file but not a BPS checkpoint: it holds no {STATE_MEMBER}. "
+                    "Point at a folder written by `bps run`, or delete this file and start the "
+                    "run again.")
+            head = json.loads(z.read(STATE_MEMBER))
+            checkpoint = _checked(path, head)
+            state = checkpoint.restore(lambda tree: decode(tree, z.read))
+    except CheckpointError:
         raise
-    except Exception as e:  # unpickling raises many types on damaged input
+    except (OSError, zipfile.BadZipFile, EOFError, KeyError, UnicodeDecodeError,
+            json.JSONDecodeError) as e:
         raise CheckpointError(
             f"The checkpoint {path} is damaged and cannot be read ({type(e).__name__}: {e}); "
             "it was probably cut by a crash or a full disk. Delete the run folder and start "
             "again, or use another --out.") from e
-    is_payload = isinstance(payload, dict) and {"format", "state"} <= payload.keys()
-    if is_payload and payload["format"] != FORMAT:
-        raise CheckpointError(
-            f"{path} has checkpoint format {payload['format']!r}; this BPS reads format "
-            f"{FORMAT}. Resume it with the BPS version that wrote it, or start the run again.")
-    state = payload["state"] if is_payload else None
-    if not isinstance(state, expected):
-        raise CheckpointError(
-            f"{path} is a pickle but not a BPS checkpoint: expected a dict with the format "
-            f"number and a {expected.__name__}, got {_describe(payload)}. Point at a folder "
-            "written by `bps run`, or delete this file and start the run again.")
-    return state
+    return checkpoint._replace(state=state)
 
 
-def _describe(payload: Any) -> str:
-    if isinstance(payload, dict) and "state" in payload:
-        return f"a dict whose state is a {type(payload['state']).__name__}"
-    if isinstance(payload, dict):
-        return f"a dict with keys {sorted(map(str, payload))[:5]}"
-    return f"a {type(payload).__name__}"
+def _checked(path: Path, head: Any) -> Checkpoint:
+    """The checkpoint `head` (state.json) describes, its state not yet decoded."""
+    if not isinstance(head, dict) or not {"format", "bps"} <= head.keys():
+        raise CheckpointError(
+            f"{path} is a zip file but not a BPS checkpoint: its {STATE_MEMBER} has no format "
+            "number and BPS version. Point at a folder written by `bps run`, or delete this file "
+            "and start the run again.")
+    version, number = head["bps"], head["format"]
+    if number != FORMAT:
+        raise CheckpointError(
+            f"{path} was written by BPS {version} in checkpoint format {number!r}; this BPS "
+            f"{bps_version()} reads format {FORMAT}. Resume the run with BPS {version}, or start "
+            "it again.")
+    expected = {"format", "bps", "config", "config_sha256", "metrics", "state"}
+    try:
+        if set(head) != expected:
+            raise CheckpointError(f"{STATE_MEMBER} has the keys {sorted(head)}, expected "
+                                  f"{sorted(expected)}")
+        config = config_from_json(head["config"])
+        if config_digest(config) != head["config_sha256"]:
+            raise CheckpointError(f"its configuration does not match its sha256 "
+                                  f"{head['config_sha256']!r} (edited)")
+        metrics = MetricsPrefix(**head["metrics"])
+        if not (isinstance(metrics.records, int) and isinstance(metrics.bytes, int)
+                and isinstance(metrics.sha256, str)):
+            raise CheckpointError(f"its metrics prefix {head['metrics']!r} is not (records, "
+                                  "bytes, sha256)")
+    except (CheckpointError, KeyError, TypeError, ValueError, AttributeError) as e:
+        raise CheckpointError(
+            f"{path} was written by BPS {version} (checkpoint format {number}) but cannot be "
+            f"read: {e}. Resume the run with BPS {version}, or start it again.") from e
+    return Checkpoint(path, str(version), number, config, metrics, head["state"])
+
+
+def load_checkpoint(path: Path, trust_env_entry_point: bool = False) -> RunState:
+    """The run state saved in the run folder `path` (or in the checkpoint file `path`), with
+    its method built from the stored configuration. Its environment is made to learn its
+    dimensions: an entry point (`module:attr`) must be trusted."""
+    from bps.envs.make import inspect_env, require_trusted_env
+    from bps.methods.registry import get_method
+    from bps.run.runner import RunState
+
+    checkpoint = read_checkpoint(path)
+    config = checkpoint.config
+    require_trusted_env(config.env, path, trust_env_entry_point)
+    method = get_method(config.method).build(config, inspect_env(config.env), config.run.seed)
+    return checkpoint.restore(lambda tree: RunState.from_state_dict(tree, method,
+                                                                    checkpoint.metrics.records))

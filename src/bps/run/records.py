@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import logging
 import math
+import os
 import platform
 import shlex
 import statistics
@@ -76,14 +78,18 @@ def read_config(folder: Path) -> Config:
             f"{folder} {'is a file' if folder.exists() else 'does not exist'}; expected a run "
             "folder written by `bps run` (with config.json and metrics.jsonl).")
     try:
-        d = json.loads(path.read_text())["config"]
-        return Config(method=d["method"], task=d["task"], env=_section(EnvConfig, d["env"]),
-                      bo=_section(BOConfig, d["bo"]), ars=_section(ARSConfig, d["ars"]),
-                      run=_section(RunConfig, d["run"]), **_extra_sections(d))
+        return config_from_json(json.loads(path.read_text())["config"])
     except (OSError, KeyError, TypeError, ValueError, AttributeError) as e:
         raise CheckpointError(
             f"{folder} is not a readable BPS run folder ({path}: {type(e).__name__}: {e}). "
             "Expected the folder that `bps run` wrote, with config.json and metrics.jsonl.") from e
+
+
+def config_from_json(d: dict[str, Any]) -> Config:
+    """The Config whose `to_jsonable` is `d` (KeyError, TypeError or ValueError if it is not one)."""
+    return Config(method=d["method"], task=d["task"], env=_section(EnvConfig, d["env"]),
+                  bo=_section(BOConfig, d["bo"]), ars=_section(ARSConfig, d["ars"]),
+                  run=_section(RunConfig, d["run"]), **_extra_sections(d))
 
 
 def is_run_folder(folder: Path) -> bool:
@@ -163,15 +169,72 @@ def late_median(rows: list[dict[str, Any]], key: str,
     return float(statistics.median(values)) if values else float("nan")
 
 
-class MetricsWriter:
-    """Appends one JSON object per iteration; on resume, cuts the file to `keep` lines."""
+class MetricsPrefix(NamedTuple):
+    """The first `bytes` bytes of metrics.jsonl, `records` records whose sha256 is `sha256`: what
+    the file held when a checkpoint was written."""
 
-    def __init__(self, folder: Path, keep: int | None = None) -> None:
+    records: int
+    bytes: int
+    sha256: str
+
+
+def check_metrics_prefix(folder: Path, prefix: MetricsPrefix) -> bytes:
+    """The bytes of the folder's metrics.jsonl, checked to begin with `prefix`; CheckpointError
+    (the run cannot go on from this folder) if they do not."""
+    path = folder / METRICS_FILE
+    data = path.read_bytes() if path.is_file() else b""
+    if len(data) >= prefix.bytes and hashlib.sha256(data[:prefix.bytes]).hexdigest() == prefix.sha256:
+        return data
+    if not path.is_file():
+        found = "is missing"
+    elif not data:
+        found = "is empty"
+    elif len(data) < prefix.bytes:
+        found = f"holds only {len(data)} bytes (cut inside those records)"
+    else:
+        found = f"holds {len(data)} bytes whose first {prefix.bytes} differ from them (edited)"
+    raise CheckpointError(
+        f"{path} {found}; the checkpoint was written after its first {prefix.records} records "
+        f"({prefix.bytes} bytes), which a resumed run continues. The run cannot be continued "
+        "from this folder: put back the metrics.jsonl it wrote, or start the run again in a new "
+        "folder (--out).")
+
+
+class MetricsWriter:
+    """Appends one JSON object per iteration to metrics.jsonl, and knows the prefix the file
+    holds (`prefix()`). A resumed run's writer starts from the checkpoint's `prefix`: the file
+    must begin with it, and is cut to it (a record written after the checkpoint, or cut by a
+    crash, goes; the resumed run writes it again)."""
+
+    def __init__(self, folder: Path, prefix: MetricsPrefix | None = None) -> None:
         self.path = folder / METRICS_FILE
-        if keep is not None:
-            lines = self.path.read_text().splitlines(keepends=True) if self.path.exists() else []
-            self.path.write_text("".join(lines[:keep]))
+        self._hash = hashlib.sha256()
+        if prefix is None:
+            self.path.write_bytes(b"")
+            self.records, self.bytes = 0, 0
+            return
+        data = check_metrics_prefix(folder, prefix)
+        if len(data) > prefix.bytes:
+            with self.path.open("r+b") as f:
+                f.truncate(prefix.bytes)
+        elif not self.path.exists():
+            self.path.write_bytes(b"")
+        self._hash.update(data[:prefix.bytes])
+        self.records, self.bytes = prefix.records, prefix.bytes
 
     def write(self, record: dict[str, Any]) -> None:
-        with self.path.open("a") as f:
-            f.write(json.dumps(record) + "\n")
+        line = (json.dumps(record) + "\n").encode()
+        with self.path.open("ab") as f:
+            f.write(line)
+        self._hash.update(line)
+        self.records += 1
+        self.bytes += len(line)
+
+    def prefix(self) -> MetricsPrefix:
+        """What the file holds now (after `sync`, on disk)."""
+        return MetricsPrefix(self.records, self.bytes, self._hash.hexdigest())
+
+    def sync(self) -> None:
+        """Flush the file to disk, so that a checkpoint never names records the disk lost."""
+        with self.path.open("ab") as f:
+            os.fsync(f.fileno())

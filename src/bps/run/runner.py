@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from bps.config import Config, FillsNewFields, to_jsonable
+from bps.config import Config, differences, to_jsonable
 from bps.envs.evaluator import EvalJob, Evaluator, Pending
 from bps.envs.make import inspect_env, require_trusted_env
 from bps.envs.seeds import EVALUATE, LEARN, episode_seed
@@ -39,19 +39,22 @@ from bps.errors import BPSError, CheckpointError, ConfigError
 from bps.methods.base import Method, Metrics
 from bps.methods.registry import get_method
 from bps.policies.linear import LinearPolicy
-from bps.run.checkpoint import CHECKPOINT_FILE, load_checkpoint, save_checkpoint
+from bps.run.checkpoint import CHECKPOINT_FILE, has_checkpoint, read_checkpoint, save_checkpoint
 from bps.run.records import (
     BEST_POLICY,
     CONFIG_FILE,
     FINAL_POLICY,
     METRICS_FILE,
+    MetricsPrefix,
     MetricsWriter,
+    check_metrics_prefix,
     is_finished,
     read_config,
     resume_command,
     write_config,
 )
 from bps.run.reevaluation import Estimate, select_candidates
+from bps.state import State, check_keys, instance, policy
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +62,7 @@ Record = dict[str, Any]
 LOCK_FILE = ".lock"
 RESUMABLE_CHANGES = {"episodes", "workers", "out", "checkpoint_every", "tensorboard"}
 """RunConfig fields that may differ on --resume (they do not change the numbers)."""
+RESUMABLE_FIELDS = tuple(f"run.{name}" for name in sorted(RESUMABLE_CHANGES))
 
 
 class RunInterrupted(BPSError):
@@ -66,7 +70,7 @@ class RunInterrupted(BPSError):
 
 
 @dataclass
-class RunState(FillsNewFields):
+class RunState:
     """Everything besides the method that a resumed run needs to continue exactly."""
 
     method: Method
@@ -87,11 +91,44 @@ class RunState(FillsNewFields):
     closing: Closing | None = None
     """The iteration whose re-evaluation is being played (its record is not written yet)."""
 
+    def state_dict(self) -> State:
+        """The method's state and the runner's (all but `records`, which the checkpoint keeps
+        with the metrics.jsonl prefix it counts)."""
+        kept = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if f.name not in ("method", "records", "closing")}
+        return {"method": self.method.state_dict(), **kept,
+                "closing": None if self.closing is None else self.closing.state_dict()}
+
+    @classmethod
+    def from_state_dict(cls, state: State, method: Method, records: int) -> RunState:
+        """The run state `state_dict` gave, around `method` (built from the run's configuration),
+        after `records` logged records."""
+        names = [f.name for f in dataclasses.fields(cls) if f.name != "records"]
+        s = check_keys(state, names, "the run")
+        obs, act = method.spec.obs_dim, method.spec.act_dim
+        for name in ("episodes", "eval_episodes", "policies_asked"):
+            instance(s[name], int, name)
+        for name in ("best_return", "best_objective", "elapsed"):
+            instance(s[name], float, name)
+        instance(s["finished"], bool, "finished")
+        for name in ("center", "best_policy"):
+            if s[name] is not None:
+                policy(s[name], obs, act, name)
+        for i, p in enumerate(instance(s["candidates"], list, "candidates")):
+            policy(p, obs, act, f"candidates[{i}]")
+        for i, e in enumerate(instance(s["estimates"], list, "estimates")):
+            instance(e, Estimate, f"estimates[{i}]")
+        instance(s["times"], dict, "times")
+        method.load_state_dict(s["method"])
+        closing = None if s["closing"] is None else Closing.from_state_dict(s["closing"], method)
+        kept = {k: v for k, v in s.items() if k not in ("method", "closing")}
+        return cls(method=method, records=records, closing=closing, **kept)
+
 
 @dataclass
 class Closing:
-    """An iteration whose re-evaluation is still being played: its record waits for it. It
-    pickles (the jobs carry their seeds), so a checkpoint can hold it and a resume replay it."""
+    """An iteration whose re-evaluation is still being played: its record waits for it. A
+    checkpoint holds it (the jobs carry their seeds), and a resumed run plays it again."""
 
     head: Record
     """iteration, episodes, eval_episodes: what goes before the best-so-far."""
@@ -100,6 +137,26 @@ class Closing:
     candidates: list[LinearPolicy]
     jobs: list[EvalJob]
     score: Callable[[list[float]], Metrics]
+
+    def state_dict(self) -> State:
+        """All but `score`, which `from_state_dict` asks the method for again."""
+        return {"head": self.head, "metrics": self.metrics, "times": self.times,
+                "candidates": self.candidates, "jobs": self.jobs}
+
+    @classmethod
+    def from_state_dict(cls, state: State, method: Method) -> Closing:
+        s = check_keys(state, ("head", "metrics", "times", "candidates", "jobs"), "the closing")
+        obs, act = method.spec.obs_dim, method.spec.act_dim
+        for name in ("head", "metrics", "times"):
+            instance(s[name], dict, f"closing.{name}")
+        for i, p in enumerate(instance(s["candidates"], list, "closing.candidates")):
+            policy(p, obs, act, f"closing.candidates[{i}]")
+        for i, job in enumerate(instance(s["jobs"], list, "closing.jobs")):
+            instance(job, EvalJob, f"closing.jobs[{i}]")
+            policy(job.policy, obs, act, f"closing.jobs[{i}].policy")
+        # the method has not moved since the iteration closed (a checkpoint comes before its
+        # next step), so it gives the same scorer
+        return cls(**s, score=method.evaluation_scorer(s["candidates"]))
 
 
 def default_out(config: Config) -> Path:
@@ -157,38 +214,41 @@ def run_lock(folder: Path) -> Iterator[None]:
 
 
 def _check_resume_config(stored: Config, given: Config) -> Config:
-    diffs = []
-    for section in dataclasses.fields(stored):
-        a, b = getattr(stored, section.name), getattr(given, section.name)
-        if section.name == "run":
-            for f in dataclasses.fields(a):
-                if f.name not in RESUMABLE_CHANGES and getattr(a, f.name) != getattr(b, f.name):
-                    diffs.append(f"run.{f.name}")
-        elif dataclasses.is_dataclass(a):
-            diffs += [f"{section.name}.{f.name}" for f in dataclasses.fields(a)
-                      if getattr(a, f.name) != getattr(b, f.name)]
-        elif a != b:
-            diffs.append(section.name)
+    """The stored configuration with `given`'s RESUMABLE_CHANGES; ConfigError if `given` differs
+    from it in anything else."""
+    diffs = differences(stored, given, ignore=RESUMABLE_FIELDS)
     if diffs:
         raise ConfigError(
-            f"--resume with options that differ from the stored run: {', '.join(diffs)}. "
-            "A resumed run must use the options it started with (only run.episodes, "
+            f"--resume with options that differ from the stored run: {'; '.join(diffs)} (stored "
+            "vs given). A resumed run must use the options it started with (only run.episodes, "
             "run.workers and run.checkpoint_every may change); `bps resume RUN_DIR` reads them "
             "from the folder, so there is nothing to retype.")
     return stored.replace(run=dataclasses.replace(
         stored.run, **{name: getattr(given.run, name) for name in RESUMABLE_CHANGES}))
 
 
+def _check_folder_config(folder: Path, saved: Config, stored: Config) -> None:
+    """The folder's config.json (`stored`) is the run the checkpoint saved (`saved`), apart from
+    RESUMABLE_CHANGES."""
+    diffs = differences(saved, stored, ignore=RESUMABLE_FIELDS)
+    if diffs:
+        raise CheckpointError(
+            f"{folder / CONFIG_FILE} is not the configuration the run's checkpoint was written "
+            f"with: {'; '.join(diffs)} (checkpoint vs config.json). It was edited after the run "
+            "started, and a run continues only with the options it started with: put back the "
+            "original config.json, or start a new run with the new options in another folder.")
+
+
 class Runner:
     """Runs one configuration to its episode budget. `on_record` sees every logged record.
 
     With `resume`, `config` must equal the stored one (except RESUMABLE_CHANGES) and the run
-    continues from the folder's checkpoint, loaded with the allow-list unless `trust_checkpoint`.
+    continues from the folder's checkpoint: its method is built from the configuration and given
+    the checkpoint's state, and metrics.jsonl is cut to the records the checkpoint counts.
     """
 
     def __init__(self, config: Config, resume: bool = False,
                  on_record: Callable[[Record], None] | None = None,
-                 trust_checkpoint: bool = False,
                  stop_signals: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM)
                  ) -> None:
         self.spec_method = get_method(config.method)
@@ -199,13 +259,20 @@ class Runner:
         self.resume = resume
         self.extends = False  # a finished run given more episodes (--resume)
         self.was_finished = False  # a finished run resumed at its budget: nothing to play
+        self._prefix: MetricsPrefix | None = None  # the checkpoint's, on --resume
         if resume:
-            if not self.folder.is_dir() or not (self.folder / CHECKPOINT_FILE).exists():
+            if not self.folder.is_dir() or not has_checkpoint(self.folder):
                 raise CheckpointError(f"Cannot resume: {self.folder} has no checkpoint. Run "
                                       "without --resume to start a new run there.")
             stored = read_config(self.folder)
+            checkpoint = read_checkpoint(self.folder)
+            _check_folder_config(self.folder, checkpoint.config, stored)
             config = _check_resume_config(stored, config)
-            self.state: RunState = load_checkpoint(self.folder, RunState, trust_checkpoint)
+            check_metrics_prefix(self.folder, checkpoint.metrics)
+            method = self.spec_method.build(config, self.env_spec, config.run.seed)
+            self.state: RunState = checkpoint.restore(lambda tree: RunState.from_state_dict(
+                tree, method, checkpoint.metrics.records))
+            self._prefix = checkpoint.metrics
             self._check_budget(stored.run.episodes, config.run.episodes)
         else:
             check_new_folder(self.folder)
@@ -220,6 +287,7 @@ class Runner:
         self._saved = (self.state.records, self.state.episodes) if resume else None
         """(records, episodes) of the checkpoint now in the folder."""
         self._started = False
+        self._writer: MetricsWriter | None = None
 
     # --- the loop ------------------------------------------------------------------------
     def _check_budget(self, stored: int, given: int) -> None:
@@ -283,7 +351,10 @@ class Runner:
                 f"fixed, `{resume_command(self.folder)}` continues from there.")
 
     def _save(self) -> None:
-        save_checkpoint(self.folder, self.state)
+        writer = self._writer
+        assert writer is not None and writer.records == self.state.records
+        writer.sync()
+        save_checkpoint(self.folder, self.config, writer.prefix(), self.state.state_dict())
         self._saved = (self.state.records, self.state.episodes)
 
     def _run_locked(self) -> RunState:
@@ -292,9 +363,9 @@ class Runner:
         if self.extends:  # not finished any more: its policies are written at the new budget
             for name in (FINAL_POLICY, BEST_POLICY):
                 (self.folder / name).unlink(missing_ok=True)
+        writer = self._writer = MetricsWriter(self.folder, self._prefix)
         if not self.state.records:
             self._save()  # a folder with a config is resumable
-        writer = MetricsWriter(self.folder, keep=self.state.records)
         previous = {}
         if threading.current_thread() is threading.main_thread():
             previous = {s: signal.signal(s, self._request_stop) for s in self.stop_signals}
@@ -505,11 +576,11 @@ def resume_config(folder: Path, trust_env_entry_point: bool = False,
     return stored.replace(run=dataclasses.replace(stored.run, **{**changes, "out": folder}))
 
 
-def resume(folder: Path, trust_env_entry_point: bool = False, trust_checkpoint: bool = False,
+def resume(folder: Path, trust_env_entry_point: bool = False,
            on_record: Callable[[Record], None] | None = None, **run_changes: Any) -> Path:
     """Continue the run in `folder` from its checkpoint with its stored options (`bps resume`)."""
     config = resume_config(folder, trust_env_entry_point, **run_changes)
-    Runner(config, resume=True, on_record=on_record, trust_checkpoint=trust_checkpoint).run()
+    Runner(config, resume=True, on_record=on_record).run()
     return folder
 
 

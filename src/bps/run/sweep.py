@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from bps.errors import BPSError
-from bps.run.checkpoint import CHECKPOINT_FILE
+from bps.run.checkpoint import has_checkpoint
 from bps.run.records import is_finished, read_config, read_metrics_checked
 
 log = logging.getLogger(__name__)
@@ -79,10 +79,9 @@ def execute(run: SweepRun, options: list[str],
         *options, "--seed", str(run.seed), "--out", str(run.folder), "--workers", "1"])
     if finished_at(run.folder, config.run.episodes):
         return str(run.folder)
-    if run.folder.exists() and not (run.folder / CHECKPOINT_FILE).exists():
+    if run.folder.exists() and not has_checkpoint(run.folder):
         shutil.rmtree(run.folder)  # killed before its first checkpoint: nothing to keep
-    Runner(config, resume=(run.folder / CHECKPOINT_FILE).exists(),
-           stop_signals=stop_signals).run()
+    Runner(config, resume=has_checkpoint(run.folder), stop_signals=stop_signals).run()
     return str(run.folder)
 
 
