@@ -3,6 +3,7 @@ another seed) and given the state of one part way through an iteration goes on w
 numbers, and its state after them is the same, array for array."""
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from tests.state_copy import through_checkpoint
 
 DERIVED = {"config", "spec", "aggregation", "reset_worst"}
 """Attributes that the constructor derives from the configuration, the task and the seed."""
+VARIANTS = Path(__file__).resolve().parents[2] / "benchmarks" / "variants"
 SHARED = {"advantage_means", "center_advantages", "gp_mean"}
 """ABS's state keys that are no attributes: the advantage means and their computed advantages,
 each once, which its attributes (and its GP's mean) name by index."""
@@ -27,7 +29,7 @@ def build(method, seed=0, **changes):
     for section, values in changes.items():
         config = config.replace(**{section: dataclasses.replace(getattr(config, section),
                                                                 **values)})
-    spec = get_method(method)
+    spec = get_method(config.method)
     return spec.build(spec.validate(config), inspect_env(config.env), seed)
 
 
@@ -72,9 +74,9 @@ def test_the_state_dict_holds_every_attribute_but_what_the_constructor_derives(m
     ("mpd", {}, 4), ("gibo", {}, 5), ("ars", {}, 2), ("ars-original", {}, 1),
     ("abs", {}, 4), ("abs", {"env": {"normalize_observations": True}}, 7),
     ("abs", {"bo": {"take_back": 0.01, "take_back_recheck": True}}, 6),
-    ("abs-paper", {}, 5), ("abs-stacked", {}, 6), ("abs-fast", {}, 5), ("abs-gated", {}, 4),
-    ("abs-critic-v11", {}, 5),
-])
+    ("abs-paper", {}, 5), ("abs-released", {}, 4), ("abs-softmax", {}, 5),
+    (str(VARIANTS / "abs-stacked.toml"), {}, 6), (str(VARIANTS / "abs-fast.toml"), {}, 5),
+], ids=lambda v: Path(v).stem if isinstance(v, str) else None)
 def test_a_method_restored_part_way_through_an_iteration_goes_on_bit_for_bit(method, changes,
                                                                             tells):
     original = build(method, **changes)

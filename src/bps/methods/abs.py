@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -38,9 +38,8 @@ from bps.envs.rollout import Episode
 from bps.errors import CheckpointError
 from bps.gp.means import MeanFunction, ZeroMean
 from bps.gp.model import GradientGP, GradientPosterior
-from bps.methods.base import CENTER, RECHECK, Metrics, NoScores, Request, mean_objective
+from bps.methods.base import CENTER, RECHECK, Metrics, Request, mean_objective
 from bps.methods.local_bo import LocalBO
-from bps.policies.linear import LinearPolicy
 from bps.policies.normalizer import Normalizer
 from bps.policies.torch_form import PolicyForm
 from bps.state import State, array, check_keys, instance, normalizer, tensor
@@ -101,7 +100,7 @@ class ABS(LocalBO):
     STATE_KEYS = ("ensemble", "buffer", "samples", "validation_samples", "measured_normalizers",
                   "transitions", "center_returns", "reset_age", "center_sample", "center_return",
                   "kept_center_data", "fallen_center_data", "r2", "scores", "weights", "offset",
-                  "center_advantages", "advantage_means", "mean", "iteration_mean", "gp_mean",
+                  "center_advantages", "advantage_means", "mean", "gp_mean",
                   "advantages", "serials", "next_serial", "deferred_steps", "computed_for",
                   "window_advantages")
 
@@ -133,7 +132,6 @@ class ABS(LocalBO):
                                            else self.aggregation)  # before any datum
         self.offset = 0.0  # b of m_θ (mean_offset)
         self.mean: AdvantageMean | None = None
-        self.iteration_mean: AdvantageMean | None = None  # m_θ of the last finished iteration
         # What the critics computed, kept while they, the center and the normalizer stay the
         # same (between an iteration's queries, with query_training = last-query):
         self.serials: list[int] = []  # aligned with self.samples: each datum's number
@@ -146,10 +144,8 @@ class ABS(LocalBO):
     # --- state -------------------------------------------------------------------------
     def state_dict(self) -> State:
         """The critics, the replay, the window's samples and scores, and the advantage means
-        (m_θ, the last iteration's and the GP's: shared ones once, with the computed advantages
-        they share)."""
-        means = _distinct([self.mean, self.iteration_mean,
-                           None if self.gp is None else self.gp.mean])
+        (m_θ and the GP's: shared ones once, with the computed advantages they share)."""
+        means = _distinct([self.mean, None if self.gp is None else self.gp.mean])
         tables = _distinct([self.advantages, *[m.advantages for m in means]])
         window = self.window_advantages
         return {
@@ -165,7 +161,7 @@ class ABS(LocalBO):
             "center_advantages": [t.state_dict() for t in tables],
             "advantage_means": [{**m.state_dict(), "advantages": _index(tables, m.advantages)}
                                 for m in means],
-            "mean": _index(means, self.mean), "iteration_mean": _index(means, self.iteration_mean),
+            "mean": _index(means, self.mean),
             "gp_mean": None if self.gp is None else _index(means, self.gp.mean),
             "advantages": _index(tables, self.advantages),
             "serials": self.serials, "next_serial": self.next_serial,
@@ -188,7 +184,6 @@ class ABS(LocalBO):
             means.append(AdvantageMean.from_state_dict(
                 {k: v for k, v in m.items() if k != "advantages"}, shared))
         self.mean = _entry(means, state["mean"], "mean")
-        self.iteration_mean = _entry(means, state["iteration_mean"], "iteration_mean")
         self.advantages = _entry(tables, state["advantages"], "advantages")
         super()._restore(state)
         if self.gp is not None:
@@ -269,7 +264,6 @@ class ABS(LocalBO):
         size = float(np.mean(np.abs(delta)))
         if size > b:
             delta *= b / size
-        self.iteration_mean = self.mean
         return theta + delta, {"ascent/probability": ascent.probability,
                                "step/capped": float(size > b), "step/mean_abs_uncapped": size,
                                **critic_turn(gp, theta, posterior, ascent.direction)}
@@ -470,13 +464,10 @@ class ABS(LocalBO):
         self.metrics["critics/r2_aggregate"] = float(r_squared(y, fitted[None])[0])
         self._add_time("time/critic_validation", start)
 
-    def evaluation_scorer(self, candidates: list[LinearPolicy]) -> Callable[[list[float]], Metrics]:
-        """Test R² (the paper's Fig. 2): the iteration's m_θ on its queries against their fresh
-        re-evaluations (done by the runner; not counted in the budget)."""
-        queries = [c.theta for c in candidates[1:]]
-        if self.iteration_mean is None or len(queries) < 2:
-            return NoScores()
-        return TestR2(self.iteration_mean(np.stack(queries)))  # now: the method moves on
+    def prior_prediction(self, Z: np.ndarray) -> np.ndarray | None:
+        """m_θ at new queries `Z` (`q x d`), before their episodes train the critics: the test
+        R² (the paper's Fig. 2), out of sample."""
+        return None if self.mean is None else self.mean.predict(Z)
 
 
 def _distinct(items: list[Any]) -> list[Any]:
@@ -539,16 +530,3 @@ def _center_data(value: Any, obs_dim: int, owner: str) -> CenterData | None:
     return (sample, instance(value[1], float, f"{owner}[1]"),
             _center_returns(value[2], obs_dim, f"{owner}[2]"))
 
-
-class TestR2:
-    """critics/test_r2 of m_θ's `predicted` returns of the queries (the candidates after the
-    center) against their fresh objectives."""
-
-    __test__ = False  # not a pytest class
-
-    def __init__(self, predicted: np.ndarray) -> None:
-        self.predicted = predicted
-
-    def __call__(self, objectives: list[float]) -> Metrics:
-        return {"critics/test_r2": float(r_squared(np.array(objectives[1:]),
-                                                   self.predicted[None])[0])}

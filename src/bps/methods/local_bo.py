@@ -27,6 +27,7 @@ import numpy as np
 from bps.acquisition.gradient_information import GradientInformation
 from bps.acquisition.optimize import maximize_in_box
 from bps.config import Config
+from bps.critics.validation import r_squared
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
 from bps.errors import CheckpointError
@@ -50,7 +51,7 @@ PHASES = (CENTER, RECHECK, "design", "query")
 
 class LocalBO(Method):
     STATE_KEYS = ("X", "y", "center_noise", "gp", "queries_done", "phase", "query_states",
-                  "metrics", "pending", "kept_center", "taken_back", "fallen")
+                  "metrics", "pending", "kept_center", "taken_back", "fallen", "predictions")
 
     def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
         super().__init__(config, spec, seed)
@@ -66,6 +67,9 @@ class LocalBO(Method):
         self.kept_center: tuple[np.ndarray, float] | None = None  # θ and objective (take_back)
         self.taken_back = 0  # take-backs in a row: the last centers that fell
         self.fallen: tuple[np.ndarray, float] | None = None  # θ, objective: waits for a recheck
+        self.predictions: list[tuple[float, float, float | None]] = []
+        """This iteration's queries: (objective, GP posterior mean, prior mean), predicted
+        before their episodes entered the window (the test R²)."""
 
     # --- state -------------------------------------------------------------------------
     def state_dict(self) -> State:
@@ -75,7 +79,8 @@ class LocalBO(Method):
                 "queries_done": self.queries_done, "phase": self.phase,
                 "query_states": self.query_states, "metrics": self.metrics,
                 "pending": self.pending, "kept_center": self.kept_center,
-                "taken_back": self.taken_back, "fallen": self.fallen}
+                "taken_back": self.taken_back, "fallen": self.fallen,
+                "predictions": self.predictions}
 
     def _restore(self, state: State) -> None:
         super()._restore(state)
@@ -103,6 +108,8 @@ class LocalBO(Method):
         self.kept_center = self._restored_center(state["kept_center"], "kept_center")
         self.taken_back = instance(state["taken_back"], int, "taken_back")
         self.fallen = self._restored_center(state["fallen"], "fallen")
+        self.predictions = [_prediction(p, f"predictions[{i}]") for i, p in
+                            enumerate(instance(state["predictions"], list, "predictions"))]
 
     def _restored_center(self, value: Any, owner: str) -> tuple[np.ndarray, float] | None:
         """A (θ, objective) pair of a state, or None."""
@@ -130,6 +137,11 @@ class LocalBO(Method):
 
     def observe(self, role: str, policies: list[np.ndarray], episodes: list[list[Episode]]) -> None:
         """Hook: new learning data arrived (ABS trains its critics here)."""
+
+    def prior_prediction(self, Z: np.ndarray) -> np.ndarray | None:
+        """Hook: the prior mean's prediction at `Z` (`q x d`) when it is worth scoring (ABS's
+        critics), else None."""
+        return None
 
     @property
     def fits_on_mean_average(self) -> bool:
@@ -168,6 +180,8 @@ class LocalBO(Method):
         request_role = self.phase
         assert self.pending is not None, "tell() before ask()"
         thetas = [p.theta for p in self.pending.policies]
+        if request_role == "query" and self.gp is not None:
+            self._predict(np.stack(thetas), [mean_objective(g) for g in episodes])
         for theta, group in zip(thetas, episodes, strict=True):
             self.X.append(theta)
             self.y.append(mean_objective(group))
@@ -279,6 +293,28 @@ class LocalBO(Method):
         noises = [s for s in self.center_noise[-self.config.bo.window:] if s is not None]
         return float(np.mean(noises)) if noises else self.config.bo.noise_floor
 
+    def _predict(self, Z: np.ndarray, objectives: list[float]) -> None:
+        """Record the GP's and the prior's predictions of new queries `Z` (`q x d`), made
+        before their `objectives` are known to either."""
+        assert self.gp is not None
+        prior = self.prior_prediction(Z)
+        gp_mean, _ = self.gp.predict(Z, prior)
+        for i, objective in enumerate(objectives):
+            self.predictions.append((objective, float(gp_mean[i]),
+                                     None if prior is None else float(prior[i])))
+
+    def test_r2(self) -> Metrics:
+        """R² of the iteration's out-of-sample predictions of its queries: the GP's posterior
+        mean (gp/test_r2) and the prior mean's (critics/test_r2, where the hook gives one)."""
+        if len(self.predictions) < 2:
+            return {}
+        y = np.array([p[0] for p in self.predictions])
+        metrics = {"gp/test_r2": float(r_squared(y, np.array([[p[1] for p in self.predictions]]))[0])}
+        if all(p[2] is not None for p in self.predictions):
+            prior = np.array([[p[2] for p in self.predictions]], dtype=np.float64)
+            metrics["critics/test_r2"] = float(r_squared(y, prior)[0])
+        return metrics
+
     def _end_iteration(self) -> Metrics:
         assert self.gp is not None
         h = self.gp.hypers
@@ -291,7 +327,8 @@ class LocalBO(Method):
                    "gp/lengthscale_max": float(h.lengthscale.max()),
                    "gp/outputscale": float(h.outputscale), "gp/noise": float(h.noise),
                    "gp/constant": float(h.constant), "gp/points": float(len(self.gp.y)),
-                   "step/norm": float(np.linalg.norm(new_theta - self.theta))}
+                   "step/norm": float(np.linalg.norm(new_theta - self.theta)), **self.test_r2()}
+        self.predictions = []
         self.theta = new_theta
         if self.config.env.normalize_observations and self.query_states:
             self.normalizer = self.normalizer.update(visited_states(self.query_states))
@@ -305,3 +342,12 @@ class LocalBO(Method):
 
     def _add_time(self, key: str, start: float) -> None:
         self.metrics[key] = self.metrics.get(key, 0.0) + time.perf_counter() - start
+
+
+def _prediction(value: Any, owner: str) -> tuple[float, float, float | None]:
+    """An (objective, GP mean, prior mean or None) triple of a state."""
+    if not (isinstance(value, tuple) and len(value) == 3
+            and all(isinstance(v, float) for v in value[:2])
+            and (value[2] is None or isinstance(value[2], float))):
+        raise CheckpointError(f"{owner} is {value!r}, expected (objective, GP mean, prior mean)")
+    return value
