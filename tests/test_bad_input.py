@@ -21,8 +21,8 @@ from bps.methods.registry import get_method
 from bps.option_ranges import RANGES, flag
 from bps.report.curves import find_runs
 from bps.run import Runner
+from bps.run.folder import is_resumable
 from bps.run.records import find_run_folders
-from bps.run.runner import is_resumable
 from tests.fixtures.marker_env import MARKER
 from tests.run.tiny import tiny_config
 

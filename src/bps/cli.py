@@ -100,7 +100,7 @@ class ResumeArgs:
 
 
 def _resume(argv: list[str]) -> None:
-    from bps.run.runner import resume_config
+    from bps.run.folder import resume_config
 
     args = tyro.cli(ResumeArgs, args=argv, prog="bps resume")
     config = resume_config(args.run_dir, args.trust_env_entry_point, episodes=args.episodes,

@@ -31,5 +31,9 @@ class CheckpointError(BPSError):
     """A run folder or checkpoint that cannot be used as asked."""
 
 
+class RunFileError(CheckpointError):
+    """A file of a run folder that BPS does not open: a link, a FIFO, a device, or too large."""
+
+
 class UntrustedEntryPointError(EnvironmentSpecError):
     """A run folder names an environment entry point (`module:attr`) the user did not allow."""

@@ -43,6 +43,8 @@ NON_NEGATIVE = Range(0)
 AT_LEAST_ONE = Range(1)
 ANY = Range()
 UNIT_OPEN_LEFT = Range(0, 1, low_open=True)
+INT_BOUND = 2**63
+"""Whole numbers are 64-bit (NumPy's seeds and counters): none reaches this in size."""
 
 RANGES: dict[str, Range] = {
     "env.max_episode_steps": AT_LEAST_ONE,
@@ -117,6 +119,8 @@ def _number_problem(value: Any, hint: Any) -> str | None:
         return f"a number ({hint.__name__})"
     if hint is int and not isinstance(value, int):
         return "a whole number"
+    if hint is int and not -INT_BOUND < value < INT_BOUND:
+        return f"a whole number of at most {INT_BOUND - 1} in size"
     if not math.isfinite(value):
         return "a finite number"
     return None

@@ -14,8 +14,8 @@ import pytest
 from bps.cli import main
 from bps.errors import RolloutError
 from bps.run import RunInterrupted, Runner
+from bps.run.folder import is_resumable
 from bps.run.records import read_config, read_metrics
-from bps.run.runner import is_resumable
 from tests.fixtures.failing_env import FAIL_WHILE
 from tests.run.tiny import stop_after, strip_times, tiny_config
 

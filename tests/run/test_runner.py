@@ -87,7 +87,7 @@ def test_resume_equals_uninterrupted(tmp_path, monkeypatch, method, tells, worke
 
 def test_a_run_folder_in_use_is_refused(tmp_path):
     from bps.errors import CheckpointError
-    from bps.run.runner import run_lock
+    from bps.run.folder import run_lock
 
     runner = Runner(tiny_config("ars", tmp_path / "r", episodes=12))
     runner.run()

@@ -12,8 +12,8 @@ import pytest
 
 from bps.report import make_report
 from bps.run.checkpoint import load_checkpoint
+from bps.run.folder import run_lock
 from bps.run.records import read_metrics
-from bps.run.runner import run_lock
 from bps.run.sweep import _PoolBackend, plan, sweep
 from tests.run.tiny import strip_times
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -39,20 +40,49 @@ def is_entry_point(env_id: str) -> bool:
     return ":" in env_id
 
 
-def require_trusted_env(config: EnvConfig, folder: Path, trusted: bool) -> None:
-    """Refuse an entry point read from a run folder unless the user allowed it.
+FILE_KEYS = ("xml_file",)
+FILE_KEY_ENDINGS = ("_file", "_path", "_dir")
+FILE_SUFFIX = re.compile(r"\.[A-Za-z0-9]{1,8}$")
 
-    A folder from someone else could name any importable callable as its environment; a
-    registered Gymnasium id only selects installed code, so it needs no permission.
+
+def names_a_file(key: str, value: Any) -> bool:
+    """An environment keyword argument that names a file: its key (xml_file, …_file, …_path,
+    …_dir), or a text value that looks like a path (a separator, a leading ~ or ., a suffix
+    such as .xml). The environment would read that file: a model can load meshes, plugins and
+    more from wherever it points."""
+    if key in FILE_KEYS or key.endswith(FILE_KEY_ENDINGS):
+        return True
+    return isinstance(value, str) and (
+        "/" in value or "\\" in value or value.startswith(("~", "."))
+        or FILE_SUFFIX.search(value) is not None)
+
+
+def require_trusted_env(config: EnvConfig, folder: Path, trusted: bool) -> None:
+    """Refuse an entry point, or keyword arguments that name files, read from a run folder
+    unless the user allowed it.
+
+    A folder from someone else could name any importable callable as its environment, or a
+    model file anywhere on the machine for a registered one to load; a registered Gymnasium id
+    with plain keyword arguments only selects installed code, so it needs no permission.
     """
-    if trusted or not is_entry_point(config.env_id):
+    if trusted:
         return
-    raise UntrustedEntryPointError(
-        f"The run folder {folder} names the environment entry point {config.env_id!r} "
-        f"(with env_kwargs {config.env_kwargs}); making it would import and run that code, "
-        "so BPS refuses to do it on the folder's word alone. If you trust that code, add "
-        "--trust-env-entry-point (or, for `bps run ... --resume`, give the same entry point "
-        "as the task on the command line).")
+    if is_entry_point(config.env_id):
+        raise UntrustedEntryPointError(
+            f"The run folder {folder} names the environment entry point {config.env_id!r} "
+            f"(with env_kwargs {config.env_kwargs}); making it would import and run that code, "
+            "so BPS refuses to do it on the folder's word alone. If you trust that code, add "
+            "--trust-env-entry-point (or, for `bps run ... --resume`, give the same entry point "
+            "as the task on the command line).")
+    named = {k: v for k, v in config.env_kwargs.items() if names_a_file(k, v)}
+    if named:
+        raise UntrustedEntryPointError(
+            f"The run folder {folder} gives the environment {config.env_id!r} keyword arguments "
+            f"that name files ({', '.join(f'{k}={v!r}' for k, v in named.items())}); the "
+            "environment would load them, and a model file can make it load code, so BPS "
+            "refuses to do it on the folder's word alone. If you trust those files, add "
+            "--trust-env-entry-point (or, for `bps run ... --resume`, give the same options on "
+            "the command line).")
 
 
 def _kwargs_hint(config: EnvConfig) -> str:

@@ -97,12 +97,12 @@ NEVER_RESET = 1 << 40
 
 class ABS(LocalBO):
     name = "abs"
-    STATE_KEYS = ("ensemble", "buffer", "samples", "validation_samples", "measured_normalizers",
-                  "transitions", "center_returns", "reset_age", "center_sample", "center_return",
-                  "kept_center_data", "fallen_center_data", "r2", "scores", "weights", "offset",
-                  "center_advantages", "advantage_means", "mean", "gp_mean",
-                  "advantages", "serials", "next_serial", "deferred_steps", "computed_for",
-                  "window_advantages")
+    STATE_KEYS: tuple[str, ...] = (
+        "ensemble", "buffer", "samples", "validation_samples", "measured_normalizers",
+        "transitions", "center_returns", "reset_age", "center_sample", "center_return",
+        "kept_center_data", "fallen_center_data", "r2", "scores", "weights", "offset",
+        "center_advantages", "advantage_means", "mean", "gp_mean", "advantages", "serials",
+        "next_serial", "deferred_steps", "computed_for", "window_advantages")
 
     def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
         super().__init__(config, spec, seed)

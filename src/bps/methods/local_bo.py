@@ -50,8 +50,9 @@ PHASES = (CENTER, RECHECK, "design", "query")
 
 
 class LocalBO(Method):
-    STATE_KEYS = ("X", "y", "center_noise", "gp", "queries_done", "phase", "query_states",
-                  "metrics", "pending", "kept_center", "taken_back", "fallen", "predictions")
+    STATE_KEYS: tuple[str, ...] = (
+        "X", "y", "center_noise", "gp", "queries_done", "phase", "query_states", "metrics",
+        "pending", "kept_center", "taken_back", "fallen", "predictions")
 
     def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
         super().__init__(config, spec, seed)

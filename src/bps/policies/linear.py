@@ -6,10 +6,12 @@ simulator clips a raw linear action.
 
 from __future__ import annotations
 
+import io
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -70,25 +72,29 @@ class LinearPolicy:
             return lambda obs: squash(W @ obs + c)
         return lambda obs: mid + half * squash(W @ obs + c)
 
-    def save(self, path: str | Path, **metadata: str) -> None:
-        """Write the policy, its normalizer and metadata (such as the env id) to a `.npz`."""
+    def save(self, path: str | Path | BinaryIO, **metadata: str) -> None:
+        """Write the policy, its normalizer and metadata (such as the env id) to a `.npz` (a
+        path, or a file open for writing)."""
         arrays: dict[str, Any] = {f"meta_{k}": np.array(v) for k, v in metadata.items()}
         np.savez(path, theta=self.theta, n=self.normalizer.n, mean=self.normalizer.mean,
                  m2=self.normalizer.m2, action_low=self.action_low, action_high=self.action_high,
                  squash=np.array(self.squash), **arrays)
 
     @classmethod
-    def load(cls, path: str | Path) -> tuple[LinearPolicy, dict[str, str]]:
-        """Read a policy written by `save`; returns it with its metadata."""
+    def load(cls, path: str | Path, data: bytes | None = None
+             ) -> tuple[LinearPolicy, dict[str, str]]:
+        """Read a policy written by `save` (from `data`, the file's bytes, where the caller has
+        read them); returns it with its metadata. Pickles are refused."""
         try:
-            with np.load(path) as f:
+            with np.load(path if data is None else io.BytesIO(data), allow_pickle=False) as f:
                 squash = str(f["squash"]) if "squash" in f.files else "tanh"  # older files
                 if squash not in SQUASH:
                     raise ValueError(f"unknown squash {squash!r}")
                 policy = cls(f["theta"], Normalizer(float(f["n"]), f["mean"], f["m2"]),
                              f["action_low"], f["action_high"], squash)  # type: ignore[arg-type]
                 meta = {k[5:]: str(f[k]) for k in f.files if k.startswith("meta_")}
-        except (OSError, KeyError, ValueError) as e:
+        except (OSError, EOFError, KeyError, ValueError, TypeError, AttributeError,
+                zipfile.BadZipFile) as e:
             raise CheckpointError(
                 f"Cannot read a policy from {path}: {e}. Expected a .npz written by "
                 "LinearPolicy.save (a run folder's final_policy.npz or best_policy.npz)."

@@ -11,7 +11,13 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from bps.errors import BPSError, CheckpointError
-from bps.run.records import CONFIG_FILE, is_finished, read_config, read_metrics_checked
+from bps.run.records import (
+    CONFIG_FILE,
+    check_files,
+    is_finished,
+    read_config,
+    read_metrics_checked,
+)
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +60,7 @@ def find_runs_checked(paths: list[Path]) -> tuple[list[RunData], list[str]]:
         folders += sorted({p.parent for p in path.rglob(CONFIG_FILE)})
     runs, problems = [], []
     for folder in folders:
+        check_files(folder)  # a link or a FIFO: refused, not skipped
         try:
             config = read_config(folder)
         except CheckpointError as e:

@@ -4,7 +4,8 @@
 that wrote it, the run's configuration (as config.json writes it) and its sha256, the prefix of
 metrics.jsonl it was written after, and the tree of state dicts (`bps.run.encoding`); the arrays
 it names are `arrays/N.npy` members, read with pickles disabled. It is written to a temporary
-file in the folder, synced, and renamed over the last one, so a crash never leaves half of one.
+file in the folder, synced, and renamed over the last one, so a crash never leaves half of one;
+it is read only if it is a regular file (`bps.run.files`).
 Loading builds the method from the stored configuration and gives it its state
 (`load_state_dict`), so nothing in the file is ever executed.
 """
@@ -13,27 +14,29 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar
+from typing import Any, NamedTuple, TypeVar
 
 from bps.config import Config, to_jsonable
 from bps.errors import CheckpointError
+from bps.run import files
 from bps.run.encoding import decode, encode
-from bps.run.records import MetricsPrefix, config_from_json
+from bps.run.records import (
+    CHECKPOINT_FILE,
+    PICKLED_CHECKPOINT_FILE,
+    MetricsPrefix,
+    config_from_json,
+)
+from bps.run.run_state import RunState
 
-if TYPE_CHECKING:
-    from bps.run.runner import RunState
-
-CHECKPOINT_FILE = "checkpoint.zip"
-PICKLED_CHECKPOINT_FILE = "checkpoint.pkl"
-"""The checkpoint of format 1 (a pickle), which BPS up to 0.1.0 wrote."""
 LAST_PICKLING_VERSION = "0.1.0"
 FORMAT = 2
 STATE_MEMBER = "state.json"
 _DATE = (1980, 1, 1, 0, 0, 0)  # members carry no time: the same state gives the same bytes
+CHECKPOINT_LIMIT = 16 * 1024 * files.MiB
+"""The most bytes BPS reads of a checkpoint (a million-transition replay buffer takes ~0.3 GB)."""
 
 T = TypeVar("T")
 
@@ -81,31 +84,18 @@ def save_checkpoint(folder: Path, config: Config, metrics: MetricsPrefix, state:
     tree, arrays = encode(state)
     head = {"format": FORMAT, "bps": bps_version(), "config": to_jsonable(config),
             "config_sha256": config_digest(config), "metrics": metrics._asdict(), "state": tree}
-    path = folder / CHECKPOINT_FILE
-    tmp = folder / (CHECKPOINT_FILE + ".tmp")
-    with tmp.open("wb") as f:
-        with zipfile.ZipFile(f, "w", zipfile.ZIP_STORED) as z:
-            z.writestr(zipfile.ZipInfo(STATE_MEMBER, _DATE), json.dumps(head))
-            for name, data in arrays.items():
-                z.writestr(zipfile.ZipInfo(name, _DATE), data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    _sync_folder(folder)
-
-
-def _sync_folder(folder: Path) -> None:
-    """Make the rename durable (the folder's entry is on disk, not only the file's bytes)."""
-    fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+    with files.replace_with(folder / CHECKPOINT_FILE, sync=True) as f, \
+            zipfile.ZipFile(f, "w", zipfile.ZIP_STORED) as z:
+        z.writestr(zipfile.ZipInfo(STATE_MEMBER, _DATE), json.dumps(head))
+        for name, data in arrays.items():
+            z.writestr(zipfile.ZipInfo(name, _DATE), data)
 
 
 def has_checkpoint(folder: Path) -> bool:
-    """The folder holds a checkpoint, of this format or a pickled one of an older BPS."""
-    return (folder / CHECKPOINT_FILE).is_file() or (folder / PICKLED_CHECKPOINT_FILE).is_file()
+    """The folder holds a checkpoint, of this format or a pickled one of an older BPS (either
+    must be a regular file: a link or a FIFO there is refused)."""
+    return files.check_regular(folder / CHECKPOINT_FILE) \
+        or files.check_regular(folder / PICKLED_CHECKPOINT_FILE)
 
 
 def _pickled(path: Path) -> CheckpointError:
@@ -122,40 +112,46 @@ def read_checkpoint(path: Path) -> Checkpoint:
     CheckpointError if there is none, if it is a pickled one of an older BPS, damaged, not a
     BPS checkpoint, or of another format."""
     if path.is_dir():
-        if not (path / CHECKPOINT_FILE).is_file():
-            if (path / PICKLED_CHECKPOINT_FILE).is_file():
+        if not files.check_regular(path / CHECKPOINT_FILE):
+            if files.check_regular(path / PICKLED_CHECKPOINT_FILE):
                 raise _pickled(path / PICKLED_CHECKPOINT_FILE)
             raise CheckpointError(
                 f"No checkpoint in {path}: nothing to resume. Start the run without --resume "
                 "(or point at the folder of an interrupted run).")
         path = path / CHECKPOINT_FILE
     try:
-        with path.open("rb") as f:
+        with files.open_for_reading(path, CHECKPOINT_LIMIT) as f:
             if f.read(1) == b"\x80":  # a pickle's protocol opcode
                 raise _pickled(path)
-        with zipfile.ZipFile(path) as z:
-            for info in z.infolist():
-                if info.compress_type != zipfile.ZIP_STORED:
-                    raise CheckpointError(
-                        f"{path} holds the compressed member {info.filename}, but BPS writes "
-                        "its checkpoints uncompressed, so it was not written by BPS. Delete it "
-                        "and start the run again.")
-            if STATE_MEMBER not in z.namelist():
-                raise CheckpointError(
-                    f"{path} is a zip file but not a BPS checkpoint: it holds no {STATE_MEMBER}. "
-                    "Point at a folder written by `bps run`, or delete this file and start the "
-                    "run again.")
-            head = json.loads(z.read(STATE_MEMBER))
-            checkpoint = _checked(path, head)
-            state = checkpoint.restore(lambda tree: decode(tree, z.read))
+            f.seek(0)
+            state = _read_zip(path, f)
     except CheckpointError:
         raise
     except (OSError, zipfile.BadZipFile, EOFError, KeyError, UnicodeDecodeError,
-            json.JSONDecodeError) as e:
+            json.JSONDecodeError, RecursionError) as e:
         raise CheckpointError(
             f"The checkpoint {path} is damaged and cannot be read ({type(e).__name__}: {e}); "
             "it was probably cut by a crash or a full disk. Delete the run folder and start "
             "again, or use another --out.") from e
+    return state
+
+
+def _read_zip(path: Path, f: Any) -> Checkpoint:
+    """The checkpoint in the open zip file `f` (the file `path`)."""
+    with zipfile.ZipFile(f) as z:
+        for info in z.infolist():
+            if info.compress_type != zipfile.ZIP_STORED:
+                raise CheckpointError(
+                    f"{path} holds the compressed member {info.filename}, but BPS writes its "
+                    "checkpoints uncompressed, so it was not written by BPS. Delete it and "
+                    "start the run again.")
+        if STATE_MEMBER not in z.namelist():
+            raise CheckpointError(
+                f"{path} is a zip file but not a BPS checkpoint: it holds no {STATE_MEMBER}. "
+                "Point at a folder written by `bps run`, or delete this file and start the run "
+                "again.")
+        checkpoint = _checked(path, json.loads(z.read(STATE_MEMBER)))
+        state = checkpoint.restore(lambda tree: decode(tree, z.read))
     return checkpoint._replace(state=state)
 
 
@@ -182,7 +178,8 @@ def _checked(path: Path, head: Any) -> Checkpoint:
             raise CheckpointError(f"its configuration does not match its sha256 "
                                   f"{head['config_sha256']!r} (edited)")
         metrics = MetricsPrefix(**head["metrics"])
-        if not (isinstance(metrics.records, int) and isinstance(metrics.bytes, int)
+        counts = (metrics.records, metrics.bytes)
+        if not (all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in counts)
                 and isinstance(metrics.sha256, str)):
             raise CheckpointError(f"its metrics prefix {head['metrics']!r} is not (records, "
                                   "bytes, sha256)")
@@ -199,7 +196,6 @@ def load_checkpoint(path: Path, trust_env_entry_point: bool = False) -> RunState
     dimensions: an entry point (`module:attr`) must be trusted."""
     from bps.envs.make import inspect_env, require_trusted_env
     from bps.methods.registry import get_method
-    from bps.run.runner import RunState
 
     checkpoint = read_checkpoint(path)
     config = checkpoint.config

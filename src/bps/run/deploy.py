@@ -11,8 +11,8 @@ from bps.envs.evaluator import EvalJob, Evaluator
 from bps.envs.make import inspect_env, require_trusted_env
 from bps.envs.seeds import DEPLOY, episode_seed
 from bps.errors import CheckpointError, ConfigError
-from bps.policies.linear import LinearPolicy
-from bps.run.records import read_config, resume_command
+from bps.run import files
+from bps.run.records import read_config, read_policy, resume_command
 
 
 class EvaluationStats(NamedTuple):
@@ -40,10 +40,10 @@ def evaluate_run(folder: Path, episodes: int, seed: int = 0, workers: int = 0,
     policies = {}
     for name in ("final", "best"):
         path = folder / f"{name}_policy.npz"
-        if not path.exists():
+        if not files.check_regular(path):
             raise CheckpointError(f"{path} is missing: the run has not finished. Finish it with "
                                   f"`{resume_command(folder)}`.")
-        policies[name] = LinearPolicy.load(path)[0]
+        policies[name] = read_policy(path)[0]
     spec = inspect_env(config.env)
     for name, policy in policies.items():
         if (policy.obs_dim, policy.act_dim) != (spec.obs_dim, spec.act_dim):

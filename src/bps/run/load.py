@@ -18,7 +18,8 @@ from bps.config import EnvConfig
 from bps.envs.make import make_env, require_trusted_env
 from bps.errors import CheckpointError
 from bps.policies.linear import LinearPolicy
-from bps.run.records import BEST_POLICY, FINAL_POLICY, read_config, resume_command
+from bps.run import files
+from bps.run.records import BEST_POLICY, FINAL_POLICY, read_config, read_policy, resume_command
 
 PolicyChoice = Literal["best", "final"]
 POLICY_FILES: dict[str, str] = {"best": BEST_POLICY, "final": FINAL_POLICY}
@@ -73,18 +74,18 @@ def load_run(path: str | Path, policy: PolicyChoice = "best",
     path = Path(path)
     if policy not in POLICY_FILES:
         raise CheckpointError(f"Unknown policy {policy!r}: expected 'best' or 'final'.")
-    if path.is_file():
-        loaded, meta = LinearPolicy.load(path)
+    if path.is_file() or path.is_symlink():
+        loaded, meta = read_policy(path)
         env = env_from_policy_file(path, meta)
         require_trusted_env(env, path, trust_env_entry_point)
         return LoadedRun(loaded, env_factory(env), env, path.parent)
     config = read_config(path)
     require_trusted_env(config.env, path, trust_env_entry_point)
     file = path / POLICY_FILES[policy]
-    if not file.exists():
+    if not files.check_regular(file):
         raise CheckpointError(
             f"{file} is missing: the run in {path} has not finished (policies are written at "
             f"the end). Finish it with `{resume_command(path)}`, or take the policy from a "
             "finished run.")
-    loaded, _ = LinearPolicy.load(file)
+    loaded, _ = read_policy(file)
     return LoadedRun(loaded, env_factory(config.env), config.env, path)

@@ -20,12 +20,25 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from bps.config import ARSConfig, BOConfig, Config, EnvConfig, RunConfig, to_jsonable
-from bps.errors import CheckpointError
+from bps.errors import BPSError, CheckpointError, ConfigError
+from bps.option_ranges import check_fields
+from bps.policies.linear import LinearPolicy
+from bps.run import files
 
 log = logging.getLogger(__name__)
 
 CONFIG_FILE, METRICS_FILE = "config.json", "metrics.jsonl"
 FINAL_POLICY, BEST_POLICY = "final_policy.npz", "best_policy.npz"
+CHECKPOINT_FILE = "checkpoint.zip"
+PICKLED_CHECKPOINT_FILE = "checkpoint.pkl"
+"""The checkpoint of format 1 (a pickle), which BPS up to 0.1.0 wrote."""
+TENSORBOARD_DIR = "tensorboard"
+RUN_FILES = (CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE, PICKLED_CHECKPOINT_FILE, FINAL_POLICY,
+             BEST_POLICY)
+CONFIG_LIMIT = 16 * files.MiB
+METRICS_LIMIT = 1024 * files.MiB
+POLICY_LIMIT = 64 * files.MiB
+"""The most bytes BPS reads of each file (far above what a run writes)."""
 
 
 def resume_command(folder: Path) -> str:
@@ -33,9 +46,29 @@ def resume_command(folder: Path) -> str:
     return f"bps resume {shlex.quote(str(folder))}"
 
 
+def check_files(folder: Path) -> None:
+    """RunFileError if one of the run folder's files is not a regular file (or its tensorboard
+    folder not a folder): a link, a FIFO or a device, which no command reads or writes."""
+    for name in RUN_FILES:
+        files.check_regular(folder / name)
+    files.check_folder(folder / TENSORBOARD_DIR)
+
+
 def is_finished(folder: Path) -> bool:
     """The run in `folder` reached its budget (it wrote its final policy)."""
-    return (folder / FINAL_POLICY).exists()
+    return files.check_regular(folder / FINAL_POLICY)
+
+
+def read_policy(path: Path) -> tuple[LinearPolicy, dict[str, str]]:
+    """The policy file `path` (a regular file, of at most POLICY_LIMIT bytes) and its metadata."""
+    return LinearPolicy.load(path, files.read_bytes(path, POLICY_LIMIT))
+
+
+def write_policy(path: Path, policy: LinearPolicy, **metadata: str) -> None:
+    with files.replace_with(path) as f:
+        policy.save(f, **metadata)
+
+
 PACKAGES = ("bps", "torch", "gymnasium", "mujoco", "gpytorch", "botorch", "numpy", "scipy")
 
 
@@ -69,9 +102,7 @@ def source_revision() -> dict[str, Any]:
 def write_config(folder: Path, config: Config) -> None:
     payload = {"config": to_jsonable(config), "versions": package_versions(),
                "source": source_revision()}
-    tmp = folder / (CONFIG_FILE + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=2) + "\n")
-    tmp.replace(folder / CONFIG_FILE)
+    files.write_text(folder / CONFIG_FILE, json.dumps(payload, indent=2) + "\n")
 
 
 def _section(cls: type, values: dict[str, Any]) -> Any:
@@ -98,28 +129,39 @@ def read_config(folder: Path) -> Config:
             f"{folder} {'is a file' if folder.exists() else 'does not exist'}; expected a run "
             "folder written by `bps run` (with config.json and metrics.jsonl).")
     try:
-        return config_from_json(json.loads(path.read_text())["config"])
+        return config_from_json(json.loads(files.read_text(path, CONFIG_LIMIT))["config"])
     except (OSError, KeyError, TypeError, ValueError, AttributeError) as e:
+        why = str(e) if isinstance(e, BPSError) else f"{type(e).__name__}: {e}"
         raise CheckpointError(
-            f"{folder} is not a readable BPS run folder ({path}: {type(e).__name__}: {e}). "
-            "Expected the folder that `bps run` wrote, with config.json and metrics.jsonl.") from e
+            f"{folder} is not a readable BPS run folder ({path}: {why}). Expected the folder "
+            "that `bps run` wrote, with config.json and metrics.jsonl.") from e
 
 
 def config_from_json(d: dict[str, Any]) -> Config:
-    """The Config whose `to_jsonable` is `d` (KeyError, TypeError or ValueError if it is not one)."""
+    """The Config whose `to_jsonable` is `d`, each field of the type and in the range that the
+    command line admits (`bps.option_ranges`); KeyError, TypeError or ValueError (a ConfigError
+    naming the fields) if it is not one."""
+    for key in ("method", "task"):
+        if not isinstance(d[key], str):
+            raise TypeError(f"{key} must be a name, got {d[key]!r}")
     variant = d.get("variant")
     if not isinstance(variant, str | None):
         raise TypeError(f"variant must be a name or null, got {variant!r}")
-    return Config(method=d["method"], task=d["task"], variant=variant,
-                  env=_section(EnvConfig, d["env"]), bo=_section(BOConfig, d["bo"]),
-                  ars=_section(ARSConfig, d["ars"]), run=_section(RunConfig, d["run"]),
-                  **_extra_sections(d))
+    config = Config(method=d["method"], task=d["task"], variant=variant,
+                    env=_section(EnvConfig, d["env"]), bo=_section(BOConfig, d["bo"]),
+                    ars=_section(ARSConfig, d["ars"]), run=_section(RunConfig, d["run"]),
+                    **_extra_sections(d))
+    config, problems = check_fields(config)
+    if problems:
+        raise ConfigError("; ".join(problems))
+    return config  # type: ignore[no-any-return]
 
 
 def is_run_folder(folder: Path) -> bool:
-    """`folder` holds a config.json written by BPS (not some other tool's file of that name)."""
+    """`folder` holds a config.json written by BPS (not some other tool's file of that name);
+    a config.json that is a link, a FIFO or a device is refused (CheckpointError)."""
     try:
-        d = json.loads((folder / CONFIG_FILE).read_text())
+        d = json.loads(files.read_text(folder / CONFIG_FILE, CONFIG_LIMIT))
     except (OSError, ValueError):
         return False
     c = d.get("config") if isinstance(d, dict) else None
@@ -154,10 +196,11 @@ class Metrics(NamedTuple):
 def read_metrics_checked(folder: Path) -> Metrics:
     """The records of metrics.jsonl, and the lines that could not be read (named, not hidden)."""
     path = folder / METRICS_FILE
-    if not path.exists():
+    if not files.check_regular(path):
         return Metrics([], [])
     rows, problems = [], []
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
+    text = files.read_bytes(path, METRICS_LIMIT).decode("utf-8", errors="replace")
+    for number, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
         try:
@@ -206,10 +249,11 @@ def check_metrics_prefix(folder: Path, prefix: MetricsPrefix) -> bytes:
     """The bytes of the folder's metrics.jsonl, checked to begin with `prefix`; CheckpointError
     (the run cannot go on from this folder) if they do not."""
     path = folder / METRICS_FILE
-    data = path.read_bytes() if path.is_file() else b""
+    present = files.check_regular(path)
+    data = files.read_bytes(path, METRICS_LIMIT) if present else b""
     if len(data) >= prefix.bytes and hashlib.sha256(data[:prefix.bytes]).hexdigest() == prefix.sha256:
         return data
-    if not path.is_file():
+    if not present:
         found = "is missing"
     elif not data:
         found = "is empty"
@@ -234,21 +278,21 @@ class MetricsWriter:
         self.path = folder / METRICS_FILE
         self._hash = hashlib.sha256()
         if prefix is None:
-            self.path.write_bytes(b"")
+            files.write_bytes(self.path, b"")
             self.records, self.bytes = 0, 0
             return
         data = check_metrics_prefix(folder, prefix)
         if len(data) > prefix.bytes:
-            with self.path.open("r+b") as f:
+            with files.open_update(self.path) as f:
                 f.truncate(prefix.bytes)
-        elif not self.path.exists():
-            self.path.write_bytes(b"")
+        elif not files.check_regular(self.path):
+            files.write_bytes(self.path, b"")
         self._hash.update(data[:prefix.bytes])
         self.records, self.bytes = prefix.records, prefix.bytes
 
     def write(self, record: dict[str, Any]) -> None:
         line = (json.dumps(record) + "\n").encode()
-        with self.path.open("ab") as f:
+        with files.open_append(self.path, create=False) as f:
             f.write(line)
         self._hash.update(line)
         self.records += 1
@@ -260,5 +304,5 @@ class MetricsWriter:
 
     def sync(self) -> None:
         """Flush the file to disk, so that a checkpoint never names records the disk lost."""
-        with self.path.open("ab") as f:
+        with files.open_append(self.path, create=False) as f:
             os.fsync(f.fileno())

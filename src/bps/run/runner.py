@@ -15,44 +15,47 @@ with the same numbers. Only the end of the run waits.
 from __future__ import annotations
 
 import dataclasses
-import fcntl
 import json
 import logging
-import shutil
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
-from contextlib import ExitStack, contextmanager
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from bps.config import Config, differences, to_jsonable
+from bps.config import Config, to_jsonable
 from bps.envs.evaluator import EvalJob, Evaluator, Pending
-from bps.envs.make import inspect_env, require_trusted_env
+from bps.envs.make import inspect_env
 from bps.envs.rollout import Episode
 from bps.envs.seeds import EVALUATE, LEARN, episode_seed
-from bps.errors import BPSError, CheckpointError, ConfigError
-from bps.methods.base import Method
+from bps.errors import BPSError, ConfigError
 from bps.methods.registry import get_method
 from bps.policies.linear import LinearPolicy
-from bps.run.checkpoint import CHECKPOINT_FILE, has_checkpoint, read_checkpoint, save_checkpoint
+from bps.run.checkpoint import save_checkpoint
+from bps.run.folder import (
+    check_new_folder,
+    default_out,
+    is_resumable,
+    open_resumed,
+    prepare_folder,
+    remove_new_run,
+    resume_config,
+    run_lock,
+)
 from bps.run.records import (
     BEST_POLICY,
-    CONFIG_FILE,
     FINAL_POLICY,
     METRICS_FILE,
     MetricsPrefix,
     MetricsWriter,
-    check_metrics_prefix,
-    is_finished,
-    read_config,
     resume_command,
     write_config,
+    write_policy,
 )
 from bps.run.reevaluation import (
     NOISE_GROUPS,
@@ -62,218 +65,13 @@ from bps.run.reevaluation import (
     group_variance,
     second_round,
 )
-from bps.state import State, check_keys, instance, policy
+from bps.run.run_state import Closing, Record, RunState
 
 log = logging.getLogger(__name__)
-
-Record = dict[str, Any]
-LOCK_FILE = ".lock"
-RESUMABLE_CHANGES = {"episodes", "workers", "out", "checkpoint_every", "tensorboard"}
-"""RunConfig fields that may differ on --resume (they do not change the numbers)."""
-RESUMABLE_FIELDS = tuple(f"run.{name}" for name in sorted(RESUMABLE_CHANGES))
 
 
 class RunInterrupted(BPSError):
     """SIGTERM or Ctrl-C stopped the run; the message says whether and how it can resume."""
-
-
-@dataclass
-class RunState:
-    """Everything besides the method that a resumed run needs to continue exactly."""
-
-    method: Method
-    episodes: int = 0
-    eval_episodes: int = 0
-    records: int = 0
-    center: LinearPolicy | None = None
-    candidates: list[LinearPolicy] = field(default_factory=list)
-    estimates: list[Estimate] = field(default_factory=list)
-    """The learning episodes' mean (return, objective) of each candidate."""
-    policies_asked: int = 0
-    best_return: float = -np.inf
-    best_objective: float = -np.inf
-    best_policy: LinearPolicy | None = None
-    times: dict[str, float] = field(default_factory=dict)
-    elapsed: float = 0.0
-    finished: bool = False
-    closing: Closing | None = None
-    """The iteration whose re-evaluation is being played (its record is not written yet)."""
-    noise: list[tuple[float, float]] = field(default_factory=list)
-    """Variances (return, objective) of the recent fresh groups: σ̂ of the screen."""
-
-    def state_dict(self) -> State:
-        """The method's state and the runner's (all but `records`, which the checkpoint keeps
-        with the metrics.jsonl prefix it counts)."""
-        kept = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if f.name not in ("method", "records", "closing")}
-        return {"method": self.method.state_dict(), **kept,
-                "closing": None if self.closing is None else self.closing.state_dict()}
-
-    @classmethod
-    def from_state_dict(cls, state: State, method: Method, records: int) -> RunState:
-        """The run state `state_dict` gave, around `method` (built from the run's configuration),
-        after `records` logged records."""
-        names = [f.name for f in dataclasses.fields(cls) if f.name != "records"]
-        s = check_keys(state, names, "the run")
-        obs, act = method.spec.obs_dim, method.spec.act_dim
-        for name in ("episodes", "eval_episodes", "policies_asked"):
-            instance(s[name], int, name)
-        for name in ("best_return", "best_objective", "elapsed"):
-            instance(s[name], float, name)
-        instance(s["finished"], bool, "finished")
-        for name in ("center", "best_policy"):
-            if s[name] is not None:
-                policy(s[name], obs, act, name)
-        for i, p in enumerate(instance(s["candidates"], list, "candidates")):
-            policy(p, obs, act, f"candidates[{i}]")
-        _estimates(s["estimates"], "estimates")
-        times = instance(s["times"], dict, "times")
-        for key, value in times.items():
-            instance(value, float, f"times[{key!r}]")
-        s["noise"] = _noise(s["noise"])
-        method.load_state_dict(s["method"])
-        closing = None if s["closing"] is None else Closing.from_state_dict(s["closing"], method)
-        kept = {k: v for k, v in s.items() if k not in ("method", "closing")}
-        return cls(method=method, records=records, closing=closing, **kept)
-
-
-@dataclass
-class Closing:
-    """An iteration whose re-evaluation is still being played: its record waits for it. A
-    checkpoint holds it (the jobs carry their seeds), and a resumed run plays it again."""
-
-    head: Record
-    """iteration, episodes, eval_episodes: what goes before the best-so-far."""
-    metrics: Record
-    times: Record
-    candidates: list[LinearPolicy]
-    """The center, then every query."""
-    estimates: list[Estimate]
-    """The queries' learning estimates."""
-    played: list[int]
-    """The candidates that `jobs` play (the first round)."""
-    jobs: list[EvalJob]
-
-    def state_dict(self) -> State:
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-
-    @classmethod
-    def from_state_dict(cls, state: State, method: Method) -> Closing:
-        s = check_keys(state, [f.name for f in dataclasses.fields(cls)], "the closing")
-        obs, act = method.spec.obs_dim, method.spec.act_dim
-        for name in ("head", "metrics", "times"):
-            instance(s[name], dict, f"closing.{name}")
-        candidates = instance(s["candidates"], list, "closing.candidates")
-        for i, p in enumerate(candidates):
-            policy(p, obs, act, f"closing.candidates[{i}]")
-        _estimates(s["estimates"], "closing.estimates")
-        for i, index in enumerate(instance(s["played"], list, "closing.played")):
-            if not isinstance(instance(index, int, f"closing.played[{i}]"), int) \
-                    or not 0 <= index < len(candidates):
-                raise CheckpointError(f"closing.played[{i}] is {index}, expected an index "
-                                      f"below {len(candidates)}")
-        jobs = instance(s["jobs"], list, "closing.jobs")
-        if len(jobs) != len(s["played"]):
-            raise CheckpointError(f"the closing holds {len(jobs)} jobs for "
-                                  f"{len(s['played'])} played candidates")
-        for i, job in enumerate(jobs):
-            instance(job, EvalJob, f"closing.jobs[{i}]")
-            policy(job.policy, obs, act, f"closing.jobs[{i}].policy")
-        return cls(**s)
-
-
-def _estimates(value: Any, owner: str) -> list[Estimate]:
-    for i, e in enumerate(instance(value, list, owner)):
-        instance(e, Estimate, f"{owner}[{i}]")
-    return value  # type: ignore[no-any-return]
-
-
-def _noise(value: Any) -> list[tuple[float, float]]:
-    for i, pair in enumerate(instance(value, list, "noise")):
-        if not isinstance(pair, tuple) or len(pair) != 2 \
-                or not all(isinstance(v, float) for v in pair):
-            raise CheckpointError(f"noise[{i}] is {pair!r}, expected two variances")
-    return value  # type: ignore[no-any-return]
-
-
-def default_out(config: Config) -> Path:
-    return Path("runs") / f"{config.label}-{config.task}-s{config.run.seed}"
-
-
-def check_new_folder(folder: Path) -> None:
-    """A new run may go into `folder`: it is absent, or an empty folder (nothing is created)."""
-    if folder.exists() and not folder.is_dir():
-        raise CheckpointError(
-            f"The run folder {folder} is a file, not a folder. Choose a folder (new or empty) "
-            "with --out.")
-    if folder.is_dir() and any(folder.iterdir()):
-        raise CheckpointError(
-            f"The run folder {folder} already holds files. Continue that run with "
-            f"`{resume_command(folder)}`, or choose another folder with --out.")
-
-
-def prepare_folder(folder: Path) -> bool:
-    """Create the folder of a new run and check that it is writable; True if this call made it."""
-    check_new_folder(folder)
-    created = not folder.exists()
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as e:
-        if created:
-            shutil.rmtree(folder, ignore_errors=True)
-        raise CheckpointError(f"Cannot write to the run folder {folder}: {e.strerror}. Choose a "
-                              "writable folder with --out.") from e
-    return created
-
-
-def is_resumable(folder: Path) -> bool:
-    """The folder holds what `bps resume` needs: the stored options and a checkpoint."""
-    return (folder / CONFIG_FILE).is_file() and (folder / CHECKPOINT_FILE).is_file()
-
-
-@contextmanager
-def run_lock(folder: Path) -> Iterator[None]:
-    """One process at a time per run folder: two writers would interleave metrics.jsonl."""
-    with (folder / LOCK_FILE).open("a") as handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError as e:
-            raise CheckpointError(
-                f"The run folder {folder} is in use by another BPS process. Wait for it to "
-                "finish (or stop it), or use another --out.") from e
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-
-
-def _check_resume_config(stored: Config, given: Config) -> Config:
-    """The stored configuration with `given`'s RESUMABLE_CHANGES; ConfigError if `given` differs
-    from it in anything else."""
-    diffs = differences(stored, given, ignore=RESUMABLE_FIELDS)
-    if diffs:
-        raise ConfigError(
-            f"--resume with options that differ from the stored run: {'; '.join(diffs)} (stored "
-            "vs given). A resumed run must use the options it started with (only run.episodes, "
-            "run.workers and run.checkpoint_every may change); `bps resume RUN_DIR` reads them "
-            "from the folder, so there is nothing to retype.")
-    return stored.replace(run=dataclasses.replace(
-        stored.run, **{name: getattr(given.run, name) for name in RESUMABLE_CHANGES}))
-
-
-def _check_folder_config(folder: Path, saved: Config, stored: Config) -> None:
-    """The folder's config.json (`stored`) is the run the checkpoint saved (`saved`), apart from
-    RESUMABLE_CHANGES."""
-    diffs = differences(saved, stored, ignore=RESUMABLE_FIELDS)
-    if diffs:
-        raise CheckpointError(
-            f"{folder / CONFIG_FILE} is not the configuration the run's checkpoint was written "
-            f"with: {'; '.join(diffs)} (checkpoint vs config.json). It was edited after the run "
-            "started, and a run continues only with the options it started with: put back the "
-            "original config.json, or start a new run with the new options in another folder.")
 
 
 class Runner:
@@ -298,19 +96,10 @@ class Runner:
         self.was_finished = False  # a finished run resumed at its budget: nothing to play
         self._prefix: MetricsPrefix | None = None  # the checkpoint's, on --resume
         if resume:
-            if not self.folder.is_dir() or not has_checkpoint(self.folder):
-                raise CheckpointError(f"Cannot resume: {self.folder} has no checkpoint. Run "
-                                      "without --resume to start a new run there.")
-            stored = read_config(self.folder)
-            checkpoint = read_checkpoint(self.folder)
-            _check_folder_config(self.folder, checkpoint.config, stored)
-            config = _check_resume_config(stored, config)
-            check_metrics_prefix(self.folder, checkpoint.metrics)
-            method = self.spec_method.build(config, self.env_spec, config.run.seed)
-            self.state: RunState = checkpoint.restore(lambda tree: RunState.from_state_dict(
-                tree, method, checkpoint.metrics.records))
-            self._prefix = checkpoint.metrics
-            self._check_budget(stored.run.episodes, config.run.episodes)
+            resumed = open_resumed(self.folder, config, lambda c: self.spec_method.build(
+                c, self.env_spec, c.run.seed))
+            config, self.state, self._prefix = resumed.config, resumed.state, resumed.metrics
+            self.extends, self.was_finished = resumed.extends, resumed.was_finished
         else:
             check_new_folder(self.folder)
             method = self.spec_method.build(config, self.env_spec, config.run.seed)
@@ -327,31 +116,6 @@ class Runner:
         self._writer: MetricsWriter | None = None
 
     # --- the loop ------------------------------------------------------------------------
-    def _check_budget(self, stored: int, given: int) -> None:
-        """A resumed run's budget: any that is not below the episodes played. A finished run
-        given more episodes goes on as if it had had them from the start: it ended before
-        drawing the request its budget could not pay for (the checkpoint is from before its
-        last, partial iteration was closed). Runs that an older BPS finished, and runs of
-        methods that cannot tell a request's cost before drawing it, drew it already: they keep
-        their budget."""
-        s = self.state
-        if given < s.episodes:
-            raise ConfigError(
-                f"--episodes {given} is below the {s.episodes} learning episodes the run in "
-                f"{self.folder} has played; give at least {s.episodes} (its budget was {stored}).")
-        if s.finished and given != stored:
-            raise ConfigError(
-                f"The run in {self.folder} already finished at its budget of {stored} episodes "
-                "after drawing a request it could not play (an older BPS, or a method that "
-                "cannot tell a request's cost before drawing it), so it cannot be given another "
-                f"budget. Start a new run with --episodes {given} in another --out folder: the "
-                "same seed replays the same first episodes.")
-        finished = is_finished(self.folder)
-        self.extends = finished and given > stored
-        self.was_finished = finished and not self.extends
-        if self.was_finished:
-            s.finished = True  # reached this budget already: nothing to play
-
     def run(self) -> RunState:
         created = False if self.resume else prepare_folder(self.folder)
         try:
@@ -368,7 +132,7 @@ class Runner:
             # a budget below the first request is bad input: it leaves no folder either
             kept = self.resume or (is_resumable(self.folder) and not isinstance(e, ConfigError))
             if not kept:
-                _remove_new_run(self.folder, created)  # a folder is resumable or gone
+                remove_new_run(self.folder, created)  # a folder is resumable or gone
             if isinstance(e, KeyboardInterrupt):  # before or after the signal handlers' reign
                 raise RunInterrupted(
                     f"Interrupted. {self._kept_folder()}" if kept else
@@ -601,21 +365,9 @@ class Runner:
         s, meta = self.state, {"env_id": self.config.env.env_id, "task": self.config.task,
                                "method": self.config.method,  # env: see bps.run.load
                                "env": json.dumps(to_jsonable(self.config.env))}
-        s.method.center.save(self.folder / FINAL_POLICY, **meta)
-        (s.best_policy or s.method.center).save(self.folder / BEST_POLICY, **meta)
+        write_policy(self.folder / FINAL_POLICY, s.method.center, **meta)
+        write_policy(self.folder / BEST_POLICY, s.best_policy or s.method.center, **meta)
         log.info("run finished: %d episodes, best return %.1f", s.episodes, s.best_return)
-
-
-def _remove_new_run(folder: Path, created: bool) -> None:
-    """Undo a new run that stopped before its folder became resumable."""
-    if created:
-        shutil.rmtree(folder, ignore_errors=True)
-        return
-    for child in folder.iterdir():  # the folder was empty before this run
-        if child.is_dir():
-            shutil.rmtree(child, ignore_errors=True)
-        else:
-            child.unlink(missing_ok=True)
 
 
 def run(config: Config, resume: bool = False,
@@ -624,21 +376,6 @@ def run(config: Config, resume: bool = False,
     runner = Runner(config, resume=resume, on_record=on_record)
     runner.run()
     return runner.folder
-
-
-def resume_config(folder: Path, trust_env_entry_point: bool = False,
-                  **run_changes: Any) -> Config:
-    """The stored configuration of the run in `folder`, with `run_changes` (only
-    RESUMABLE_CHANGES; None keeps the stored value). Its environment entry point, if any, must
-    be trusted: it comes from the folder, not from the user."""
-    unknown = set(run_changes) - RESUMABLE_CHANGES
-    if unknown:
-        raise ConfigError(f"A resumed run can change only {sorted(RESUMABLE_CHANGES)}, not "
-                          f"{sorted(unknown)}; start a new run to change the others.")
-    stored = read_config(folder)
-    require_trusted_env(stored.env, folder, trust_env_entry_point)
-    changes = {k: v for k, v in run_changes.items() if v is not None}
-    return stored.replace(run=dataclasses.replace(stored.run, **{**changes, "out": folder}))
 
 
 def resume(folder: Path, trust_env_entry_point: bool = False,

@@ -5,7 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import NamedTuple
 
-from bps.run.records import is_finished, read_config, read_metrics_checked
+from bps.run import files
+from bps.run.records import (
+    check_files,
+    is_finished,
+    read_config,
+    read_metrics_checked,
+)
 
 TIME_PARTS = ("simulation", "evaluation", "gp_fit", "acquisition", "step", "critic_training",
               "critic_validation", "other")
@@ -36,6 +42,9 @@ class RunSummary(NamedTuple):
 
 
 def summarize_run(folder: Path) -> RunSummary:
+    """The account of `folder`; RunFileError if one of its files is a link, a FIFO or a device
+    (nothing is read through it)."""
+    check_files(folder)
     config = read_config(folder)
     metrics = read_metrics_checked(folder)
     rows = metrics.rows
@@ -44,8 +53,9 @@ def summarize_run(folder: Path) -> RunSummary:
     seconds = {p: s for p, s in seconds.items() if s > 0}
     seconds["total"] = sum(float(r.get("time/total", 0.0)) for r in rows)
     status = "finished" if is_finished(folder) else "stopped" if rows else "not started"
-    files = sorted((p.name + "/" * p.is_dir(), _size(p)) for p in folder.iterdir()
-                   if not p.name.startswith("."))  # .lock and temporary files say nothing
+    held = sorted((p.name + "/" * (p.is_dir() and not p.is_symlink()), files.size_of(p))
+                  for p in folder.iterdir()
+                  if not p.name.startswith("."))  # .lock and temporary files say nothing
 
     def value(key: str) -> float | None:
         return float(last[key]) if key in last else None
@@ -53,14 +63,8 @@ def summarize_run(folder: Path) -> RunSummary:
     return RunSummary(folder, config.method, config.task, config.env.env_id, config.run.seed,
                       config.run.episodes, int(last.get("episodes", 0)),
                       int(last.get("eval_episodes", 0)), len(rows), status, value("best_return"),
-                      value("best_objective"), value("center_return"), seconds, files,
+                      value("best_objective"), value("center_return"), seconds, held,
                       metrics.problems)
-
-
-def _size(path: Path) -> int:
-    if path.is_dir():
-        return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
-    return path.stat().st_size
 
 
 def describe(s: RunSummary) -> list[str]:

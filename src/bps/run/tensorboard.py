@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from bps.errors import BPSError
-from bps.run.records import METRICS_FILE
+from bps.run import files
+from bps.run.records import METRICS_FILE, METRICS_LIMIT, TENSORBOARD_DIR
 
-TENSORBOARD_DIR = "tensorboard"
 STEP_KEY = "episodes"
 Record = dict[str, Any]
 
@@ -47,7 +47,7 @@ def _resume_step(folder: Path, records_kept: int) -> int | None:
     """The first step a resumed run writes again: one past the last kept record's episodes."""
     if records_kept == 0:
         return None
-    lines = (folder / METRICS_FILE).read_text().splitlines()[:records_kept]
+    lines = files.read_text(folder / METRICS_FILE, METRICS_LIMIT).splitlines()[:records_kept]
     return int(json.loads(lines[-1])[STEP_KEY]) + 1
 
 
@@ -61,7 +61,9 @@ def tensorboard_log(folder: Path, records_kept: int = 0,
     require_tensorboard()
     from torch.utils.tensorboard import SummaryWriter
 
-    purge = _resume_step(folder, records_kept) if (folder / METRICS_FILE).exists() else None
+    files.check_folder(folder / TENSORBOARD_DIR)  # never written through a link
+    purge = _resume_step(folder, records_kept) if files.check_regular(folder / METRICS_FILE) \
+        else None
     writer = SummaryWriter(log_dir=str(folder / TENSORBOARD_DIR), purge_step=purge)
 
     def write(record: Record) -> None:

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from bps.errors import BPSError
+from bps.run import files
 from bps.run.load import LoadedRun
 
 GL_BACKENDS = ("egl", "osmesa", "glfw")
@@ -74,6 +75,7 @@ def record_video(run: LoadedRun, out: Path, settings: VideoSettings | None = Non
                        f"fps={settings.fps}, {settings.width}×{settings.height}.")
     if out.suffix.lower() != ".mp4":
         raise BPSError(f"The video is written as MP4: name the file FILE.mp4, got {out}.")
+    files.check_regular(out)  # a link or a FIFO in its place is refused, never written through
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless
     env_id = run.env.env_id
     try:  # mujoco reads MUJOCO_GL on import, gymnasium when it draws the first frame
@@ -95,22 +97,29 @@ def record_video(run: LoadedRun, out: Path, settings: VideoSettings | None = Non
         except Exception as e:
             raise _render_error(env_id, e) from e
         stride = frame_stride(env, settings.fps)
+        tmp = out.with_name(f".{out.stem}.tmp.mp4")  # replaces `out` once it is whole
         try:
             out.parent.mkdir(parents=True, exist_ok=True)
-            writer = imageio.get_writer(out, fps=settings.fps, macro_block_size=1)
+            tmp.unlink(missing_ok=True)
+            writer = imageio.get_writer(tmp, fps=settings.fps, macro_block_size=1)
         except OSError as e:
             raise BPSError(f"Cannot write the video {out}: {e}. Choose a writable path.") from e
         frames, steps, ret = 1, 0, 0.0
-        with writer:
-            writer.append_data(first)
-            while settings.max_steps is None or steps < settings.max_steps:
-                obs, reward, terminated, truncated, _ = env.step(act(obs))
-                steps, ret = steps + 1, ret + float(reward)
-                if steps % stride == 0:
-                    writer.append_data(env.render())
-                    frames += 1
-                if terminated or truncated or not math.isfinite(ret):
-                    break
+        try:
+            with writer:
+                writer.append_data(first)
+                while settings.max_steps is None or steps < settings.max_steps:
+                    obs, reward, terminated, truncated, _ = env.step(act(obs))
+                    steps, ret = steps + 1, ret + float(reward)
+                    if steps % stride == 0:
+                        writer.append_data(env.render())
+                        frames += 1
+                    if terminated or truncated or not math.isfinite(ret):
+                        break
+            files.check_regular(out)
+            os.replace(tmp, out)
+        finally:
+            tmp.unlink(missing_ok=True)
     finally:
         env.close()
     return VideoResult(out, frames, steps, ret)
