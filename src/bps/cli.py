@@ -143,7 +143,7 @@ def _rerun(argv: list[str]) -> None:
     target = config.run.out or args.run_dir  # rerun_config always sets it
     if target.exists():
         raise ConfigError(f"{target} exists; give --out a new folder (or remove it).")
-    _run_to_budget(config, False, False, args.progress)
+    _run_to_budget(config, False, args.progress)
     result = check(args.run_dir, target)
     print(f"against {args.run_dir}: {result.describe()}")
     if not result.identical:
