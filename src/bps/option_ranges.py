@@ -126,7 +126,7 @@ def _number_problem(value: Any, hint: Any) -> str | None:
     return None
 
 
-def _field_problem(key: str, value: Any, hint: Any) -> str | None:
+def _field_problem(key: str, value: Any, hint: Any, choices: bool = True) -> str | None:
     """What is wrong with one field's value (expected …), or None if it is admissible."""
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if hint is bool:
@@ -138,6 +138,8 @@ def _field_problem(key: str, value: Any, hint: Any) -> str | None:
         bound = RANGES.get(key, ANY)
         return None if bound.admits(value) else str(bound)
     if origin is Literal:
+        if not choices and isinstance(value, str):
+            return None  # another version's choice: refused when the configuration runs
         return None if value in args else "one of " + ", ".join(map(repr, args))
     if origin is tuple:
         if not isinstance(value, tuple | list) or len(value) != len(args):
@@ -165,9 +167,10 @@ def _normalized(value: Any, hint: Any) -> Any:
     return value
 
 
-def check_fields(config: Any) -> tuple[Any, list[str]]:
+def check_fields(config: Any, choices: bool = True) -> tuple[Any, list[str]]:
     """(config with normalized values, one problem per bad field) over every dataclass
-    section of `config`."""
+    section of `config`. Without `choices`, a text value of a field with fixed choices passes
+    (a run folder of another version may name one this version does not have)."""
     problems: list[str] = []
     sections = {}
     for section in dataclasses.fields(config):
@@ -178,7 +181,7 @@ def check_fields(config: Any) -> tuple[Any, list[str]]:
         changes = {}
         for f in dataclasses.fields(part):
             value, key = getattr(part, f.name), f"{section.name}.{f.name}"
-            wrong = _field_problem(key, value, hints[f.name])
+            wrong = _field_problem(key, value, hints[f.name], choices)
             if wrong is not None:
                 problems.append(f"{key} ({flag(section.name, f.name)}) must be {wrong}, "
                                 f"got {value!r}")

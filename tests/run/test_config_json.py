@@ -86,3 +86,18 @@ def test_keyword_arguments_that_name_files_need_the_trust_flag(tmp_path, finishe
         assert "name files" in err and "--trust-env-entry-point" in err and "Traceback" not in err
     plain = edited_copy(tmp_path / "b", finished, "env", "env_kwargs", {"frame_skip": 2})
     assert load_run(plain).env.env_kwargs == {"frame_skip": 2}
+
+
+def test_a_choice_of_another_version_is_read_but_not_run(tmp_path, finished, capsys):
+    """0.1.0's runs name --eval-candidates promising, which this version does not have: reports
+    still read them, and a resumed run is refused with the field named."""
+    folder = edited_copy(tmp_path, finished, "run", "eval_candidates", "promising")
+    assert read_config(folder).run.eval_candidates == "promising"
+    assert main(["show", str(folder)]) == 0
+    capsys.readouterr()
+    assert main(["resume", str(folder), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "run.eval_candidates (--eval-candidates) must be one of 'screened'" in err
+    numbers = edited_copy(tmp_path / "b", finished, "run", "eval_candidates", 3)
+    with pytest.raises(CheckpointError, match="run.eval_candidates .* must be one of"):
+        read_config(numbers)

@@ -9,7 +9,7 @@ import pytest
 
 from bps.methods.registry import METHODS
 from bps.run import RunInterrupted, Runner
-from bps.run.records import read_metrics
+from bps.run.records import BEST_POLICY, FINAL_POLICY, METRICS_FILE, read_metrics
 from tests.run.tiny import strip_times, tiny_config
 
 
@@ -71,7 +71,7 @@ def _interrupt_after(monkeypatch, runner, tells):
 
 
 @pytest.mark.parametrize("method,tells,workers", [("mpd", 5, 1), ("mpd", 9, 2), ("ars", 4, 1),
-                                                 ("abs", 6, 1)])
+                                                 ("abs", 6, 1), ("gibo", 5, 1)])
 def test_resume_equals_uninterrupted(tmp_path, monkeypatch, method, tells, workers):
     full = Runner(tiny_config(method, tmp_path / "full")).run()
     runner = Runner(tiny_config(method, tmp_path / "cut", workers=workers))
@@ -83,6 +83,57 @@ def test_resume_equals_uninterrupted(tmp_path, monkeypatch, method, tells, worke
     assert strip_times(read_metrics(tmp_path / "cut")) == strip_times(read_metrics(tmp_path / "full"))
     np.testing.assert_array_equal(resumed.method.theta, full.method.theta)
     assert resumed.episodes == full.episodes
+
+
+def test_a_signal_while_the_last_iteration_closes_lets_the_run_finish(tmp_path, monkeypatch):
+    """The budget is spent: the run writes its policies rather than a checkpoint of a finished
+    state, so it ends as the uninterrupted run does and can still be given more episodes."""
+    full = Runner(tiny_config("mpd", tmp_path / "full")).run()
+    runner = Runner(tiny_config("mpd", tmp_path / "cut"))
+    end = runner._end
+
+    def signalled_end(*args, **kwargs):
+        runner._request_stop(signal.SIGINT, None)
+        return end(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "_end", signalled_end)
+    state = runner.run()
+    assert state.finished and runner._stop == "SIGINT"
+    for name in (FINAL_POLICY, BEST_POLICY):
+        np.testing.assert_array_equal(np.load(tmp_path / "cut" / name)["theta"],
+                                      np.load(tmp_path / "full" / name)["theta"])
+    assert strip_times(read_metrics(tmp_path / "cut")) == strip_times(read_metrics(tmp_path / "full"))
+    np.testing.assert_array_equal(state.method.theta, full.method.theta)
+    longer = Runner(tiny_config("mpd", tmp_path / "cut", episodes=60), resume=True).run()
+    whole = Runner(tiny_config("mpd", tmp_path / "whole", episodes=60)).run()
+    assert strip_times(read_metrics(tmp_path / "cut")) == strip_times(read_metrics(tmp_path / "whole"))
+    np.testing.assert_array_equal(longer.method.theta, whole.method.theta)
+
+
+def test_a_finished_state_without_policies_writes_them_on_resume(tmp_path):
+    """A process killed between a checkpoint of its finished state and its policy files (as an
+    older BPS stopped by a signal while the last iteration closed): resuming at the same budget
+    writes the policies of that state, playing nothing."""
+    import hashlib
+
+    from bps.run.checkpoint import read_checkpoint, save_checkpoint
+    from bps.run.records import MetricsPrefix
+
+    folder = tmp_path / "r"
+    state = Runner(tiny_config("ars", folder, episodes=12)).run()
+    policies = {name: np.load(folder / name) for name in (FINAL_POLICY, BEST_POLICY)}
+    data = (folder / METRICS_FILE).read_bytes()
+    prefix = MetricsPrefix(state.records, len(data), hashlib.sha256(data).hexdigest())
+    save_checkpoint(folder, read_checkpoint(folder).config, prefix, state.state_dict())
+    for name in policies:
+        (folder / name).unlink()
+    resumed = Runner(tiny_config("ars", folder, episodes=12), resume=True)
+    assert resumed.state.finished and not resumed.was_finished
+    resumed.run()
+    for name, saved in policies.items():
+        for key in ("theta", "mean", "m2"):
+            np.testing.assert_array_equal(np.load(folder / name)[key], saved[key])
+    assert (folder / METRICS_FILE).read_bytes() == data
 
 
 def test_a_run_folder_in_use_is_refused(tmp_path):

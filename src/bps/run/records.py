@@ -140,7 +140,9 @@ def read_config(folder: Path) -> Config:
 def config_from_json(d: dict[str, Any]) -> Config:
     """The Config whose `to_jsonable` is `d`, each field of the type and in the range that the
     command line admits (`bps.option_ranges`); KeyError, TypeError or ValueError (a ConfigError
-    naming the fields) if it is not one."""
+    naming the fields) if it is not one. A choice this version does not know (an option value
+    of another version's) is read, so that a report can show that run, and refused when the
+    configuration is run (`Config.validate`)."""
     for key in ("method", "task"):
         if not isinstance(d[key], str):
             raise TypeError(f"{key} must be a name, got {d[key]!r}")
@@ -151,7 +153,7 @@ def config_from_json(d: dict[str, Any]) -> Config:
                     env=_section(EnvConfig, d["env"]), bo=_section(BOConfig, d["bo"]),
                     ars=_section(ARSConfig, d["ars"]), run=_section(RunConfig, d["run"]),
                     **_extra_sections(d))
-    config, problems = check_fields(config)
+    config, problems = check_fields(config, choices=False)
     if problems:
         raise ConfigError("; ".join(problems))
     return config  # type: ignore[no-any-return]
@@ -292,7 +294,7 @@ class MetricsWriter:
 
     def write(self, record: dict[str, Any]) -> None:
         line = (json.dumps(record) + "\n").encode()
-        with files.open_append(self.path, create=False) as f:
+        with files.open_append(self.path) as f:
             f.write(line)
         self._hash.update(line)
         self.records += 1

@@ -121,6 +121,8 @@ class Runner:
         try:
             with run_lock(self.folder), ExitStack() as sinks:
                 if self.state.finished:  # resumed at its budget: the folder stays as it is
+                    if not self.was_finished:  # it stopped before it wrote its policies
+                        self._finish()
                     return self.state
                 if self.config.run.tensorboard:
                     from bps.run.tensorboard import tensorboard_log
@@ -177,7 +179,7 @@ class Runner:
                     self._pending = evaluator.submit(self.state.closing.jobs)
                 while not self.state.finished:
                     self._step(evaluator, writer)
-                    if self._stop:
+                    if self._stop and not self.state.finished:  # finished: write its policies
                         self._save()  # what is being re-evaluated is kept and played again
                         raise RunInterrupted(self._interrupted_message(self._stop))
         finally:
