@@ -29,12 +29,14 @@ log = logging.getLogger(__name__)
 
 CONFIG_FILE, METRICS_FILE = "config.json", "metrics.jsonl"
 FINAL_POLICY, BEST_POLICY = "final_policy.npz", "best_policy.npz"
+INIT_POLICY = "init_policy.npz"
+"""The run folder's copy of the policy it started from (`--init-policy`)."""
 CHECKPOINT_FILE = "checkpoint.zip"
 PICKLED_CHECKPOINT_FILE = "checkpoint.pkl"
 """The checkpoint of format 1 (a pickle), which BPS up to 0.1.0 wrote."""
 TENSORBOARD_DIR = "tensorboard"
 RUN_FILES = (CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE, PICKLED_CHECKPOINT_FILE, FINAL_POLICY,
-             BEST_POLICY)
+             BEST_POLICY, INIT_POLICY)
 CONFIG_LIMIT = 16 * files.MiB
 METRICS_LIMIT = 1024 * files.MiB
 POLICY_LIMIT = 64 * files.MiB

@@ -50,6 +50,7 @@ from bps.run.folder import (
 from bps.run.records import (
     BEST_POLICY,
     FINAL_POLICY,
+    INIT_POLICY,
     METRICS_FILE,
     MetricsPrefix,
     MetricsWriter,
@@ -66,6 +67,7 @@ from bps.run.reevaluation import (
     second_round,
 )
 from bps.run.run_state import Closing, Record, RunState
+from bps.run.warm_start import start_policy
 
 log = logging.getLogger(__name__)
 
@@ -92,6 +94,7 @@ class Runner:
         config = config.replace(run=dataclasses.replace(config.run, out=self.folder))
         self.env_spec = inspect_env(config.env)
         self.resume = resume
+        self.start: LinearPolicy | None = None
         self.extends = False  # a finished run given more episodes (--resume)
         self.was_finished = False  # a finished run resumed at its budget: nothing to play
         self._prefix: MetricsPrefix | None = None  # the checkpoint's, on --resume
@@ -102,7 +105,8 @@ class Runner:
             self.extends, self.was_finished = resumed.extends, resumed.was_finished
         else:
             check_new_folder(self.folder)
-            method = self.spec_method.build(config, self.env_spec, config.run.seed)
+            self.start = start_policy(config, self.env_spec)  # --init-policy, else θ₀ = 0
+            method = self.spec_method.build(config, self.env_spec, config.run.seed, self.start)
             self.state = RunState(method)
         self.config = config
         self.on_record = on_record
@@ -163,6 +167,9 @@ class Runner:
     def _run_locked(self) -> RunState:
         self._started = True
         write_config(self.folder, self.config)  # on --resume too: it may change the budget
+        if self.start is not None:
+            write_policy(self.folder / INIT_POLICY, self.start, **self._policy_metadata(),
+                         source=str(self.config.run.init_policy))
         if self.extends:  # not finished any more: its policies are written at the new budget
             for name in (FINAL_POLICY, BEST_POLICY):
                 (self.folder / name).unlink(missing_ok=True)
@@ -363,10 +370,13 @@ class Runner:
     def _add_time(self, key: str, seconds: float) -> None:
         self.state.times[key] = self.state.times.get(key, 0.0) + seconds
 
+    def _policy_metadata(self) -> dict[str, str]:
+        return {"env_id": self.config.env.env_id, "task": self.config.task,
+                "method": self.config.method,  # env: see bps.run.load
+                "env": json.dumps(to_jsonable(self.config.env))}
+
     def _finish(self) -> None:
-        s, meta = self.state, {"env_id": self.config.env.env_id, "task": self.config.task,
-                               "method": self.config.method,  # env: see bps.run.load
-                               "env": json.dumps(to_jsonable(self.config.env))}
+        s, meta = self.state, self._policy_metadata()
         write_policy(self.folder / FINAL_POLICY, s.method.center, **meta)
         write_policy(self.folder / BEST_POLICY, s.best_policy or s.method.center, **meta)
         log.info("run finished: %d episodes, best return %.1f", s.episodes, s.best_return)
