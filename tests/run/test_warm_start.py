@@ -19,9 +19,8 @@ from bps.methods.registry import METHODS, get_method
 from bps.policies import LinearPolicy, Normalizer
 from bps.run.deploy import evaluate_run
 from bps.run.export import export_run
-from bps.run.records import read_config, read_metrics
+from bps.run.records import INIT_POLICY, read_config, read_metrics
 from bps.run.runner import Runner, resume
-from bps.run.records import INIT_POLICY
 from tests.run.tiny import strip_times, tiny_config
 
 FIRST_ITERATION = 7
