@@ -341,7 +341,7 @@ def test_options_that_need_torch_sampling_are_refused_on_the_numpy_path():
         build_with(center_return_fraction=0.5)
 
 
-def test_a_checkpoint_with_centre_returns_loads_through_the_allow_list(tmp_path):
+def test_a_checkpoint_with_centre_returns_loads(tmp_path):
     from bps.run import Runner
     from bps.run.checkpoint import load_checkpoint
 

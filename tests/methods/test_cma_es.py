@@ -3,9 +3,7 @@ normalizer, its improvement on a quadratic, and its state: told (x, f) pairs rep
 fresh strategy give the numbers of an uninterrupted run."""
 
 import dataclasses
-import io
 import math
-import pickle
 
 import cma
 import numpy as np
@@ -16,7 +14,6 @@ from bps.errors import CheckpointError
 from bps.methods.cma_es import CMAES, sampler_seed
 from bps.methods.registry import get_method
 from bps.presets import TASKS
-from bps.run.safe_pickle import safe_load
 from tests.methods.helpers import episode, spec
 
 SWIMMER = spec(obs_dim=8, act_dim=2)  # d = 16, Swimmer's shape
@@ -127,15 +124,21 @@ def test_a_loaded_state_replays_to_the_numbers_of_an_uninterrupted_run():
     np.testing.assert_array_equal(resumed._es.C, full._es.C)
 
 
-def test_a_pickled_method_holds_only_the_told_history_and_loads_through_the_allow_list():
+def test_a_state_through_the_checkpoint_encoding_holds_only_data_and_replays():
+    import json
+
+    from bps.run.encoding import decode, encode
+
     full, cut = cmaes(), cmaes()
     for _ in range(4):
         generation(full)
         generation(cut)
-    cut.ask()  # pickled between ask and tell: the resumed run asks the same generation again
-    data = pickle.dumps(cut)
-    assert b"cma.evolution_strategy" not in data and b"RandomState" not in data
-    resumed = safe_load(io.BytesIO(data), "test")
+    cut.ask()  # saved between ask and tell: the resumed run asks the same generation again
+    tree, arrays = encode(cut.state_dict())
+    text = json.dumps(tree)
+    assert "cma" not in text.replace("cma/", "") and "RandomState" not in text
+    resumed = cmaes()
+    resumed.load_state_dict(decode(json.loads(text), arrays.__getitem__))
     for _ in range(3):
         np.testing.assert_array_equal(generation(resumed), generation(full))
 
@@ -158,7 +161,7 @@ def test_a_history_that_does_not_replay_is_refused():
 
 
 @pytest.mark.parametrize("change,message", [
-    (lambda s: s.pop("told_f"), "expected exactly the keys"),
+    (lambda s: s.pop("told_f"), "told_f"),
     (lambda s: s.update(told_f=np.zeros((2, 12))), r"told_f is a float64 array of shape \(2, 12\)"),
     (lambda s: s.update(told_x=[1.0]), "told_x is a list"),
     (lambda s: s.update(iteration=-1), "iteration is -1"),

@@ -12,8 +12,8 @@ import pytest
 
 from bps.report import make_report
 from bps.run.checkpoint import load_checkpoint
+from bps.run.folder import run_lock
 from bps.run.records import read_metrics
-from bps.run.runner import run_lock
 from bps.run.sweep import _PoolBackend, plan, sweep
 from tests.run.tiny import strip_times
 
@@ -144,7 +144,7 @@ def test_report_says_what_is_missing(tmp_path):
     assert any("ars-inverted-pendulum-s1: no iteration logged" in m for m in report.missing)
     assert any("ars-inverted-pendulum-s2: stopped at" in m for m in report.missing)
     table = (tmp_path / "out/table.md").read_text()
-    assert "| ars | inverted-pendulum | screened | 30 | 2 (1 partial) |" in table
+    assert "| ars | inverted-pendulum | centers | 30 | 2 (1 partial) |" in table
     assert (tmp_path / "out/curves.png").exists() and (tmp_path / "out/table.csv").exists()
     for run in runs[1:]:  # both finish after all
         (run.folder / "metrics.jsonl").write_text("\n".join(lines) + "\n")

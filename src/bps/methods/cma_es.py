@@ -37,7 +37,6 @@ from bps.envs.rollout import Episode
 from bps.errors import CheckpointError
 from bps.methods.base import Method, Metrics, Request, mean_objective, visited_states
 from bps.policies.linear import LinearPolicy
-from bps.policies.normalizer import Normalizer
 
 if TYPE_CHECKING:
     import cma
@@ -143,55 +142,22 @@ class CMAES(Method):
 
     # --- state -----------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        """The state as plain values and arrays: the base class's (the generator is unused by
-        CMA-ES, whose numbers come from the run seed) and the told generations."""
-        return {"rng": dict(self.rng.bit_generator.state), "iteration": self.iteration,
-                "theta": self.theta, "normalizer": self.normalizer, "x0": self.x0,
-                "told_x": self.told_x, "told_f": self.told_f}
+        """The base class's state (its generator is unused: pycma's numbers come from the run
+        seed), the initial mean and the told generations."""
+        return {**super().state_dict(), "x0": self.x0, "told_x": self.told_x,
+                "told_f": self.told_f}
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore `state_dict`'s state on a method built from the same configuration and seed;
-        CheckpointError (naming the part) if it is not one. pycma's strategy is rebuilt from
-        the told generations when first needed."""
-        keys = ["rng", "iteration", "theta", "normalizer", *self.STATE_KEYS]
-        if not isinstance(state, dict) or sorted(state) != sorted(keys):
-            found = sorted(map(str, state)) if isinstance(state, dict) else type(state).__name__
-            raise CheckpointError(f"the state of the method {self.name} has {found}, expected "
-                                  f"exactly the keys {keys}")
-        d, lam, obs = self.spec.policy_dim, self.popsize, self.spec.obs_dim
-        iteration = state["iteration"]
-        if not isinstance(iteration, int) or isinstance(iteration, bool) or iteration < 0:
-            raise CheckpointError(f"iteration is {iteration!r}, expected a whole number ≥ 0")
-        theta = _array(state["theta"], (d,), "theta")
-        x0 = _array(state["x0"], (d,), "x0")
-        told_x = _array(state["told_x"], (iteration, lam, d), "told_x")
-        told_f = _array(state["told_f"], (iteration, lam), "told_f")
-        n = state["normalizer"]
-        if not isinstance(n, Normalizer):
-            raise CheckpointError(f"normalizer is a {type(n).__name__}, expected a Normalizer")
-        _array(n.mean, (obs,), "normalizer.mean")
-        _array(n.m2, (obs,), "normalizer.m2")
-        try:
-            self.rng.bit_generator.state = state["rng"]
-        except (TypeError, ValueError, KeyError) as e:
-            raise CheckpointError(f"rng is not the state of a "
-                                  f"{type(self.rng.bit_generator).__name__} generator ({e})") from e
-        self.iteration, self.theta, self.normalizer = iteration, theta, n
-        self.x0, self.told_x, self.told_f = x0, told_x, told_f
+    def _restore(self, state: dict[str, Any]) -> None:
+        """Take the told generations (pycma's strategy is replayed from them when first
+        needed); CheckpointError, naming the part, if they do not fit this configuration."""
+        super()._restore(state)
+        if self.iteration < 0:
+            raise CheckpointError(f"iteration is {self.iteration}, expected a whole number ≥ 0")
+        d, lam = self.spec.policy_dim, self.popsize
+        self.x0 = _array(state["x0"], (d,), "x0")
+        self.told_x = _array(state["told_x"], (self.iteration, lam, d), "told_x")
+        self.told_f = _array(state["told_f"], (self.iteration, lam), "told_f")
         self._es, self._asked = None, None
-
-    def __getstate__(self) -> dict[str, Any]:
-        """What a pickled checkpoint keeps: the state above, the configuration and the seed;
-        never pycma's objects."""
-        return {"config": self.config, "spec": self.spec, "seed": self.seed,
-                **self.state_dict()}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """Only stores values: the strategy is replayed when first needed."""
-        self.config, self.spec, self.seed = state["config"], state["spec"], state["seed"]
-        self.rng = np.random.default_rng()
-        self.load_state_dict({k: v for k, v in state.items()
-                              if k not in ("config", "spec", "seed")})
 
 
 def _array(value: Any, shape: tuple[int, ...], owner: str) -> np.ndarray:

@@ -20,7 +20,7 @@ from bps.run.records import read_metrics
 def rerun_config(folder: Path, out: Path | None, trust_env_entry_point: bool = False,
                  episodes: int | None = None, workers: int | None = None) -> Config:
     """The stored configuration of `folder`, to be played into `out` (default: FOLDER-rerun)."""
-    from bps.run.runner import resume_config
+    from bps.run.folder import resume_config
 
     stored = resume_config(folder, trust_env_entry_point)
     target = out if out is not None else folder.with_name(folder.name + "-rerun")

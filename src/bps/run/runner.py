@@ -15,43 +15,49 @@ with the same numbers. Only the end of the run waits.
 from __future__ import annotations
 
 import dataclasses
-import fcntl
 import json
 import logging
-import shutil
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
-from contextlib import ExitStack, contextmanager
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from bps.config import Config, FillsNewFields, to_jsonable
+from bps.config import Config, to_jsonable
 from bps.envs.evaluator import EvalJob, Evaluator, Pending, check_workers_can_start
-from bps.envs.make import inspect_env, require_trusted_env
+from bps.envs.make import inspect_env
 from bps.envs.rollout import Episode
 from bps.envs.seeds import EVALUATE, LEARN, episode_seed
-from bps.errors import BPSError, CheckpointError, ConfigError
-from bps.methods.base import Method
+from bps.errors import BPSError, ConfigError
 from bps.methods.registry import get_method
 from bps.policies.linear import LinearPolicy
 from bps.processes import WorkerStartError
-from bps.run.checkpoint import CHECKPOINT_FILE, load_checkpoint, save_checkpoint
+from bps.run.checkpoint import save_checkpoint
+from bps.run.folder import (
+    check_new_folder,
+    default_out,
+    is_resumable,
+    open_resumed,
+    prepare_folder,
+    remove_new_run,
+    resume_config,
+    run_lock,
+)
 from bps.run.records import (
     BEST_POLICY,
-    CONFIG_FILE,
     FINAL_POLICY,
+    INIT_POLICY,
     METRICS_FILE,
+    MetricsPrefix,
     MetricsWriter,
-    is_finished,
-    read_config,
     resume_command,
     write_config,
+    write_policy,
 )
 from bps.run.reevaluation import (
     NOISE_GROUPS,
@@ -61,152 +67,26 @@ from bps.run.reevaluation import (
     group_variance,
     second_round,
 )
-from bps.run.warm_start import INIT_POLICY, start_policy
+from bps.run.run_state import Closing, Record, RunState
+from bps.run.warm_start import start_policy
 
 log = logging.getLogger(__name__)
-
-Record = dict[str, Any]
-LOCK_FILE = ".lock"
-RESUMABLE_CHANGES = {"episodes", "workers", "out", "checkpoint_every", "tensorboard",
-                     "episode_timeout"}
-"""RunConfig fields that may differ on --resume (they do not change the numbers)."""
 
 
 class RunInterrupted(BPSError):
     """SIGTERM or Ctrl-C stopped the run; the message says whether and how it can resume."""
 
 
-@dataclass
-class RunState(FillsNewFields):
-    """Everything besides the method that a resumed run needs to continue exactly."""
-
-    method: Method
-    episodes: int = 0
-    eval_episodes: int = 0
-    records: int = 0
-    center: LinearPolicy | None = None
-    candidates: list[LinearPolicy] = field(default_factory=list)
-    estimates: list[Estimate] = field(default_factory=list)
-    """The learning episodes' mean (return, objective) of each candidate."""
-    policies_asked: int = 0
-    best_return: float = -np.inf
-    best_objective: float = -np.inf
-    best_policy: LinearPolicy | None = None
-    times: dict[str, float] = field(default_factory=dict)
-    elapsed: float = 0.0
-    finished: bool = False
-    closing: Closing | None = None
-    """The iteration whose re-evaluation is being played (its record is not written yet)."""
-    noise: list[tuple[float, float]] = field(default_factory=list)
-    """Variances (return, objective) of the recent fresh groups: σ̂ of the screen."""
-
-
-@dataclass
-class Closing:
-    """An iteration whose re-evaluation is still being played: its record waits for it. It
-    pickles (the jobs carry their seeds), so a checkpoint can hold it and a resume replay it."""
-
-    head: Record
-    """iteration, episodes, eval_episodes: what goes before the best-so-far."""
-    metrics: Record
-    times: Record
-    candidates: list[LinearPolicy]
-    """The center, then every query."""
-    estimates: list[Estimate]
-    """The queries' learning estimates."""
-    played: list[int]
-    """The candidates that `jobs` play (the first round)."""
-    jobs: list[EvalJob]
-
-
-def default_out(config: Config) -> Path:
-    return Path("runs") / f"{config.label}-{config.task}-s{config.run.seed}"
-
-
-def check_new_folder(folder: Path) -> None:
-    """A new run may go into `folder`: it is absent, or an empty folder (nothing is created)."""
-    if folder.exists() and not folder.is_dir():
-        raise CheckpointError(
-            f"The run folder {folder} is a file, not a folder. Choose a folder (new or empty) "
-            "with --out.")
-    if folder.is_dir() and any(folder.iterdir()):
-        raise CheckpointError(
-            f"The run folder {folder} already holds files. Continue that run with "
-            f"`{resume_command(folder)}`, or choose another folder with --out.")
-
-
-def prepare_folder(folder: Path) -> bool:
-    """Create the folder of a new run and check that it is writable; True if this call made it."""
-    check_new_folder(folder)
-    created = not folder.exists()
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as e:
-        if created:
-            shutil.rmtree(folder, ignore_errors=True)
-        raise CheckpointError(f"Cannot write to the run folder {folder}: {e.strerror}. Choose a "
-                              "writable folder with --out.") from e
-    return created
-
-
-def is_resumable(folder: Path) -> bool:
-    """The folder holds what `bps resume` needs: the stored options and a checkpoint."""
-    return (folder / CONFIG_FILE).is_file() and (folder / CHECKPOINT_FILE).is_file()
-
-
-@contextmanager
-def run_lock(folder: Path) -> Iterator[None]:
-    """One process at a time per run folder: two writers would interleave metrics.jsonl."""
-    with (folder / LOCK_FILE).open("a") as handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError as e:
-            raise CheckpointError(
-                f"The run folder {folder} is in use by another BPS process. Wait for it to "
-                "finish (or stop it), or use another --out.") from e
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-
-
-def _check_resume_config(stored: Config, given: Config) -> Config:
-    diffs = []
-    for section in dataclasses.fields(stored):
-        a, b = getattr(stored, section.name), getattr(given, section.name)
-        if section.name == "run":
-            for f in dataclasses.fields(a):
-                if f.name not in RESUMABLE_CHANGES and getattr(a, f.name) != getattr(b, f.name):
-                    diffs.append(f"run.{f.name}")
-        elif dataclasses.is_dataclass(a):
-            diffs += [f"{section.name}.{f.name}" for f in dataclasses.fields(a)
-                      if getattr(a, f.name) != getattr(b, f.name)]
-        elif a != b:
-            diffs.append(section.name)
-    if diffs:
-        raise ConfigError(
-            f"--resume with options that differ from the stored run: {', '.join(diffs)}. "
-            "A resumed run must use the options it started with (only run.episodes, "
-            "run.workers, run.checkpoint_every and run.episode_timeout may change); "
-            "`bps resume RUN_DIR` reads them "
-            "from the folder, so there is nothing to retype.")
-    return stored.replace(run=dataclasses.replace(
-        stored.run, **{name: getattr(given.run, name) for name in RESUMABLE_CHANGES}))
-
-
 class Runner:
     """Runs one configuration to its episode budget. `on_record` sees every logged record.
 
     With `resume`, `config` must equal the stored one (except RESUMABLE_CHANGES) and the run
-    continues from the folder's checkpoint, loaded with the allow-list unless `trust_checkpoint`.
+    continues from the folder's checkpoint: its method is built from the configuration and given
+    the checkpoint's state, and metrics.jsonl is cut to the records the checkpoint counts.
     """
 
     def __init__(self, config: Config, resume: bool = False,
                  on_record: Callable[[Record], None] | None = None,
-                 trust_checkpoint: bool = False,
                  stop_signals: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM)
                  ) -> None:
         self.spec_method = get_method(config.method)
@@ -219,14 +99,12 @@ class Runner:
         self.start: LinearPolicy | None = None
         self.extends = False  # a finished run given more episodes (--resume)
         self.was_finished = False  # a finished run resumed at its budget: nothing to play
+        self._prefix: MetricsPrefix | None = None  # the checkpoint's, on --resume
         if resume:
-            if not self.folder.is_dir() or not (self.folder / CHECKPOINT_FILE).exists():
-                raise CheckpointError(f"Cannot resume: {self.folder} has no checkpoint. Run "
-                                      "without --resume to start a new run there.")
-            stored = read_config(self.folder)
-            config = _check_resume_config(stored, config)
-            self.state: RunState = load_checkpoint(self.folder, RunState, trust_checkpoint)
-            self._check_budget(stored.run.episodes, config.run.episodes)
+            resumed = open_resumed(self.folder, config, lambda c: self.spec_method.build(
+                c, self.env_spec, c.run.seed))
+            config, self.state, self._prefix = resumed.config, resumed.state, resumed.metrics
+            self.extends, self.was_finished = resumed.extends, resumed.was_finished
         else:
             check_new_folder(self.folder)
             self.start = start_policy(config, self.env_spec)  # --init-policy, else θ₀ = 0
@@ -241,38 +119,16 @@ class Runner:
         self._saved = (self.state.records, self.state.episodes) if resume else None
         """(records, episodes) of the checkpoint now in the folder."""
         self._started = False
+        self._writer: MetricsWriter | None = None
 
     # --- the loop ------------------------------------------------------------------------
-    def _check_budget(self, stored: int, given: int) -> None:
-        """A resumed run's budget: any that is not below the episodes played. A finished run
-        given more episodes goes on as if it had had them from the start: it ended before
-        drawing the request its budget could not pay for (the checkpoint is from before its
-        last, partial iteration was closed). Runs that an older BPS finished, and runs of
-        methods that cannot tell a request's cost before drawing it, drew it already: they keep
-        their budget."""
-        s = self.state
-        if given < s.episodes:
-            raise ConfigError(
-                f"--episodes {given} is below the {s.episodes} learning episodes the run in "
-                f"{self.folder} has played; give at least {s.episodes} (its budget was {stored}).")
-        if s.finished and given != stored:
-            raise ConfigError(
-                f"The run in {self.folder} already finished at its budget of {stored} episodes "
-                "after drawing a request it could not play (an older BPS, or a method that "
-                "cannot tell a request's cost before drawing it), so it cannot be given another "
-                f"budget. Start a new run with --episodes {given} in another --out folder: the "
-                "same seed replays the same first episodes.")
-        finished = is_finished(self.folder)
-        self.extends = finished and given > stored
-        self.was_finished = finished and not self.extends
-        if self.was_finished:
-            s.finished = True  # reached this budget already: nothing to play
-
     def run(self) -> RunState:
         created = False if self.resume else prepare_folder(self.folder)
         try:
             with run_lock(self.folder), ExitStack() as sinks:
                 if self.state.finished:  # resumed at its budget: the folder stays as it is
+                    if not self.was_finished:  # it stopped before it wrote its policies
+                        self._finish()
                     return self.state
                 if self.config.run.tensorboard:
                     from bps.run.tensorboard import tensorboard_log
@@ -286,7 +142,7 @@ class Runner:
             kept = self.resume or (is_resumable(self.folder)
                                    and not isinstance(e, ConfigError | WorkerStartError))
             if not kept:
-                _remove_new_run(self.folder, created)  # a folder is resumable or gone
+                remove_new_run(self.folder, created)  # a folder is resumable or gone
             if isinstance(e, KeyboardInterrupt):  # before or after the signal handlers' reign
                 raise RunInterrupted(
                     f"Interrupted. {self._kept_folder()}" if kept else
@@ -306,21 +162,24 @@ class Runner:
                 f"fixed, `{resume_command(self.folder)}` continues from there.")
 
     def _save(self) -> None:
-        save_checkpoint(self.folder, self.state)
+        writer = self._writer
+        assert writer is not None and writer.records == self.state.records
+        writer.sync()
+        save_checkpoint(self.folder, self.config, writer.prefix(), self.state.state_dict())
         self._saved = (self.state.records, self.state.episodes)
 
     def _run_locked(self) -> RunState:
         self._started = True
         write_config(self.folder, self.config)  # on --resume too: it may change the budget
         if self.start is not None:
-            self.start.save(self.folder / INIT_POLICY, **self._policy_metadata(),
-                            source=str(self.config.run.init_policy))
+            write_policy(self.folder / INIT_POLICY, self.start, **self._policy_metadata(),
+                         source=str(self.config.run.init_policy))
         if self.extends:  # not finished any more: its policies are written at the new budget
             for name in (FINAL_POLICY, BEST_POLICY):
                 (self.folder / name).unlink(missing_ok=True)
+        writer = self._writer = MetricsWriter(self.folder, self._prefix)
         if not self.state.records:
             self._save()  # a folder with a config is resumable
-        writer = MetricsWriter(self.folder, keep=self.state.records)
         previous = {}
         if threading.current_thread() is threading.main_thread():
             previous = {s: signal.signal(s, self._request_stop) for s in self.stop_signals}
@@ -332,7 +191,7 @@ class Runner:
                     self._pending = evaluator.submit(self.state.closing.jobs)
                 while not self.state.finished:
                     self._step(evaluator, writer)
-                    if self._stop:
+                    if self._stop and not self.state.finished:  # finished: write its policies
                         self._save()  # what is being re-evaluated is kept and played again
                         raise RunInterrupted(self._interrupted_message(self._stop))
         finally:
@@ -523,21 +382,9 @@ class Runner:
 
     def _finish(self) -> None:
         s, meta = self.state, self._policy_metadata()
-        s.method.center.save(self.folder / FINAL_POLICY, **meta)
-        (s.best_policy or s.method.center).save(self.folder / BEST_POLICY, **meta)
+        write_policy(self.folder / FINAL_POLICY, s.method.center, **meta)
+        write_policy(self.folder / BEST_POLICY, s.best_policy or s.method.center, **meta)
         log.info("run finished: %d episodes, best return %.1f", s.episodes, s.best_return)
-
-
-def _remove_new_run(folder: Path, created: bool) -> None:
-    """Undo a new run that stopped before its folder became resumable."""
-    if created:
-        shutil.rmtree(folder, ignore_errors=True)
-        return
-    for child in folder.iterdir():  # the folder was empty before this run
-        if child.is_dir():
-            shutil.rmtree(child, ignore_errors=True)
-        else:
-            child.unlink(missing_ok=True)
 
 
 def run(config: Config, resume: bool = False,
@@ -548,26 +395,11 @@ def run(config: Config, resume: bool = False,
     return runner.folder
 
 
-def resume_config(folder: Path, trust_env_entry_point: bool = False,
-                  **run_changes: Any) -> Config:
-    """The stored configuration of the run in `folder`, with `run_changes` (only
-    RESUMABLE_CHANGES; None keeps the stored value). Its environment entry point, if any, must
-    be trusted: it comes from the folder, not from the user."""
-    unknown = set(run_changes) - RESUMABLE_CHANGES
-    if unknown:
-        raise ConfigError(f"A resumed run can change only {sorted(RESUMABLE_CHANGES)}, not "
-                          f"{sorted(unknown)}; start a new run to change the others.")
-    stored = read_config(folder)
-    require_trusted_env(stored.env, folder, trust_env_entry_point)
-    changes = {k: v for k, v in run_changes.items() if v is not None}
-    return stored.replace(run=dataclasses.replace(stored.run, **{**changes, "out": folder}))
-
-
-def resume(folder: Path, trust_env_entry_point: bool = False, trust_checkpoint: bool = False,
+def resume(folder: Path, trust_env_entry_point: bool = False,
            on_record: Callable[[Record], None] | None = None, **run_changes: Any) -> Path:
     """Continue the run in `folder` from its checkpoint with its stored options (`bps resume`)."""
     config = resume_config(folder, trust_env_entry_point, **run_changes)
-    Runner(config, resume=True, on_record=on_record, trust_checkpoint=trust_checkpoint).run()
+    Runner(config, resume=True, on_record=on_record).run()
     return folder
 
 

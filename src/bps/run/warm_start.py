@@ -23,10 +23,9 @@ from bps.envs.make import EnvSpec
 from bps.errors import CheckpointError, ConfigError
 from bps.policies.linear import LinearPolicy
 from bps.policies.plain import read_plain
-from bps.run.records import BEST_POLICY, read_config, resume_command
+from bps.run import files
+from bps.run.records import BEST_POLICY, read_config, read_policy, resume_command
 
-INIT_POLICY = "init_policy.npz"
-"""The run folder's copy of the policy it started from."""
 GIVE = ("Give a policy of this task: a finished run folder of it (its best policy), its "
         "best_policy.npz, or `bps export RUN_DIR --out FILE.npz` (or .json) of it.")
 
@@ -47,11 +46,12 @@ def read_start(source: Path) -> StartPolicy:
         if source.is_dir():
             config = read_config(source)
             file = source / BEST_POLICY
-            if not file.is_file():
+            if not files.check_regular(file):
                 raise ConfigError(
                     f"{where}: the run has not finished, so it has no {BEST_POLICY} yet. Finish "
                     f"it with `{resume_command(source)}`, or give another policy.")
-            return StartPolicy(LinearPolicy.load(file)[0], config.env.env_id, source)
+            return StartPolicy(read_policy(file)[0], config.env.env_id, source)
+        files.check_regular(source)  # a link, a FIFO or a device is refused, never read
         if source.suffix.lower() == ".onnx":
             raise ConfigError(
                 f"{where} is an ONNX graph, which cannot start a run (its arrays are compiled "
@@ -65,7 +65,7 @@ def read_start(source: Path) -> StartPolicy:
             raise ConfigError(
                 f"{where} is a .npz without a policy (no 'theta', nor the 'format' of an "
                 f"export). {GIVE}")
-        policy, meta = LinearPolicy.load(source)
+        policy, meta = read_policy(source)
         return StartPolicy(policy, _trained_on(meta), source)
     except CheckpointError as e:
         raise ConfigError(f"{where}: {e}") from e
