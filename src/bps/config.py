@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal, NamedTuple
@@ -29,20 +30,8 @@ Squash = Literal["tanh", "clip"]
 """What maps a linear policy's W ŝ into (−1, 1) before the rescaling to the action box."""
 
 
-class FillsNewFields:
-    """Unpickles a section written before some of its fields existed: they get their defaults
-    (old checkpoints stay loadable when a release adds an option)."""
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        for f in dataclasses.fields(self):  # type: ignore[arg-type]
-            if f.name not in state:
-                state[f.name] = (f.default_factory() if f.default_factory is not dataclasses.MISSING
-                                 else f.default)
-        self.__dict__.update(state)
-
-
 @dataclass(frozen=True)
-class EnvConfig(FillsNewFields):
+class EnvConfig:
     """The task: which environment, and the score that learning maximizes on it."""
 
     env_id: str = "InvertedPendulum-v5"
@@ -65,7 +54,7 @@ class EnvConfig(FillsNewFields):
 
 
 @dataclass(frozen=True)
-class BOConfig(FillsNewFields):
+class BOConfig:
     """Local Bayesian optimization (MPD, GIBO, ABS): the model of the score, the choice of the
     policies to try, and the moves of the current policy."""
 
@@ -113,7 +102,7 @@ class BOConfig(FillsNewFields):
     the length for each take-back in a row. The standard error of the fall is σ̂·√(2/E), σ̂
     the window's mean center-rollout spread. 0: off, every step is kept (the paper; MPD and
     GIBO too). Not the paper: v6's stalled Hopper seeds fell after capped steps and never
-    came back (BENCHMARKS.md, session 25)."""
+    came back (docs/findings.md)."""
     take_back_limit: int = 1
     """--bo.take-back: at most this many take-backs in a row; the center after them is kept
     whatever it measures. The kept center's measurement ages: a lucky one stays the bar, and
@@ -123,13 +112,13 @@ class BOConfig(FillsNewFields):
     """--bo.take-back: before a fallen center is given up, play the last kept center E more times
     (learning episodes, under the current normalizer) and judge the fallen one against that
     fresh measurement, which then is the kept center's; the window keeps both. Not the paper:
-    it answers the aging of the kept measurement that take_back_limit only bounds (session 26:
+    it answers the aging of the kept measurement that take_back_limit only bounds (0.1.0:
     Hopper seed 1 of abs-critic-v8 fell from 0.42 to 0.05 on the center after a take-back and
     never came back)."""
 
 
 @dataclass(frozen=True)
-class PolicyConfig(FillsNewFields):
+class PolicyConfig:
     """The policy: a squashed linear function of the observation, stretched to the action range."""
 
     squash: Squash = "tanh"
@@ -137,7 +126,7 @@ class PolicyConfig(FillsNewFields):
 
 
 @dataclass(frozen=True)
-class ARSConfig(FillsNewFields):
+class ARSConfig:
     """Augmented Random Search: tries opposite random changes and steps towards the better ones."""
 
     variant: Literal["v1", "v2", "v1-t", "v2-t"] = "v1-t"
@@ -153,7 +142,20 @@ class ARSConfig(FillsNewFields):
 
 
 @dataclass(frozen=True)
-class ABSConfig(FillsNewFields):
+class CMAESConfig:
+    """CMA-ES (pycma): samples a population around the mean of its search distribution and
+    moves the mean, the step size and the covariance towards the better candidates."""
+
+    sigma0: float = 0.02
+    """Initial step size: the first candidates are θ₀ + σ₀·N(0, I); the task presets set it to
+    ARS's exploration noise σ [σ₀]."""
+    popsize: int = 0
+    """Candidates per generation, one learning episode each; 0: pycma's default
+    4 + ⌊3 ln d⌋ [λ]."""
+
+
+@dataclass(frozen=True)
+class ABSConfig:
     """ABS: learned value estimates (critics) that give the model its prior guess of the score.
     Sized for a CPU (BENCHMARKS.md); the method abs-paper-budget has the paper's sizes."""
 
@@ -234,7 +236,7 @@ class ABSConfig(FillsNewFields):
     fixed between the queries, so each policy's predictions are computed once, not again after
     every datum (the weights still follow every new datum's R²), and the step still sees
     critics trained on the iteration's queries: the same TD steps, ~30% less time per Hopper
-    iteration, but in the learning guard it learned less (`abs-fast`, BENCHMARKS.md)."""
+    iteration, but in the learning guard it learned less (`abs-fast`, docs/findings.md)."""
     max_states: int = 256
     """States per episode used to compare policies with the critics (0: all)."""
     replay_capacity: int = 1_000_000
@@ -250,9 +252,9 @@ class ABSConfig(FillsNewFields):
     """The largest step, as mean_j |Δ_j| in units of the upper lengthscale bound b: a longer
     step is rescaled to it (the paper: 1, a step of b). Δ = lr·Σ′⁻¹μ′ grows as the GP grows
     sure of the gradient. Capped steps lose against half their length with common seeds
-    (sessions 19 and 23); on Hopper abs-critic-v6 capped 32–71 % of its steps, `abs-gated` 21–50 %.
-    Half the cap released a stalled Hopper seed and stalled two others (BENCHMARKS.md, session
-    23). Not the paper below 1."""
+    (docs/findings.md); on Hopper abs-critic-v6 capped 32–71 % of its steps, `abs-gated` 21–50 %.
+    Half the cap released a stalled Hopper seed and stalled two others (docs/findings.md).
+    Not the paper below 1."""
     threads: int = 1
     """Threads for the critics (0: torch's default; 1 is as fast here, see BENCHMARKS.md)."""
     minibatch_indices: Literal["numpy", "torch"] = "numpy"
@@ -272,7 +274,7 @@ class ABSConfig(FillsNewFields):
     see (the newest transitions too, however many they are; not the paper). With
     recent_fraction = 1 every TD minibatch comes from the window's own episodes, whose Bellman
     residuals the window R² sums: on four Swimmer checkpoints at 2,000 TD steps of 256 that lifted
-    the median aggregate R² from 0.39 to 0.54 (BENCHMARKS.md, session 22)."""
+    the median aggregate R² from 0.39 to 0.54 (docs/findings.md)."""
     center_return_fraction: float = 0.0
     """Share of each TD minibatch taken from the current center's own rollouts with Monte-Carlo
     targets Σ_t' γ^(t'−t) r/scale, bootstrapped by the target networks only where an episode was
@@ -283,7 +285,7 @@ class ABSConfig(FillsNewFields):
     """How many critics the reset rule may re-initialize at each new center: the worst ones
     whose R² < 0, up to this many (the paper: 1, the worst). More resets mean more critics
     trained afresh for the current center alone, fewer that carry over from earlier ones.
-    Measured (BENCHMARKS.md, session 18): 2 lifted Hopper's held-out R² on 2 of 3 seeds and left
+    Measured (docs/findings.md): 2 lifted Hopper's held-out R² on 2 of 3 seeds and left
     Swimmer's unchanged; with no reset at all Swimmer's R² fell."""
     reset_grace: int = 0
     """A critic re-initialized at a center is not judged by the reset rule at the next
@@ -299,7 +301,7 @@ class ABSConfig(FillsNewFields):
     (stacked weights rescale each critic, so one whose advantages are 5× too large is as useful
     as an exact one). critics/r2_k stays the anchored R² (the paper's); the scores the rules use
     are logged as critics/score_k. Measured with stacked weights: neither lifts the window R²
-    (BENCHMARKS.md, session 18)."""
+    (docs/findings.md)."""
     validation_states: int = 0
     """States per window policy used for the R² validation (a sub-sample of the max_states kept,
     ∝ γ^t, unbiased); 0: all of them (the paper: every state). 64 scores the critics 4× cheaper
@@ -309,11 +311,11 @@ class ABSConfig(FillsNewFields):
     the critics predict for R²: today's (as the GP sees every θ), or the one it was played
     under (measured; not the paper). On tasks with normalization (Hopper) the window's older
     returns were measured under earlier normalizers, so with `current` even exact critics are
-    scored against returns of other controllers (BENCHMARKS.md, "How high can R² be")."""
+    scored against returns of other controllers (docs/findings.md)."""
 
 
 @dataclass(frozen=True)
-class DeepRLConfig(FillsNewFields):
+class DeepRLConfig:
     """The deep-RL references (sac, td3): Stable-Baselines3's settings, with rl-zoo's tuned values
     on the tasks where it has them (`bps.methods.zoo`), and how often the actor is measured."""
 
@@ -354,7 +356,7 @@ class DeepRLConfig(FillsNewFields):
 
 
 @dataclass(frozen=True)
-class RunConfig(FillsNewFields):
+class RunConfig:
     """The run: budget, seed, output folder, parallel episodes, evaluation, checkpoints."""
 
     seed: int = 0
@@ -380,6 +382,12 @@ class RunConfig(FillsNewFields):
     """Write a checkpoint every this many iterations (and on SIGTERM / Ctrl-C)."""
     tensorboard: bool = False
     """Also write the metrics as TensorBoard scalars to RUN_DIR/tensorboard (extra: tensorboard)."""
+    init_policy: Path | None = None
+    """Start from this policy instead of θ₀ = 0, with its observation normalizer: a run folder
+    (its best policy), a policy .npz of one, or a `bps export` .npz or .json of the same task."""
+    episode_timeout: float = 600.0
+    """Longest wall-clock time of one episode, in seconds: an environment that hangs in step or
+    reset stops the run with an error, its last checkpoint kept (0: no limit)."""
 
 
 class MethodRequirements(NamedTuple):
@@ -410,6 +418,7 @@ class Config:
     ars: ARSConfig = ARSConfig()
     abs: ABSConfig = ABSConfig()
     deeprl: DeepRLConfig = DeepRLConfig()
+    cma: CMAESConfig = CMAESConfig()
     run: Annotated[RunConfig, tyro.conf.OmitArgPrefixes] = RunConfig()
 
     def replace(self, **sections: Any) -> Config:
@@ -419,13 +428,6 @@ class Config:
     def label(self) -> str:
         """What names the run in folders, tables and figures: its variant, else its method."""
         return self.variant or self.method
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """Unpickle, giving sections added since the checkpoint was written their defaults."""
-        for f in dataclasses.fields(self):
-            if f.name not in state and f.default is not dataclasses.MISSING:
-                state[f.name] = f.default
-        self.__dict__.update(state)
 
     def validate(self, requires: MethodRequirements) -> Config:
         """Raise ConfigError naming the fields (and their flags) if an option is out of its range
@@ -448,6 +450,9 @@ class Config:
              f"(bo.queries + 1 = {b.queries + 1}); the paper uses 3·(N+1)")
         need(a.top_b <= a.directions,
              f"ars.top_b must lie in [1, ars.directions={a.directions}], got {a.top_b}")
+        need(config.cma.popsize != 1,
+             "cma.popsize (--cma.popsize) must be 0 (pycma's default 4 + ⌊3 ln d⌋) or at least "
+             "2: CMA-ES recombines the better half of its candidates, got 1")
         need(not b.take_back_recheck or b.take_back > 0,
              "bo.take_back_recheck plays the kept center again before a fallen one is given up, "
              "so it needs --bo.take-back κ > 0 (e.g. 2)")
@@ -487,6 +492,20 @@ def _is_entropy_coefficient(text: str) -> bool:
     except ValueError:
         return False
     return math.isfinite(value) and value > 0
+def differences(a: Config, b: Config, ignore: Collection[str] = ()) -> list[str]:
+    """'name: a's value vs b's' for every field in which `a` and `b` differ (`method`, `task`, and
+    `section.field` for the sections' fields), apart from the names in `ignore`."""
+    found = []
+    for f in dataclasses.fields(Config):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if dataclasses.is_dataclass(x):
+            pairs = [(f"{f.name}.{g.name}", getattr(x, g.name), getattr(y, g.name))
+                     for g in dataclasses.fields(x)]
+        else:
+            pairs = [(f.name, x, y)]
+        found += [f"{name}: {p!r} vs {q!r}" for name, p, q in pairs
+                  if name not in ignore and p != q]
+    return found
 
 
 def to_jsonable(obj: Any) -> Any:

@@ -31,8 +31,8 @@ class CheckpointError(BPSError):
     """A run folder or checkpoint that cannot be used as asked."""
 
 
-class UnsafeCheckpointError(CheckpointError):
-    """A checkpoint that names code outside the allow-list: refused before anything runs."""
+class RunFileError(CheckpointError):
+    """A file of a run folder that BPS does not open: a link, a FIFO, a device, or too large."""
 
 
 class UntrustedEntryPointError(EnvironmentSpecError):

@@ -1,8 +1,8 @@
 """The options of `bps run METHOD TASK`, and its help with only the sections METHOD reads.
 
-A run's Config has a section per concern (env, policy, bo, ars, abs, deeprl, run); MPD never
-reads the critics' settings nor ARS the GP's. `--help` is drawn from a dataclass made for the method's
-family, with the sections it does not read suppressed. Parsing accepts every section (a sweep
+A run's Config has a section per concern (env, policy, bo, ars, abs, cma, deeprl, run); MPD
+never reads the critics' settings nor ARS the GP's. `--help` is drawn from a dataclass made for
+the method's family, with the sections it does not read suppressed. Parsing accepts every section (a sweep
 passes one set of options to all its methods), and warns about options that cannot matter.
 """
 
@@ -27,8 +27,6 @@ FRONT: tuple[tuple[str, Any, Any, str], ...] = (
     ("resume", bool, False, "Continue the interrupted run in --out from its checkpoint (same "
                             "numbers as an uninterrupted run; `bps resume RUN_DIR` does the same "
                             "without retyping the options)."),
-    ("trust_checkpoint", bool, False, "With --resume: load the checkpoint with plain pickle, "
-                                      "which runs any code in it (only your own folders)."),
     ("progress", bool, True, "Show a progress bar."),
     ("protocol", Literal["bps", "paper"], "bps",
      "bps: BPS's cheaper GP fits and screened re-evaluation; paper: the paper's (32-start GP fits "
@@ -50,6 +48,7 @@ def _family(method_class: type) -> tuple[tuple[str, ...], dict[str, tuple[str, .
     """(sections read, fields of those sections not read) of a method class's family."""
     from bps.methods.abs import ABS
     from bps.methods.ars import ARS
+    from bps.methods.cma_es import CMAES
     from bps.methods.deeprl import SAC, TD3
     from bps.methods.gibo import GIBO
     from bps.methods.local_bo import LocalBO
@@ -58,7 +57,7 @@ def _family(method_class: type) -> tuple[tuple[str, ...], dict[str, tuple[str, .
     families: tuple[tuple[type, tuple[str, ...], dict[str, tuple[str, ...]]], ...] = (
         (ABS, ("bo", "abs"), {"bo": (*MPD_WALK, "gibo_lr")}),  # ABS takes its own step
         (MPD, ("bo",), {"bo": ("gibo_lr",)}), (GIBO, ("bo",), {"bo": MPD_WALK}),
-        (LocalBO, ("bo",), {}), (ARS, ("ars",), {}),
+        (LocalBO, ("bo",), {}), (ARS, ("ars",), {}), (CMAES, ("cma",), {}),
         (SAC, ("deeprl",), {"deeprl": TD3.uses}), (TD3, ("deeprl",), {"deeprl": SAC.uses}))
     for family, sections, unread in families:
         if issubclass(method_class, family):

@@ -4,6 +4,8 @@ exact."""
 
 import dataclasses
 import inspect
+import io
+import json
 import shutil
 
 import numpy as np
@@ -15,6 +17,7 @@ from bps.envs.make import inspect_env, make_env
 from bps.envs.seeds import LEARN_ONLINE, episode_seed
 from bps.policies import MLPPolicy, load_policy
 from bps.run import runner as runner_module
+from bps.run.checkpoint import CHECKPOINT_FILE, STATE_MEMBER
 from bps.run.records import read_metrics
 from bps.run.runner import Runner
 from tests.run.tiny import DEEPRL, strip_times, tiny_config
@@ -114,8 +117,8 @@ def test_a_folder_copied_at_a_checkpoint_resumes_to_the_uninterrupted_numbers(tm
     Runner(tiny_config(method, tmp_path / "full", episodes=20)).run()
     saves, original = [], runner_module.save_checkpoint
 
-    def keep(folder, state):
-        original(folder, state)
+    def keep(folder, *args):
+        original(folder, *args)
         saves.append(1)
         if len(saves) == 2:  # after iteration 2 (checkpoint_every = 2), before its record
             shutil.copytree(folder, tmp_path / "killed", ignore=shutil.ignore_patterns(".lock"))
@@ -131,7 +134,7 @@ def test_a_folder_copied_at_a_checkpoint_resumes_to_the_uninterrupted_numbers(tm
 
 def test_show_evaluate_and_report_read_the_folder_and_crafted_files_run_nothing(tmp_path,
                                                                               capsys, method):
-    from tests.run.test_checkpoint import WritesMarker, write_payload
+    from tests.run.test_checkpoint import WritesMarker, edited, members, rename_first, zipped
 
     folder = tmp_path / "r"
     Runner(tiny_config(method, folder, episodes=15)).run()
@@ -153,11 +156,20 @@ def test_show_evaluate_and_report_read_the_folder_and_crafted_files_run_nothing(
     assert "does not belong to this run folder" in capsys.readouterr().err
     shutil.copy(tmp_path / "own.npz", folder / "best_policy.npz")
     marker = tmp_path / "pwned"
-    write_payload(folder, {"format": 1, "state": WritesMarker("os.system", marker)})
-    assert main(["resume", str(folder), "--no-progress"]) == 1
-    assert "refused" in capsys.readouterr().err
     hostile = np.empty(1, dtype=object)
-    hostile[0] = WritesMarker("os.system", marker)
+    hostile[0] = WritesMarker(marker)
+    data = (folder / CHECKPOINT_FILE).read_bytes()
+    files = members(data)
+    head = json.loads(files[STATE_MEMBER])
+    buffer = io.BytesIO()
+    np.save(buffer, hostile, allow_pickle=True)
+    files[head["state"]["method"]["model"]["replay"]["observations"]["$array"]] = buffer.getvalue()
+    for crafted, expected in ((edited(data, rename_first("MLPPolicy")), "not among the value types"),
+                              (zipped(files), "not a plain .npy array")):
+        (folder / CHECKPOINT_FILE).write_bytes(crafted)
+        assert main(["resume", str(folder), "--episodes", "20", "--no-progress"]) == 1
+        assert expected in capsys.readouterr().err
+    (folder / CHECKPOINT_FILE).write_bytes(data)
     arrays = dict(np.load(folder / "best_policy.npz"))
     np.savez(folder / "best_policy.npz", **{**arrays, "weight_0": hostile})
     assert main(["evaluate", str(folder), "--episodes", "1", "--workers", "1"]) == 1

@@ -12,8 +12,8 @@ import pytest
 
 from bps.report import make_report
 from bps.run.checkpoint import load_checkpoint
+from bps.run.folder import run_lock
 from bps.run.records import read_metrics
-from bps.run.runner import run_lock
 from bps.run.sweep import _PoolBackend, plan, sweep
 from tests.run.tiny import strip_times
 
@@ -33,15 +33,15 @@ def wait_for(condition, timeout, what):
     return value
 
 
-def processes_in_session(session):
-    """Pids of the live processes whose session id is `session` (from /proc)."""
+def processes_in_session(sid):
+    """Pids of the live processes whose POSIX sid is the given one (from /proc)."""
     pids = []
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
             fields = stat.read_text().rsplit(")", 1)[1].split()
         except OSError:  # exited while we looked
             continue
-        if int(fields[3]) == session and fields[0] != "Z":
+        if int(fields[3]) == sid and fields[0] != "Z":
             pids.append(int(stat.parent.name))
     return pids
 
@@ -144,7 +144,7 @@ def test_report_says_what_is_missing(tmp_path):
     assert any("ars-inverted-pendulum-s1: no iteration logged" in m for m in report.missing)
     assert any("ars-inverted-pendulum-s2: stopped at" in m for m in report.missing)
     table = (tmp_path / "out/table.md").read_text()
-    assert "| ars | inverted-pendulum | 30 | 2 (1 partial) |" in table
+    assert "| ars | inverted-pendulum | centers | 30 | 2 (1 partial) |" in table
     assert (tmp_path / "out/curves.png").exists() and (tmp_path / "out/table.csv").exists()
     for run in runs[1:]:  # both finish after all
         (run.folder / "metrics.jsonl").write_text("\n".join(lines) + "\n")
@@ -164,7 +164,7 @@ def test_a_stopped_sweep_stops_its_workers_with_checkpoints(tmp_path, stop):
     command[command.index("mpd"):command.index("--tasks")] = ["abs"]
     command[command.index("--seeds") + 1] = "3"  # one run queued behind the two in flight
     command[command.index("--abs.td-steps-query") + 1] = "1000"
-    # a session of its own: every worker the sweep starts can be found by its session id; and
+    # start_new_session: every worker the sweep starts can be found by its sid (setsid); and
     # Ctrl-C's default action, as in a terminal's foreground (a background job of a script, as
     # CI may run the tests, inherits it ignored)
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,

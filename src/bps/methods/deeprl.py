@@ -48,14 +48,13 @@ from bps.errors import CheckpointError, ConfigError
 from bps.methods.abs import torch_threads
 from bps.methods.base import SELF_PLAYED, Method, Metrics, Played, Request, mean_objective
 from bps.methods.sb3_state import GlobalRandomness, algorithm_state, load_algorithm_state
+from bps.policies.linear import LinearPolicy
 from bps.policies.mlp import MLPPolicy
+from bps.state import State, instance, load_rng_state, rng_state
 
 TOTAL_STEPS = 2**62
 """The horizon SB3's `_setup_learn` is given: the budget is counted in episodes, not steps (it
 only enters SB3's learning-rate schedules, which BPS does not use)."""
-
-STATE_KEYS = ("rng", "iteration", "episodes", "model", "randomness")
-
 
 def require_stable_baselines3(method: str) -> None:
     try:
@@ -164,49 +163,38 @@ class DeepRL(Method):
                 "learning/objective": mean_objective(group),
                 "deeprl/gradient_steps": float(self.model._n_updates), **losses, **self._times}
 
+    def start_at(self, policy: LinearPolicy) -> None:
+        raise ConfigError(f"{self.name} trains an MLP actor from its own initial weights: "
+                          "--init-policy (a linear policy) cannot start it. Leave it out.")
+
     # --- state --------------------------------------------------------------------------------
-    def state_dict(self) -> dict[str, Any]:
+    STATE_KEYS = ("rng", "iteration", "episodes", "model", "randomness")
+    """The keys of `state_dict` (θ and the normalizer of the base class are not used)."""
+
+    def state_keys(self) -> list[str]:
+        return list(DeepRL.STATE_KEYS)
+
+    def state_dict(self) -> State:
         """Plain values and arrays (the replay buffer's are views, not copies)."""
-        return {"rng": dict(self.rng.bit_generator.state), "iteration": self.iteration,
+        return {"rng": rng_state(self.rng), "iteration": self.iteration,
                 "episodes": self.episodes, "model": algorithm_state(self.model),
                 "randomness": self.randomness.state}
 
-    def load_state_dict(self, state: Any) -> None:
-        """Restore `state_dict`'s state on a method built from the same configuration; the
-        environment is reset with the next episode's seed when learning goes on."""
+    def _restore(self, state: State) -> None:
+        """The learner rebuilt from the configuration takes the state; the environment is reset
+        with the next episode's seed when learning goes on."""
         owner = f"the method {self.name}"
-        if not isinstance(state, dict) or sorted(state) != sorted(STATE_KEYS):
-            found = sorted(state) if isinstance(state, dict) else type(state).__name__
-            raise CheckpointError(f"the state of {owner} holds {found}, expected {list(STATE_KEYS)}")
         for key in ("iteration", "episodes"):
-            if not isinstance(state[key], int) or isinstance(state[key], bool) or state[key] < 0:
+            if instance(state[key], int, key) < 0:
                 raise CheckpointError(f"{key} of {owner} is {state[key]!r}, expected a count")
-        if not isinstance(state["randomness"], dict):
-            raise CheckpointError(f"the generators of {owner} are not a dict of states")
-        try:
-            self.rng.bit_generator.state = state["rng"]
-        except (TypeError, ValueError, KeyError) as e:
-            raise CheckpointError(f"rng of {owner} is not a generator's state ({e})") from e
+        instance(state["randomness"], dict, "randomness")
+        load_rng_state(self.rng, state["rng"], "rng")
         load_algorithm_state(self.model, state["model"], owner)
         self.iteration, self.episodes = state["iteration"], state["episodes"]
         self.randomness.state = state["randomness"]
         self.env.next_episode = self.episodes
         self.model._last_obs = None  # `play` resets the environment before it steps
         self._callback = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        """Pickled through `state_dict`: never Stable-Baselines3's objects."""
-        return {"config": self.config, "spec": self.spec, "seed": self.seed,
-                "state": self.state_dict()}
-
-    def __setstate__(self, pickled: dict[str, Any]) -> None:
-        config, spec, seed = pickled["config"], pickled["spec"], pickled["seed"]
-        if not (isinstance(config, Config) and isinstance(spec, EnvSpec)
-                and isinstance(seed, int)):
-            raise CheckpointError(f"the checkpoint's {type(self).__name__} lacks its "
-                                  "configuration, environment dimensions or seed")
-        self.__init__(config, spec, seed)  # type: ignore[misc]
-        self.load_state_dict(pickled["state"])
 
 
 class SAC(DeepRL):

@@ -30,6 +30,7 @@ from bps.config import Config
 from bps.critics.validation import r_squared
 from bps.envs.make import EnvSpec
 from bps.envs.rollout import Episode
+from bps.errors import CheckpointError
 from bps.gp.fit import Hyperparameters
 from bps.gp.means import MeanFunction
 from bps.gp.model import FitOptions, GradientGP
@@ -43,9 +44,16 @@ from bps.methods.base import (
     visited_states,
 )
 from bps.optim import Pruning
+from bps.state import State, array, instance, policy
+
+PHASES = (CENTER, RECHECK, "design", "query")
 
 
 class LocalBO(Method):
+    STATE_KEYS: tuple[str, ...] = (
+        "X", "y", "center_noise", "gp", "queries_done", "phase", "query_states", "metrics",
+        "pending", "kept_center", "taken_back", "fallen", "predictions")
+
     def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
         super().__init__(config, spec, seed)
         self.X: list[np.ndarray] = []
@@ -64,12 +72,59 @@ class LocalBO(Method):
         """This iteration's queries: (objective, GP posterior mean, prior mean), predicted
         before their episodes entered the window (the test R²)."""
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """Checkpoints from before --bo.take-back: no center kept yet."""
-        state.setdefault("kept_center", None)
-        state.setdefault("taken_back", 0)
-        state.setdefault("fallen", None)
-        self.__dict__.update(state)
+    # --- state -------------------------------------------------------------------------
+    def state_dict(self) -> State:
+        return {**super().state_dict(), "X": self.X, "y": self.y,
+                "center_noise": self.center_noise,
+                "gp": None if self.gp is None else self.gp.state_dict(),
+                "queries_done": self.queries_done, "phase": self.phase,
+                "query_states": self.query_states, "metrics": self.metrics,
+                "pending": self.pending, "kept_center": self.kept_center,
+                "taken_back": self.taken_back, "fallen": self.fallen,
+                "predictions": self.predictions}
+
+    def _restore(self, state: State) -> None:
+        super()._restore(state)
+        d, spec = self.spec.policy_dim, self.spec
+        self.X = [array(x, (d,), f"X[{i}]") for i, x in enumerate(instance(state["X"], list, "X"))]
+        self.y = [instance(v, float, f"y[{i}]") for i, v in enumerate(instance(state["y"], list, "y"))]
+        self.center_noise = [v if v is None else instance(v, float, f"center_noise[{i}]")
+                             for i, v in enumerate(instance(state["center_noise"], list,
+                                                            "center_noise"))]
+        self.gp = None if state["gp"] is None else GradientGP.from_state_dict(
+            state["gp"], self.restored_gp_mean(), d)
+        self.queries_done = instance(state["queries_done"], int, "queries_done")
+        self.phase = state["phase"]
+        if self.phase not in PHASES:
+            raise CheckpointError(f"phase is {self.phase!r}, expected one of {PHASES}")
+        groups = instance(state["query_states"], list, "query_states")
+        self.query_states = [[instance(e, Episode, f"query_states[{i}]") for e in
+                              instance(g, list, f"query_states[{i}]")] for i, g in enumerate(groups)]
+        self.metrics = instance(state["metrics"], dict, "metrics")
+        self.pending = state["pending"]
+        if self.pending is not None:
+            instance(self.pending, Request, "pending")
+            for i, p in enumerate(instance(self.pending.policies, list, "pending.policies")):
+                policy(p, spec.obs_dim, spec.act_dim, f"pending.policies[{i}]")
+        self.kept_center = self._restored_center(state["kept_center"], "kept_center")
+        self.taken_back = instance(state["taken_back"], int, "taken_back")
+        self.fallen = self._restored_center(state["fallen"], "fallen")
+        self.predictions = [_prediction(p, f"predictions[{i}]") for i, p in
+                            enumerate(instance(state["predictions"], list, "predictions"))]
+
+    def _restored_center(self, value: Any, owner: str) -> tuple[np.ndarray, float] | None:
+        """A (θ, objective) pair of a state, or None."""
+        if value is None:
+            return None
+        instance(value, tuple, owner)
+        if len(value) != 2:
+            raise CheckpointError(f"{owner} holds {len(value)} values, expected (θ, objective)")
+        return array(value[0], (self.spec.policy_dim,), f"{owner}[0]"), \
+            instance(value[1], float, f"{owner}[1]")
+
+    def restored_gp_mean(self) -> MeanFunction:
+        """The prior mean of a GP restored from a state: the method's own (stateless) one."""
+        return self.mean_function()
 
     # --- what subclasses provide -------------------------------------------------------
     @abstractmethod
@@ -288,3 +343,12 @@ class LocalBO(Method):
 
     def _add_time(self, key: str, start: float) -> None:
         self.metrics[key] = self.metrics.get(key, 0.0) + time.perf_counter() - start
+
+
+def _prediction(value: Any, owner: str) -> tuple[float, float, float | None]:
+    """An (objective, GP mean, prior mean or None) triple of a state."""
+    if not (isinstance(value, tuple) and len(value) == 3
+            and all(isinstance(v, float) for v in value[:2])
+            and (value[2] is None or isinstance(value[2], float))):
+        raise CheckpointError(f"{owner} is {value!r}, expected (objective, GP mean, prior mean)")
+    return value

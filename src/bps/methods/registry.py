@@ -15,6 +15,7 @@ from bps.errors import ConfigError
 if TYPE_CHECKING:
     from bps.envs.make import EnvSpec
     from bps.methods.base import Method
+    from bps.policies.linear import LinearPolicy
     from bps.presets import TaskPreset
 
 
@@ -40,8 +41,13 @@ class MethodSpec:
     """A reference from outside policy search with deterministic exploration (deep RL: SAC,
     TD3), run under the same protocol so that its curves share the axes; `bps list` marks it."""
 
-    def build(self, config: Config, spec: EnvSpec, seed: int) -> Method:
-        return self.factory()(config, spec, seed)
+    def build(self, config: Config, spec: EnvSpec, seed: int,
+              start: LinearPolicy | None = None) -> Method:
+        """The method on `spec`, from θ₀ = 0 or, given a `start` policy, from that."""
+        method = self.factory()(config, spec, seed)
+        if start is not None:
+            method.start_at(start)
+        return method
 
     def validate(self, config: Config) -> Config:
         """`config.validate` with this method's requirements."""
@@ -69,6 +75,12 @@ def _ars_original(config: Config, preset: TaskPreset) -> Config:
                               survival_bonus=preset.survival_bonus)
     return config.replace(env=env, ars=preset.ars_original or preset.ars,
                           policy=PolicyConfig(squash="clip"))
+
+
+def _cma_es(config: Config, preset: TaskPreset) -> Config:
+    """σ₀ = the task's ARS exploration noise σ, so that CMA-ES's first generation,
+    θ₀ + σ₀·N(0, I), is drawn as ARS draws its perturbations (`bps.methods.cma_es`)."""
+    return config.replace(cma=dataclasses.replace(config.cma, sigma0=preset.ars.noise))
 
 
 def _abs_adapt(changes: dict[str, Any]) -> Callable[[Config, TaskPreset], Config]:
@@ -127,6 +139,10 @@ def _td3() -> type[Method]:
     from bps.methods.deeprl import TD3
 
     return TD3
+def _cmaes() -> type[Method]:
+    from bps.methods.cma_es import CMAES
+
+    return CMAES
 
 
 DEFAULT_ABS: dict[str, Any] = {"aggregation": "stacked", "weight_gate": "held-out"}
@@ -179,6 +195,10 @@ _SPECS = [
                summary="ARS with the original ARS paper's settings (undiscounted return minus "
                        "survival bonus, clipped linear action)",
                factory=_ars, adapt=_ars_original),
+    MethodSpec(name="cma-es",
+               summary="CMA-ES (pycma) on the linear policy: a baseline black-box optimizer "
+                       "(σ₀ = the task's ARS noise, pycma's population, one episode each)",
+               factory=_cmaes, adapt=_cma_es),
     MethodSpec(name="sac", summary="SAC from Stable-Baselines3 (extra: deeprl), rl-zoo's tuned "
                "hyperparameters; its deterministic actor measured every --deeprl.iteration-"
                "episodes learning episodes", factory=_sac, adapt=_deeprl_adapt("sac"),

@@ -8,10 +8,12 @@ so the episodes of `bps evaluate` need neither torch nor Stable-Baselines3.
 
 from __future__ import annotations
 
+import io
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -73,9 +75,9 @@ class MLPPolicy:
         """a = π(s) for one raw observation `o` (what an episode's step loop calls)."""
         return self.__call__
 
-    def save(self, path: str | Path, **metadata: str) -> None:
+    def save(self, path: str | Path | BinaryIO, **metadata: str) -> None:
         """Write the layers, the action box and metadata (such as the env id) to a `.npz` of
-        plain arrays (no pickle)."""
+        plain arrays, no pickle (a path, or a file open for writing)."""
         arrays: dict[str, Any] = {f"meta_{k}": np.array(v) for k, v in metadata.items()}
         for i, (W, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             arrays[f"weight_{i}"], arrays[f"bias_{i}"] = W, b
@@ -83,10 +85,12 @@ class MLPPolicy:
                  action_low=self.action_low, action_high=self.action_high, **arrays)
 
     @classmethod
-    def load(cls, path: str | Path) -> tuple[MLPPolicy, dict[str, str]]:
-        """Read a policy written by `save`; returns it with its metadata."""
+    def load(cls, path: str | Path, data: bytes | None = None
+             ) -> tuple[MLPPolicy, dict[str, str]]:
+        """Read a policy written by `save` (from `data`, the file's bytes, where the caller has
+        read them); returns it with its metadata. Pickles are refused."""
         try:
-            with np.load(path, allow_pickle=False) as f:
+            with np.load(path if data is None else io.BytesIO(data), allow_pickle=False) as f:
                 if str(f["kind"]) != KIND:
                     raise ValueError(f"it holds a {str(f['kind'])!r} policy")
                 layers = int(f["layers"])
@@ -95,7 +99,7 @@ class MLPPolicy:
                              np.asarray(f["action_low"], np.float64),
                              np.asarray(f["action_high"], np.float64))
                 meta = {k[5:]: str(f[k]) for k in f.files if k.startswith("meta_")}
-        except (OSError, KeyError, ValueError, TypeError) as e:
+        except (OSError, EOFError, KeyError, ValueError, TypeError, zipfile.BadZipFile) as e:
             raise CheckpointError(
                 f"Cannot read an MLP policy from {path}: {e}. Expected a .npz written by "
                 "MLPPolicy.save (the final_policy.npz or best_policy.npz of a sac or td3 run)."

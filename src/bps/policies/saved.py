@@ -8,6 +8,8 @@ kind it holds by its `kind` entry (linear policy files have none).
 
 from __future__ import annotations
 
+import io
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -20,18 +22,19 @@ from bps.policies.mlp import MLPPolicy
 Policy = LinearPolicy | MLPPolicy
 
 
-def load_policy(path: str | Path) -> tuple[Policy, dict[str, str]]:
-    """The policy saved in `path` (either kind) with its metadata."""
+def load_policy(path: str | Path, data: bytes | None = None) -> tuple[Policy, dict[str, str]]:
+    """The policy saved in `path` (either kind) with its metadata, read from `data` (the file's
+    bytes) where the caller has read them. Pickles are refused."""
     try:
-        with np.load(path, allow_pickle=False) as f:
+        with np.load(path if data is None else io.BytesIO(data), allow_pickle=False) as f:
             kind = str(f["kind"]) if "kind" in f.files else "linear"
-    except (OSError, ValueError) as e:
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile) as e:
         raise CheckpointError(
             f"Cannot read a policy from {path}: {e}. Expected a .npz written by BPS (a run "
             "folder's final_policy.npz or best_policy.npz).") from e
     if kind == MLP_KIND:
-        return MLPPolicy.load(path)
+        return MLPPolicy.load(path, data)
     if kind != "linear":
         raise CheckpointError(f"{path} holds a policy of kind {kind!r}; this BPS reads linear "
                               f"and {MLP_KIND!r} policies. Read it with the BPS that wrote it.")
-    return LinearPolicy.load(path)
+    return LinearPolicy.load(path, data)

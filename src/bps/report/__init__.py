@@ -10,12 +10,12 @@ from bps.report.costs import write_costs
 from bps.report.curves import find_runs_checked, has_axis, plot_learning_curves
 from bps.report.figures import plot_ablation, plot_r_squared
 from bps.report.output import claim_folder
-from bps.report.table import build_rows, write_table
+from bps.report.table import build_rows, with_centers_only, write_seeds, write_table
 
-OUTPUTS = {"table": "table.md", "csv": "table.csv", "curves": "curves.png",
+OUTPUTS = {"table": "table.md", "csv": "table.csv", "seeds": "seeds.csv", "curves": "curves.png",
            "curves_env_steps": "curves-env-steps.png", "curves_seconds": "curves-seconds.png",
-           "costs": "costs.md",
-           "ablation": "ablation.png", "r_squared": "r_squared.png", "missing": "missing.txt"}
+           "costs": "costs.md", "ablation": "ablation.png", "r_squared": "r_squared.png",
+           "missing": "missing.txt"}
 """The file names of a report, the only place they are chosen. In a report's folder every one
 of them that a report does not write this time is removed, so that no file describes runs that
 are no longer there; other files (landscape.png, a README) are left alone."""
@@ -45,7 +45,9 @@ def make_report(folders: list[Path], out: Path, force: bool = False) -> Report:
     missing += problems
     with claim_folder(out, force):
         path = {key: out / name for key, name in OUTPUTS.items()}
-        files = list(write_table(build_rows(runs), path["table"], path["csv"]))
+        measured = with_centers_only(runs)
+        files = [*write_table(build_rows(measured), path["table"], path["csv"]),
+                 write_seeds(measured, path["seeds"])]
         logged = [r for r in runs if r.rows]
         if logged:
             files.append(plot_learning_curves(logged, path["curves"]))

@@ -12,7 +12,13 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from bps.errors import BPSError, CheckpointError
-from bps.run.records import CONFIG_FILE, is_finished, read_config, read_metrics_checked
+from bps.run.records import (
+    CONFIG_FILE,
+    check_files,
+    is_finished,
+    read_config,
+    read_metrics_checked,
+)
 
 log = logging.getLogger(__name__)
 
@@ -28,6 +34,8 @@ class RunData(NamedTuple):
     """The run reached its budget (it wrote its final policy)."""
     problems: tuple[str, ...] = ()
     """Lines of metrics.jsonl that could not be read (skipped)."""
+    measured: str = "screened"
+    """Which candidates its best-so-far curve measured (`run.eval_candidates`)."""
 
     @property
     def logged_until(self) -> float:
@@ -55,6 +63,7 @@ def find_runs_checked(paths: list[Path]) -> tuple[list[RunData], list[str]]:
         folders += sorted({p.parent for p in path.rglob(CONFIG_FILE)})
     runs, problems = [], []
     for folder in folders:
+        check_files(folder)  # a link or a FIFO: refused, not skipped
         try:
             config = read_config(folder)
         except CheckpointError as e:
@@ -67,7 +76,7 @@ def find_runs_checked(paths: list[Path]) -> tuple[list[RunData], list[str]]:
         problems += metrics.problems
         runs.append(RunData(folder, config.label, config.task, config.run.seed,
                             config.run.episodes, metrics.rows, is_finished(folder),
-                            tuple(metrics.problems)))
+                            tuple(metrics.problems), config.run.eval_candidates))
     return runs, problems
 
 

@@ -12,8 +12,8 @@ from bps.envs.make import inspect_env, require_trusted_env
 from bps.envs.seeds import DEPLOY, episode_seed
 from bps.errors import CheckpointError, ConfigError
 from bps.policies.mlp import MLPPolicy
-from bps.policies.saved import load_policy
-from bps.run.records import read_config, resume_command
+from bps.run import files
+from bps.run.records import read_config, read_policy, resume_command
 
 
 class EvaluationStats(NamedTuple):
@@ -41,10 +41,10 @@ def evaluate_run(folder: Path, episodes: int, seed: int = 0, workers: int = 0,
     policies = {}
     for name in ("final", "best"):
         path = folder / f"{name}_policy.npz"
-        if not path.exists():
+        if not files.check_regular(path):
             raise CheckpointError(f"{path} is missing: the run has not finished. Finish it with "
                                   f"`{resume_command(folder)}`.")
-        policies[name] = load_policy(path)[0]
+        policies[name] = read_policy(path)[0]
     spec = inspect_env(config.env)
     for name, policy in policies.items():
         if (policy.obs_dim, policy.act_dim) != (spec.obs_dim, spec.act_dim):
@@ -61,7 +61,7 @@ def evaluate_run(folder: Path, episodes: int, seed: int = 0, workers: int = 0,
                 "Restore the folder's own policy files, or rerun the run.")
     jobs = [EvalJob(p, tuple(episode_seed(seed, DEPLOY, 0, i, e) for e in range(episodes)), False)
             for i, p in enumerate(policies.values())]
-    with Evaluator(config.env, workers) as evaluator:
+    with Evaluator(config.env, workers, config.run.episode_timeout) as evaluator:
         results = evaluator(jobs)
     return {name: EvaluationStats(float(np.mean([e.ret for e in g])), float(np.std([e.ret for e in g])),
                                   float(np.mean([e.objective for e in g])),

@@ -5,11 +5,29 @@ from __future__ import annotations
 from pathlib import Path
 from typing import NamedTuple
 
-from bps.run.records import is_finished, read_config, read_metrics_checked
+from bps.run import files
+from bps.run.records import (
+    check_files,
+    is_finished,
+    read_config,
+    read_metrics_checked,
+)
 
 TIME_PARTS = ("simulation", "evaluation", "gp_fit", "acquisition", "step", "critic_training",
               "critic_validation", "training", "other")
 """The `time/...` keys of metrics.jsonl that add up to `time/total` (seconds)."""
+
+
+def split_times(times: dict[str, float], metrics: dict[str, float]) -> dict[str, float]:
+    """Wall-clock split of an iteration: simulation / GP fit / acquisition / ... / other, from
+    the runner's `times` (loop, evaluation, simulation) and the method's `time/...` metrics."""
+    total = times.get("time/loop", 0.0) + times.get("time/evaluation", 0.0)
+    parts = {"time/simulation": times.get("time/simulation", 0.0),
+             "time/evaluation": times.get("time/evaluation", 0.0),
+             **{k: float(v) for k, v in metrics.items() if k.startswith("time/")}}
+    parts["time/other"] = max(total - sum(parts.values()), 0.0)
+    parts["time/total"] = total
+    return parts
 
 
 class RunSummary(NamedTuple):
@@ -36,6 +54,9 @@ class RunSummary(NamedTuple):
 
 
 def summarize_run(folder: Path) -> RunSummary:
+    """The account of `folder`; RunFileError if one of its files is a link, a FIFO or a device
+    (nothing is read through it)."""
+    check_files(folder)
     config = read_config(folder)
     metrics = read_metrics_checked(folder)
     rows = metrics.rows
@@ -44,8 +65,9 @@ def summarize_run(folder: Path) -> RunSummary:
     seconds = {p: s for p, s in seconds.items() if s > 0}
     seconds["total"] = sum(float(r.get("time/total", 0.0)) for r in rows)
     status = "finished" if is_finished(folder) else "stopped" if rows else "not started"
-    files = sorted((p.name + "/" * p.is_dir(), _size(p)) for p in folder.iterdir()
-                   if not p.name.startswith("."))  # .lock and temporary files say nothing
+    held = sorted((p.name + "/" * (p.is_dir() and not p.is_symlink()), files.size_of(p))
+                  for p in folder.iterdir()
+                  if not p.name.startswith("."))  # .lock and temporary files say nothing
 
     def value(key: str) -> float | None:
         return float(last[key]) if key in last else None
@@ -53,14 +75,8 @@ def summarize_run(folder: Path) -> RunSummary:
     return RunSummary(folder, config.method, config.task, config.env.env_id, config.run.seed,
                       config.run.episodes, int(last.get("episodes", 0)),
                       int(last.get("eval_episodes", 0)), len(rows), status, value("best_return"),
-                      value("best_objective"), value("center_return"), seconds, files,
+                      value("best_objective"), value("center_return"), seconds, held,
                       metrics.problems)
-
-
-def _size(path: Path) -> int:
-    if path.is_dir():
-        return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
-    return path.stat().st_size
 
 
 def describe(s: RunSummary) -> list[str]:
