@@ -96,7 +96,7 @@ def test_a_run_stopped_by_a_hang_keeps_its_checkpoint_and_resumes_to_the_same_nu
     assert hung.returncode == 1
     assert "'HangsInStep' did not return from step()" in hung.stderr
     assert f"bps resume {tmp_path / 'hung'}" in hung.stderr
-    records = load_checkpoint(tmp_path / "hung").records
+    records = load_checkpoint(tmp_path / "hung", trust_env_entry_point=True).records
     assert records >= 1
     assert bps("resume", tmp_path / "hung", "--trust-env-entry-point", "--no-progress",
                "--episode-timeout", "60").returncode == 0

@@ -16,8 +16,9 @@ from bps.run.encoding import encode
 from tests.run.tiny import tiny_config
 from tests.state_copy import through_checkpoint
 
-DERIVED = {"config", "spec", "aggregation", "reset_worst"}
-"""Attributes that the constructor derives from the configuration, the task and the seed."""
+DERIVED = {"config", "spec", "aggregation", "reset_worst", "seed", "_es", "_asked"}
+"""Attributes that the constructor derives from the configuration, the task and the seed (CMA-ES:
+its seed, and pycma's strategy and asked generation, which the told history replays)."""
 VARIANTS = Path(__file__).resolve().parents[2] / "benchmarks" / "variants"
 SHARED = {"advantage_means", "center_advantages", "gp_mean"}
 """ABS's state keys that are no attributes: the advantage means and their computed advantages,

@@ -58,7 +58,7 @@ def test_a_corrupt_metrics_line_is_named_and_the_rest_is_kept(runs, tmp_path, ca
     assert problem in (tmp_path / "report" / OUTPUTS["missing"]).read_text()
     assert any(problem in r.getMessage() for r in caplog.records)
     assert len(read_metrics(runs / "ars-s1")) == len(lines) - 1  # not cut at the bad line
-    assert "| ars | inverted-pendulum | screened | 24 | 2 |" in (tmp_path / "report/table.md").read_text()
+    assert "| ars | inverted-pendulum | centers | 24 | 2 |" in (tmp_path / "report/table.md").read_text()
 
 
 def test_a_foreign_config_json_is_skipped_and_named(runs, tmp_path):

@@ -60,6 +60,7 @@ def test_interrupted_cli_run_resumes_from_its_folder_to_the_uninterrupted_number
     assert read_config(cut).run.episodes == 40  # the stored budget, not the preset's 1,000
 
 
+@pytest.mark.slow
 def test_a_cma_es_run_killed_with_sigkill_resumes_to_the_uninterrupted_numbers(tmp_path):
     """kill -9 runs no handler: the folder keeps its last checkpoint (every iteration here),
     and CMA-ES's told history replays pycma to the state it had there."""

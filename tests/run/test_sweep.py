@@ -58,6 +58,7 @@ def metrics_of(runs):
     return {r.folder.name: strip_times(read_metrics(r.folder)) for r in runs}
 
 
+@pytest.mark.slow
 def test_ray_sweep_equals_local_pool(tmp_path):
     ray = pytest.importorskip("ray")
     local = plan(*GRID, tmp_path / "local")
@@ -114,6 +115,7 @@ def bps_sweep(out):
             "--no-progress", "--", *OPTIONS]
 
 
+@pytest.mark.slow
 def test_a_sweep_killed_part_way_and_rerun_gives_the_same_table(tmp_path):
     subprocess.run(bps_sweep(tmp_path / "whole"), check=True, capture_output=True, timeout=600)
     proc = subprocess.Popen(bps_sweep(tmp_path / "cut"), start_new_session=True,
@@ -155,6 +157,7 @@ def test_report_says_what_is_missing(tmp_path):
     assert (tmp_path / "out/landscape.png").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stop", ["sigterm-to-the-sweep", "ctrl-c-to-the-process-group"])
 def test_a_stopped_sweep_stops_its_workers_with_checkpoints(tmp_path, stop):
     command = bps_sweep(tmp_path)
