@@ -76,7 +76,7 @@ def test_list_names_methods_and_tasks(capsys, monkeypatch):
 
 
 def test_one_line_cuts_at_a_word_and_marks_the_cut():
-    from bps.cli import one_line
+    from bps.commands.inspecting import one_line
 
     assert one_line("short", 10) == "short"
     assert one_line("a fairly long summary (with words)", 20) == "a fairly long…"
