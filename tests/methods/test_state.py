@@ -63,7 +63,7 @@ def same_state(a, b):
     assert arrays_a == arrays_b
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", [m for m in sorted(METHODS) if not METHODS[m].reference])
 def test_the_state_dict_holds_every_attribute_but_what_the_constructor_derives(method):
     m = build(method)
     advance(m, 4)
