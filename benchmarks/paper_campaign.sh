@@ -17,10 +17,11 @@ $BPS sweep --methods cma-es --tasks inverted-pendulum swimmer hopper half-cheeta
 # The six tasks: abs, mpd and ars, seeds 100-104, each task's budget, cheap tasks first.
 $BPS sweep --methods abs mpd ars --tasks inverted-pendulum swimmer hopper half-cheetah walker2d ant \
     --seeds 5 --first-seed 100 --parallel 2 --out results/paper/runs --no-progress -- --workers 1
-# Ant measures centers only (results/decisions/2026-12-25-measurement.md): two seeds of each
-# method measured screened show how far that moves the numbers.
-$BPS sweep --methods abs mpd ars --tasks ant --seeds 2 --first-seed 100 --parallel 2 \
-    --out results/paper/ant-screened --no-progress -- --workers 1 --eval-candidates screened
+# Every task but Walker2d measures centers only (results/decisions/2026-12-25-measurement.md):
+# two seeds of each method measured screened show how far that moves the numbers.
+$BPS sweep --methods abs mpd ars --tasks inverted-pendulum swimmer hopper half-cheetah ant \
+    --seeds 2 --first-seed 100 --parallel 2 --out results/paper/screened --no-progress \
+    -- --workers 1 --eval-candidates screened
 # The Fig. 4 ablation on HalfCheetah, 3 seeds.
 $BPS sweep --methods abs-paper abs-single abs-average abs-softmax abs-average-reset \
     --tasks half-cheetah --seeds 3 --first-seed 100 --parallel 2 --out results/paper/ablation \

@@ -21,6 +21,7 @@ def test_the_task_table_names_its_measurement_and_options_override_it():
     from bps.configure import make_config
 
     assert make_config("mpd", "ant").run.eval_candidates == "centers"
-    assert make_config("abs", "hopper").run.eval_candidates == "screened"
+    assert make_config("abs", "walker2d").run.eval_candidates == "screened"
+    assert make_config("abs", "hopper").run.eval_candidates == "centers"
     assert make_config("mpd", "ant", protocol="paper").run.eval_candidates == "all"
     assert make_config("ars", "ant", eval_candidates="screened").run.eval_candidates == "screened"

@@ -84,12 +84,13 @@ TASKS: dict[str, TaskPreset] = {
         queries=16, window=51, center_rollouts=3, lengthscale_bounds=(0.00125, 0.025),
         episodes=5000, abs_lr=0.0025,
         ars=ARSConfig(variant="v2-t", step_size=0.01, noise=0.025, directions=8, top_b=4),
-        survival_bonus=1.0),
+        survival_bonus=1.0, measure="centers"),
     "half-cheetah": TaskPreset(
         env_id="HalfCheetah-v5", gamma=0.99, reward_scale=400, normalize=True, sigma=0.03,
         queries=20, window=63, center_rollouts=4, lengthscale_bounds=(0.00625, 0.0125),
         episodes=5000, abs_lr=0.0025,
-        ars=ARSConfig(variant="v2-t", step_size=0.02, noise=0.03, directions=32, top_b=4)),
+        ars=ARSConfig(variant="v2-t", step_size=0.02, noise=0.03, directions=32, top_b=4),
+        measure="centers"),
     "walker2d": TaskPreset(
         env_id="Walker2d-v5", gamma=0.99, reward_scale=300, normalize=True, sigma=0.025,
         queries=24, window=75, center_rollouts=5, lengthscale_bounds=(0.000625, 0.0125),

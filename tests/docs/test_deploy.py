@@ -53,5 +53,5 @@ def test_the_onnx_controller_runs_as_written(finished_run, tmp_path, monkeypatch
     np.testing.assert_allclose(namespace["actions"], policy(zeros), rtol=0, atol=1e-12)
     states = np.random.default_rng(0).normal(0.0, 1.0, size=(1000, policy.obs_dim))
     assert np.any(np.abs(policy(states) - policy(zeros)) > 0.01)  # states that move the action
-    actions = namespace["session"].run(["action"], {"observation": states})[0]
+    actions = namespace["ort"].run(["action"], {"observation": states})[0]
     assert np.max(np.abs(actions - policy(states))) <= 1e-6
