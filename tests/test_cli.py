@@ -224,3 +224,21 @@ def test_variant_flag_and_a_variant_file_in_place_of_the_method(tmp_path, capsys
         assert saved["method"] == "mpd" and saved["bo"]["window"] == 5
     assert main(["run", "--variant", "mpd", "inverted-pendulum"]) == 1
     assert "variant file" in capsys.readouterr().err
+
+
+def test_plot_names_the_file_it_writes_and_reads_this_folder_by_default(tmp_path, capsys,
+                                                                      monkeypatch):
+    out = tmp_path / "r"
+    assert main(["run", "ars", "inverted-pendulum", *TINY, "--out", str(out)]) == 0
+    capsys.readouterr()
+    folder = tmp_path / "figures"
+    folder.mkdir()
+    assert main(["plot", str(out), "--out", str(folder)]) == 0
+    assert capsys.readouterr().out.strip() == f"wrote {folder / 'curves.png'}"
+    assert (folder / "curves.png").is_file()
+    assert main(["plot", str(out), "--out", str(tmp_path / "bare")]) == 0
+    assert capsys.readouterr().out.strip() == f"wrote {tmp_path / 'bare.png'}"
+    assert (tmp_path / "bare.png").is_file() and not (tmp_path / "bare").exists()
+    monkeypatch.chdir(tmp_path)
+    assert main(["plot"]) == 0  # the runs below this folder
+    assert (tmp_path / "curves.png").is_file()

@@ -3,7 +3,7 @@ and what a run folder holds."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -142,10 +142,10 @@ def _show(argv: list[str]) -> None:
 
 @dataclass(frozen=True)
 class PlotArgs:
-    run_dirs: tyro.conf.Positional[list[Path]]
-    """Run folders, or folders that contain them."""
+    run_dirs: tyro.conf.Positional[list[Path]] = field(default_factory=lambda: [Path(".")])
+    """Run folders, or folders that contain them (default: this folder)."""
     out: Path = Path("curves.png")
-    """The PNG to write."""
+    """The PNG to write; a folder gets curves.png inside it, a name without a suffix gets .png."""
     axis: Literal["episodes", "env_steps", "seconds"] = "episodes"
     """The x-axis: learning episodes, their environment steps, or wall-clock seconds."""
 
@@ -154,7 +154,10 @@ def _plot(argv: list[str]) -> None:
     from bps.report.curves import find_runs, plot_learning_curves
 
     args = tyro.cli(PlotArgs, args=argv, prog="bps plot")
-    path = plot_learning_curves(find_runs(args.run_dirs), args.out, axis=args.axis)
+    out = args.out / "curves.png" if args.out.is_dir() else args.out
+    if out.suffix.lower() != ".png":
+        out = out.with_name(out.name + ".png")  # what matplotlib would write, said up front
+    path = plot_learning_curves(find_runs(args.run_dirs), out, axis=args.axis)
     print(f"wrote {path}")
 
 
