@@ -97,3 +97,18 @@ def test_background_episodes_equal_those_played_at_once():
         now = evaluator(js)
         later = pending.result()
     assert [[e.ret for e in g] for g in later] == [[e.ret for e in g] for g in now]
+
+
+def test_making_a_mujoco_task_prints_no_warning_of_gymnasiums_model_files(capfd, caplog):
+    import logging
+
+    from bps.envs.make import make_env, mujoco_warning
+    from bps.presets import TASKS
+
+    env = make_env(TASKS["half-cheetah"].config("mpd", "half-cheetah", True).env)
+    env.close()
+    out, err = capfd.readouterr()
+    assert "settotalmass" not in out + err
+    with caplog.at_level(logging.WARNING):  # any other MuJoCo warning is kept, as a log record
+        mujoco_warning("Nan, Inf or huge value in QACC at DOF 0.\n")
+    assert "MuJoCo: Nan, Inf or huge value in QACC at DOF 0." in caplog.text

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import re
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -95,10 +96,31 @@ def _kwargs_hint(config: EnvConfig) -> str:
             "Python, fix EnvConfig(env_kwargs=...).")
 
 
+log = logging.getLogger(__name__)
+
+GYMNASIUM_XML_WARNING = "compiler attribute 'settotalmass' is deprecated"
+"""MuJoCo's warning about Gymnasium's own model files (HalfCheetah's), printed on every make."""
+
+
+def mujoco_warning(message: str) -> None:
+    """MuJoCo's warnings as log records, less the one Gymnasium's bundled models cause."""
+    if not message.startswith(GYMNASIUM_XML_WARNING):
+        log.warning("MuJoCo: %s", message.strip())
+
+
+def _route_mujoco_warnings() -> None:
+    try:
+        import mujoco
+    except ImportError:  # a task without MuJoCo
+        return
+    mujoco.set_mju_user_warning(mujoco_warning)
+
+
 def make_env(config: EnvConfig) -> Any:
     """gymnasium.make with the time limit, the v4-compatible settings and no env checker."""
     import gymnasium as gym
 
+    _route_mujoco_warnings()
     env_id: Any = config.env_id
     if is_entry_point(env_id) and env_id.split(":")[-1] not in gym.registry:
         # "package.module:EnvClass": an entry point rather than a registered id
