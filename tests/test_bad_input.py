@@ -279,3 +279,24 @@ def test_trusting_the_entry_point_or_naming_it_on_the_command_line_allows_it(tmp
     marker.unlink()  # `bps run TASK --resume`: the user typed the entry point
     result = run_cli("run", "ars", task, *FAST, "--out", folder, "--resume", marker=marker)
     assert result.returncode == 0, result.stderr
+
+
+def test_a_folder_without_a_checkpoint_gives_a_way_out_not_a_loop(tmp_path, capsys):
+    """`bps resume` and `bps run` on a folder that holds a run's files but no checkpoint:
+    neither sends the user to the other."""
+    from bps.cli import main
+
+    folder = tmp_path / "r"
+    args = ["--episodes", "30", "--bo.window", "6", "--bo.queries", "2",
+            "--env.max-episode-steps", "50", "--workers", "1", "--no-progress"]
+    assert main(["run", "mpd", "inverted-pendulum", *args, "--out", str(folder)]) == 0
+    for name in ("checkpoint.zip", "final_policy.npz", "best_policy.npz"):
+        (folder / name).unlink()
+    capsys.readouterr()
+    assert main(["resume", str(folder)]) == 1
+    resume = capsys.readouterr().err
+    assert main(["run", "mpd", "inverted-pendulum", "--out", str(folder)]) == 1
+    run = capsys.readouterr().err
+    for text in (resume, run):
+        assert "no checkpoint" in text and f"rm -r {folder}" in text and "--out" in text
+    assert "bps resume" not in run and "without --resume" not in resume

@@ -46,6 +46,11 @@ def check_new_folder(folder: Path) -> None:
             f"The run folder {folder} is a file, not a folder. Choose a folder (new or empty) "
             "with --out.")
     if folder.is_dir() and any(folder.iterdir()):
+        if not has_checkpoint(folder):
+            raise CheckpointError(
+                f"The run folder {folder} already holds files but no checkpoint, so no run can "
+                "continue there. Choose another folder with --out, or remove this one "
+                f"(`rm -r {folder}`) to start the run there again.")
         raise CheckpointError(
             f"The run folder {folder} already holds files. Continue that run with "
             f"`{resume_command(folder)}`, or choose another folder with --out.")
@@ -147,8 +152,14 @@ def open_resumed(folder: Path, given: Config, build: Callable[[Config], Method])
     folder's config.json and `given` agree (apart from RESUMABLE_CHANGES), and metrics.jsonl
     holds the checkpoint's records. `build` makes the method, which takes the saved state."""
     if not folder.is_dir() or not has_checkpoint(folder):
-        raise CheckpointError(f"Cannot resume: {folder} has no checkpoint. Run without --resume "
-                              "to start a new run there.")
+        where = ("it does not exist" if not folder.exists() else
+                 "it is empty" if folder.is_dir() and not any(folder.iterdir()) else
+                 "it holds files but no checkpoint")
+        fix = ("Start the run without --resume." if where != "it holds files but no checkpoint"
+               else f"Start the run again in another folder (--out), or remove this one "
+                    f"(`rm -r {folder}`) and start it there.")
+        raise CheckpointError(f"Cannot resume {folder}: {where}, so there is nothing to "
+                              f"continue. {fix}")
     stored = read_config(folder)
     checkpoint = read_checkpoint(folder)
     check_folder_config(folder, checkpoint.config, stored)
