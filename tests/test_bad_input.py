@@ -300,3 +300,18 @@ def test_a_folder_without_a_checkpoint_gives_a_way_out_not_a_loop(tmp_path, caps
     for text in (resume, run):
         assert "no checkpoint" in text and f"rm -r {folder}" in text and "--out" in text
     assert "bps resume" not in run and "without --resume" not in resume
+
+
+def test_the_resume_hint_carries_the_trust_flag_where_the_environment_needs_it(tmp_path):
+    import json
+
+    from bps.run.records import resume_command
+
+    for env_id, kwargs, flagged in (("Hopper-v5", {}, False), ("pkg.mod:Env", {}, True),
+                                    ("Hopper-v5", {"xml_file": "/tmp/h.xml"}, True)):
+        folder = tmp_path / f"r{len(list(tmp_path.iterdir()))}"
+        folder.mkdir()
+        (folder / "config.json").write_text(json.dumps(
+            {"config": {"env": {"env_id": env_id, "env_kwargs": kwargs}}}))
+        assert resume_command(folder).endswith("--trust-env-entry-point") == flagged
+    assert resume_command(tmp_path / "absent") == f"bps resume {tmp_path / 'absent'}"

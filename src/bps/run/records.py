@@ -44,8 +44,20 @@ POLICY_LIMIT = 64 * files.MiB
 
 
 def resume_command(folder: Path) -> str:
-    """The shell command that continues the run in `folder` (`bps resume`)."""
-    return f"bps resume {shlex.quote(str(folder))}"
+    """The shell command that continues the run in `folder` (`bps resume`), with
+    `--trust-env-entry-point` where its environment needs it (an entry point, or keyword
+    arguments that name files): the folder is the user's own, which they just ran."""
+    command = f"bps resume {shlex.quote(str(folder))}"
+    try:
+        env = json.loads(files.read_text(folder / CONFIG_FILE, CONFIG_LIMIT))["config"]["env"]
+        from bps.envs.make import is_entry_point, names_a_file
+
+        if is_entry_point(env["env_id"]) or any(
+                names_a_file(k, v) for k, v in env.get("env_kwargs", {}).items()):
+            command += " --trust-env-entry-point"
+    except (OSError, BPSError, ValueError, KeyError, TypeError, AttributeError):
+        pass  # no readable configuration: the plain command, whose own checks will say why
+    return command
 
 
 def check_files(folder: Path) -> None:
