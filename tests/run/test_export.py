@@ -36,8 +36,8 @@ def test_the_onnx_graph_gives_bps_actions_under_onnxruntime(finished_run, tmp_pa
     assert "onnxruntime's actions equal BPS's on 1000 recorded states" in printed
     run = bps.load_run(finished_run, policy)
     states = states_of(run)
-    session = onnxruntime.InferenceSession(str(out), providers=["CPUExecutionProvider"])
-    actions = session.run(["action"], {"observation": states})[0]
+    runtime = onnxruntime.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    actions = runtime.run(["action"], {"observation": states})[0]
     assert np.max(np.abs(actions - run.policy(states))) <= 1e-6
     config = read_config(finished_run)
     meta = onnx_metadata(out.read_bytes())

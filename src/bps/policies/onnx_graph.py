@@ -102,8 +102,8 @@ def onnx_actions(model: bytes, states: np.ndarray) -> np.ndarray:
     """onnxruntime's actions of the serialized `model` for `states` (`b x o`)."""
     import onnxruntime
 
-    session = onnxruntime.InferenceSession(model, providers=["CPUExecutionProvider"])
-    return np.asarray(session.run([OUTPUT], {INPUT: np.asarray(states, np.float64)})[0])
+    runtime = onnxruntime.InferenceSession(model, providers=["CPUExecutionProvider"])
+    return np.asarray(runtime.run([OUTPUT], {INPUT: np.asarray(states, np.float64)})[0])
 
 
 def onnx_metadata(model: bytes) -> dict[str, str]:
