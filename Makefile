@@ -29,7 +29,7 @@ install: $(DEV)
 
 demo: $(RUNTIME)
 	rm -rf runs/demo
-	$(BIN)/bps run abs inverted-pendulum --out runs/demo
+	$(BIN)/bps run abs inverted-pendulum --target-return 950 --out runs/demo
 	$(BIN)/bps plot runs/demo --out runs/demo/curves.png
 	@echo "learning curves written to runs/demo/curves.png"
 

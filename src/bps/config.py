@@ -388,6 +388,10 @@ class RunConfig:
     episode_timeout: float = 600.0
     """Longest wall-clock time of one episode, in seconds: an environment that hangs in step or
     reset stops the run with an error, its last checkpoint kept (0: no limit)."""
+    target_return: float | None = None
+    """Stop before the budget once the best-so-far return reaches this, as a finished run (for
+    example a task's Gymnasium reward_threshold: 950 on InvertedPendulum). The check comes between
+    iterations, on the measured best so far, so the stop is the same on every machine."""
 
 
 class MethodRequirements(NamedTuple):

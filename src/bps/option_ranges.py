@@ -118,6 +118,7 @@ RANGES: dict[str, Range] = {
     "run.eval_z": NON_NEGATIVE,
     "run.checkpoint_every": AT_LEAST_ONE,
     "run.episode_timeout": Range(0, 1e6),  # 0: no limit; at most 11.6 days
+    "run.target_return": ANY,
 }
 """Keyed by `section.field`; tests/test_option_ranges.py checks every numeric field has one."""
 

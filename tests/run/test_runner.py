@@ -251,3 +251,32 @@ def test_a_checkpoint_holds_the_iteration_being_re_evaluated_and_a_resume_replay
     resumed = Runner(tiny_config(method, tmp_path / "cut", workers=2), resume=True).run()
     assert strip_times(read_metrics(tmp_path / "cut")) == strip_times(read_metrics(tmp_path / "full"))
     assert resumed.best_return == full.best_return and resumed.closing is None
+
+
+@pytest.mark.parametrize("method", ["mpd", "abs"])
+def test_a_target_return_stops_at_the_first_iteration_whose_best_so_far_reaches_it(tmp_path,
+                                                                                   method):
+    """The stopped run's records are the uninterrupted run's up to the iteration that was
+    being measured when the best so far reached the target; it is finished, and a resume plays
+    nothing."""
+    from bps.run.records import is_finished
+
+    Runner(tiny_config(method, tmp_path / "full", episodes=80)).run()
+    full = strip_times(read_metrics(tmp_path / "full"))
+    # a target the run reaches part way: the best so far after its second record
+    target = full[1]["best_return"]
+    assert target < full[-1]["best_return"] or full[-1]["episodes"] > full[2]["episodes"]
+    config = tiny_config(method, tmp_path / "r", episodes=80)
+    config = config.replace(run=dataclasses.replace(config.run, target_return=target))
+    runner = Runner(config)
+    state = runner.run()
+    rows = strip_times(read_metrics(tmp_path / "r"))
+    reached = next(i for i, r in enumerate(full) if r["best_return"] >= target)
+    # the check comes before an iteration starts, when the record before the one being
+    # re-evaluated is written: the stopped run holds that one more record
+    assert rows == full[:reached + 2]
+    assert runner.reached_target and state.finished and is_finished(tmp_path / "r")
+    assert state.episodes < 80
+    again = Runner(config, resume=True)
+    assert again.run().finished and again.was_finished
+    assert strip_times(read_metrics(tmp_path / "r")) == rows

@@ -57,13 +57,21 @@ def _run_to_budget(config: Config, resume: bool, progress: bool) -> None:
         runner = Runner(config, resume=resume, on_record=bar.update)
         bar.start(runner.state.episodes)
         state = runner.run()
+    target = config.run.target_return
     if runner.was_finished:
+        if target is not None and state.best_return >= target:
+            print(f"{runner.folder} already finished: its best return {state.best_return:.1f} "
+                  f"reached --target-return {target:g} after {state.episodes} episodes; nothing "
+                  "to play (`bps show` summarizes it).")
+            return
         print(f"{runner.folder} already finished at its budget of {config.run.episodes} "
               "episodes; nothing to play (`bps show` summarizes it; --episodes N with a larger "
               "N goes on from there).")
         return
-    print(f"done: {state.episodes} learning episodes, best return {state.best_return:.1f} "
-          f"(best discounted {state.best_objective:.4f}); run folder {runner.folder}")
+    reached = f", the target {target:g} reached" if runner.reached_target else ""
+    print(f"done: {state.episodes} learning episodes{reached}, best return "
+          f"{state.best_return:.1f} (best discounted {state.best_objective:.4f}); run folder "
+          f"{runner.folder}")
 
 
 @dataclass(frozen=True)

@@ -122,6 +122,8 @@ class Runner:
         self._saved = (self.state.records, self.state.episodes) if resume else None
         """(records, episodes) of the checkpoint now in the folder."""
         self._started = False
+        self.reached_target = False
+        """The run stopped before its budget at run.target_return."""
         self._writer: MetricsWriter | None = None
 
     # --- the loop ------------------------------------------------------------------------
@@ -224,6 +226,10 @@ class Runner:
             s.center = method.center
         iteration = method.iteration
         request = None
+        if run.target_return is not None and s.best_return >= run.target_return:
+            self.reached_target = True  # ends as at the budget: `bps resume` plays nothing more
+            self._end(evaluator, writer, iteration, start, drawn=False)
+            return
         cost = method.upcoming_episodes()  # known before drawing the request: see _end
         if cost is None:
             request = method.ask()
