@@ -51,6 +51,15 @@ class EnvConfig:
     """Subtracted from every reward while learning (the original ARS paper's); 0 in ABS's."""
     normalize_observations: bool = False
     """Standardize observations by their running mean and spread (for ARS, its variant decides)."""
+    action_noise: float = 0.0
+    """Gaussian noise on every applied action, in units of the action box's half-width, before
+    clipping to the box: a noisy world (0: none; drawn from each episode's seed)."""
+    observation_noise: float = 0.0
+    """Gaussian noise on every observation the policy sees (0: none; drawn from each episode's
+    seed)."""
+    reset_noise_scale: float | None = None
+    """Spread of the initial state, passed to Gymnasium's MuJoCo tasks as their own
+    reset_noise_scale (None: the task's default)."""
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,8 @@ class EnvSpec(NamedTuple):
 
 def make_kwargs(config: EnvConfig) -> dict[str, Any]:
     kwargs = dict(config.env_kwargs)
+    if config.reset_noise_scale is not None:
+        kwargs["reset_noise_scale"] = config.reset_noise_scale
     if config.v4_compatible and config.env_id.startswith("Walker2d"):
         kwargs.setdefault("xml_file", V4_WALKER_XML)
     return kwargs
@@ -87,6 +89,9 @@ def require_trusted_env(config: EnvConfig, folder: Path, trusted: bool) -> None:
 
 
 def _kwargs_hint(config: EnvConfig) -> str:
+    if config.reset_noise_scale is not None:
+        return ("--env.reset-noise-scale passes reset_noise_scale to the environment, which does "
+                "not take it: only Gymnasium's MuJoCo tasks do; leave it out for this one.")
     if not make_kwargs(config):
         return ("BPS passes no keyword arguments here, so the environment's constructor itself "
                 "raised this TypeError; fix the constructor.")
@@ -126,8 +131,8 @@ def make_env(config: EnvConfig) -> Any:
         # "package.module:EnvClass": an entry point rather than a registered id
         env_id = gym.envs.registration.EnvSpec(id=env_id.split(":")[-1], entry_point=env_id)
     try:
-        return gym.make(env_id, max_episode_steps=config.max_episode_steps,
-                        disable_env_checker=True, **make_kwargs(config))
+        env = gym.make(env_id, max_episode_steps=config.max_episode_steps,
+                       disable_env_checker=True, **make_kwargs(config))
     except (gym.error.Error, ImportError, AttributeError) as e:
         raise EnvironmentSpecError(
             f"Gymnasium cannot make {config.env_id!r}: {e}. Check the task or --env.env-id "
@@ -141,6 +146,13 @@ def make_env(config: EnvConfig) -> Any:
             f"The environment {config.env_id!r} raised {type(e).__name__} while being made: "
             f"{e}. Fix the environment's constructor (or its keyword arguments "
             f"{make_kwargs(config)}).") from e
+    if config.action_noise > 0 or config.observation_noise > 0:
+        if not isinstance(env.action_space, gym.spaces.Box):
+            return env  # inspect_env refuses it with its own message
+        from bps.envs.noise import NoisyWorld
+
+        env = NoisyWorld(env, config.action_noise, config.observation_noise)
+    return env
 
 
 def inspect_env(config: EnvConfig) -> EnvSpec:
