@@ -87,6 +87,10 @@ class BOConfig:
     start (the paper). Fits after a new current policy always use every start."""
     acquisition_restarts: int = 32
     """Random starts when searching for the next policy to try."""
+    common_random_numbers: bool = False
+    """Play each query (and iteration 0's random policies) from the reset seeds of the
+    iteration's current policy, so that their differences are not buried in the noise of the
+    initial state (not the paper; off by default)."""
     acquisition_prune_rounds: int = 5
     """After this many steps of the search only the best --bo.acquisition-prune-keep starts go
     on (0: all, the paper); 3.4x less time per query on Hopper (BENCHMARKS.md)."""

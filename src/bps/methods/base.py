@@ -123,6 +123,11 @@ class Method(ABC):
         cannot pay for, so that the run can later be given more episodes and go on exactly."""
         return None
 
+    def shares_center_seeds(self, request: Request) -> bool:
+        """Whether `request`'s episodes replay the reset seeds of the iteration's center
+        (its first request) instead of seeds of their own: common random numbers."""
+        return False
+
     @abstractmethod
     def tell(self, episodes: list[list[Episode]]) -> Metrics: ...
 

@@ -150,6 +150,10 @@ class LocalBO(Method):
         return False
 
     # --- ask / tell ----------------------------------------------------------------------
+    def shares_center_seeds(self, request: Request) -> bool:
+        """--bo.common-random-numbers: the queries and the design replay the center's seeds."""
+        return self.config.bo.common_random_numbers and request.role in ("query", "design")
+
     def ask(self) -> Request:
         self.pending = self._next_request()
         return self.pending

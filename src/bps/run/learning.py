@@ -35,7 +35,8 @@ def play_request(request: Request, method: Method, evaluator: Evaluator, seed: i
         cost = min(request.episodes, left)
         played = method.play(cost)
         return Learned([played.episodes], cost, played.simulation)
-    jobs = [EvalJob(p, tuple(episode_seed(seed, LEARN, iteration, first + i, e)
+    shared = method.shares_center_seeds(request)  # common random numbers: the center's seeds
+    jobs = [EvalJob(p, tuple(episode_seed(seed, LEARN, iteration, 0 if shared else first + i, e)
                              for e in range(request.episodes)))
             for i, p in enumerate(request.policies)]
     start = time.perf_counter()
