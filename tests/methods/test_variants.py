@@ -30,7 +30,7 @@ TODAY: dict[str, tuple[str, str]] = {
     **{name: (name, "bps") for name in ("abs-single", "abs-average", "abs-softmax",
                                         "abs-average-reset", "mpd", "gibo", "ars",
                                         "ars-original")},
-    **{p.stem: (str(p), "bps") for p in VARIANTS.glob("*.toml")},
+    **{p.stem: (str(p), "bps") for p in VARIANTS.glob("*.toml") if p.stem in OLD},
 }
 """Each method of 0.1.0: what runs it today (a registered method or a variant file) and under
 which protocol."""
@@ -93,3 +93,14 @@ def test_a_bad_variant_file_names_the_problem(tmp_path, text, expected):
 def test_a_missing_variant_file_says_what_was_expected(tmp_path):
     with pytest.raises(ConfigError, match="No variant file"):
         make_config(str(tmp_path / "absent.toml"), "hopper")
+
+
+@pytest.mark.parametrize("path", sorted(VARIANTS.glob("*.toml")), ids=lambda p: p.stem)
+def test_every_variant_file_builds_a_valid_configuration_on_every_task(path):
+    from bps.methods.registry import get_method
+    from bps.presets import TASKS
+
+    for task in TASKS:
+        config = make_config(str(path), task)
+        assert config.variant == path.stem
+        get_method(config.method).validate(config)
