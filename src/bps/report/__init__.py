@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from bps.errors import BPSError
+from bps.report.comparisons import write_comparisons
 from bps.report.costs import write_costs
 from bps.report.curves import find_runs_checked, has_axis, plot_learning_curves
 from bps.report.figures import plot_ablation, plot_r_squared
@@ -14,8 +15,8 @@ from bps.report.table import build_rows, with_centers_only, write_seeds, write_t
 
 OUTPUTS = {"table": "table.md", "csv": "table.csv", "seeds": "seeds.csv", "curves": "curves.png",
            "curves_env_steps": "curves-env-steps.png", "curves_seconds": "curves-seconds.png",
-           "costs": "costs.md", "ablation": "ablation.png", "r_squared": "r_squared.png",
-           "missing": "missing.txt"}
+           "costs": "costs.md", "comparisons": "comparisons.md", "ablation": "ablation.png",
+           "r_squared": "r_squared.png", "missing": "missing.txt"}
 """The file names of a report, the only place they are chosen. In a report's folder every one
 of them that a report does not write this time is removed, so that no file describes runs that
 are no longer there; other files (landscape.png, a README) are left alone."""
@@ -55,7 +56,9 @@ def make_report(folders: list[Path], out: Path, force: bool = False) -> Report:
             drawn = [r for r in logged if has_axis(r, axis)]
             if drawn:
                 files.append(plot_learning_curves(drawn, path[f"curves_{axis}"], axis=axis))
-        for written in (write_costs(logged, path["costs"]), plot_ablation(logged, path["ablation"]),
+        for written in (write_costs(logged, path["costs"]),
+                        write_comparisons(measured, path["comparisons"]),
+                        plot_ablation(logged, path["ablation"]),
                         plot_r_squared(logged, path["r_squared"])):
             if written is not None:
                 files.append(written)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -44,6 +45,9 @@ def permutation_p(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarr
 
 
 def welch_p(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> tuple[float, float]:
-    """Welch's t of mean(a) − mean(b) and its two-sided p."""
-    result = stats.ttest_ind(np.asarray(a, float), np.asarray(b, float), equal_var=False)
+    """Welch's t of mean(a) − mean(b) and its two-sided p (seeds that all reached nearly one
+    value, such as a solved task's, give SciPy's precision warning: the t stands as computed)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
+        result = stats.ttest_ind(np.asarray(a, float), np.asarray(b, float), equal_var=False)
     return float(result.statistic), float(result.pvalue)
