@@ -37,3 +37,31 @@ def test_table_pools_seeds(tmp_path: Path):
 def test_no_table_without_timed_iterations(tmp_path: Path):
     assert write_costs([RunData(tmp_path, "ars", "swimmer", 0, 10, rows([], [], []))],
                        tmp_path / "costs.md") is None
+
+
+def test_core_hours_to_fractions_of_the_tasks_best_return(tmp_path: Path):
+    """Each seed's cost is read at the first iteration whose best so far reached the fraction
+    of the best any finished run found (here 200), summed from the start and times the run's
+    workers; the median is over the seeds that got there."""
+    from bps.report.costs import reach_table
+
+    def run(method, seed, best, seconds, workers=1, finished=True):
+        rows = [{"iteration": i, "episodes": 10 * (i + 1), "best_return": b,
+                 "time/total": s + 1.0, "time/evaluation": 1.0}
+                for i, (b, s) in enumerate(zip(best, seconds, strict=True))]
+        return RunData(tmp_path, method, "hopper", seed, 10 * len(best), rows, finished,
+                       workers=workers)
+
+    runs = [run("abs", 0, [50, 120, 200], [3600, 3600, 3600]),
+            run("abs", 1, [160, 160, 170], [1800, 1800, 1800], workers=2),
+            run("mpd", 0, [10, 20, 30], [360, 360, 360]),
+            run("mpd", 1, [10, 500, 500], [360, 360, 360], finished=False)]  # not counted
+    lines = reach_table(runs)
+    abs_line = next(x for x in lines if x.startswith("| hopper | 200.0 | abs |"))
+    cells = [c.strip() for c in abs_line.split("|")[1:-1]]
+    # 50% (100): seed 0 at its 2nd iteration (2 h), seed 1 at its 1st (0.5 h x 2 workers = 1 h)
+    assert cells[4:6] == ["1.500", "15"]
+    # 75% (150): seed 0 at 3 h, seed 1 at 1 h; 90% (180): seed 0 only, at 3 h
+    assert cells[6] == "2.000" and cells[8:10] == ["3.000 (1/2)", "30"]
+    mpd_line = next(x for x in lines if x.startswith("| hopper | 200.0 | mpd |"))
+    assert "– (0/1)" in mpd_line

@@ -36,6 +36,8 @@ class RunData(NamedTuple):
     """Lines of metrics.jsonl that could not be read (skipped)."""
     measured: str = "screened"
     """Which candidates its best-so-far curve measured (`run.eval_candidates`)."""
+    workers: int = 1
+    """Processes that played its episodes (`run.workers`; 0: one per core of its machine)."""
 
     @property
     def logged_until(self) -> float:
@@ -76,7 +78,8 @@ def find_runs_checked(paths: list[Path]) -> tuple[list[RunData], list[str]]:
         problems += metrics.problems
         runs.append(RunData(folder, config.label, config.task, config.run.seed,
                             config.run.episodes, metrics.rows, is_finished(folder),
-                            tuple(metrics.problems), config.run.eval_candidates))
+                            tuple(metrics.problems), config.run.eval_candidates,
+                            config.run.workers))
     return runs, problems
 
 
