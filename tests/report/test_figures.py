@@ -126,3 +126,23 @@ def test_the_curves_are_also_drawn_against_environment_steps_and_seconds(tmp_pat
             known = [k for k in known if k is not None]
             assert (np.isnan(y) and not known) or y == pytest.approx(np.mean(known))
         monkeypatch.undo()
+
+
+def test_a_metric_per_figure_wraps_the_tasks_into_rows(tmp_path, monkeypatch):
+    """Fig. 3's layout: four tasks in rows of three panels, the fifth and sixth places empty."""
+    from bps.report import curves
+
+    figures = []
+    monkeypatch.setattr(curves, "save_figure", lambda fig, out: figures.append(fig) or out)
+    rows = [{"episodes": e, "best_return": e, "best_objective": e / 100} for e in (10, 20)]
+    runs = [curves.RunData(tmp_path, "mpd", task, 0, 20, rows, True)
+            for task in ("a", "b", "c", "d")]
+    curves.plot_learning_curves(runs, tmp_path / "f.png", (curves.METRICS[0],), columns=3)
+    axes = figures[0].axes
+    assert len(axes) == 6
+    assert [ax.get_visible() for ax in axes] == [True] * 4 + [False] * 2
+    assert [ax.get_title() for ax in axes[:4]] == ["a", "b", "c", "d"]
+    curves.plot_learning_curves(runs, tmp_path / "g.png", columns=3)  # both metrics: 4 rows
+    axes = figures[1].axes
+    assert len(axes) == 12 and sum(ax.get_visible() for ax in axes) == 8
+    assert axes[6].get_visible() and axes[6].get_title() == "a"  # the second metric's first

@@ -103,3 +103,17 @@ def test_the_centers_only_measurement_of_a_run_equals_a_centers_run(tmp_path):
     assert any(a["best_objective"] > b["best_objective"] for a, b in zip(full.rows, centers.rows,
                                                                          strict=True))
     assert len(with_centers_only([full, centers])) == 3
+
+
+def test_curves_use_the_measurement_of_the_tasks_preset():
+    from bps.report.table import as_task_measures
+
+    rows = [{"episodes": 10, "best_return": 9.0, "best_objective": 0.9, "center_return": 5.0,
+             "center_objective": 0.5}]
+    pendulum = RunData(Path("."), "abs", "inverted-pendulum", 0, 10, rows, True)  # screened
+    walker = RunData(Path("."), "abs", "walker2d", 0, 10, rows, True)
+    custom = RunData(Path("."), "abs", "Pendulum-v1", 0, 10, rows, True)
+    shown = as_task_measures(pendulum)
+    assert shown.measured == "centers" and shown.rows[0]["best_return"] == 5.0
+    assert as_task_measures(walker) is walker  # Walker2d's preset measures screened
+    assert as_task_measures(custom) is custom

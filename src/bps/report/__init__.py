@@ -8,12 +8,19 @@ from typing import NamedTuple
 from bps.errors import BPSError
 from bps.report.comparisons import write_comparisons
 from bps.report.costs import write_costs
-from bps.report.curves import find_runs_checked, has_axis, plot_learning_curves
+from bps.report.curves import METRICS, find_runs_checked, has_axis, plot_learning_curves
 from bps.report.figures import plot_ablation, plot_r_squared
 from bps.report.output import claim_folder
-from bps.report.table import build_rows, with_centers_only, write_seeds, write_table
+from bps.report.table import (
+    as_task_measures,
+    build_rows,
+    with_centers_only,
+    write_seeds,
+    write_table,
+)
 
 OUTPUTS = {"table": "table.md", "csv": "table.csv", "seeds": "seeds.csv", "curves": "curves.png",
+           "fig3": "fig3.png", "fig3_return": "fig3-return.png",
            "curves_env_steps": "curves-env-steps.png", "curves_seconds": "curves-seconds.png",
            "costs": "costs.md", "comparisons": "comparisons.md", "ablation": "ablation.png",
            "r_squared": "r_squared.png", "missing": "missing.txt"}
@@ -50,10 +57,14 @@ def make_report(folders: list[Path], out: Path, force: bool = False) -> Report:
         files = [*write_table(build_rows(measured), path["table"], path["csv"]),
                  write_seeds(measured, path["seeds"])]
         logged = [r for r in runs if r.rows]
+        shown = [as_task_measures(r) for r in logged]  # each task's curves measured alike
         if logged:
-            files.append(plot_learning_curves(logged, path["curves"]))
+            files.append(plot_learning_curves(shown, path["curves"]))
+            for key, metric in zip(("fig3", "fig3_return"), METRICS, strict=True):
+                # the paper's Fig. 3 (discounted) and its undiscounted twin: a panel per task
+                files.append(plot_learning_curves(shown, path[key], (metric,), columns=3))
         for axis in ("env_steps", "seconds"):  # the same curves on the other two axes
-            drawn = [r for r in logged if has_axis(r, axis)]
+            drawn = [r for r in shown if has_axis(r, axis)]
             if drawn:
                 files.append(plot_learning_curves(drawn, path[f"curves_{axis}"], axis=axis))
         for written in (write_costs(logged, path["costs"]),

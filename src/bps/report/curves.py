@@ -143,9 +143,10 @@ def _grid(group: list[RunData], axis: str) -> tuple[np.ndarray, list[float]]:
 
 def plot_learning_curves(runs: list[RunData], out: Path,
                          metrics: tuple[tuple[str, str], ...] = METRICS,
-                         axis: str = "episodes") -> Path:
-    """One column per task, one row per metric, one line per method (mean ± SEM over seeds),
-    against `axis` (a key of AXES)."""
+                         axis: str = "episodes", columns: int | None = None) -> Path:
+    """One panel per task and metric, one line per method (mean ± SEM over seeds), against
+    `axis` (a key of AXES): each metric's tasks in rows of `columns` panels (default: one row),
+    the metrics one below the other."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -161,12 +162,17 @@ def plot_learning_curves(runs: list[RunData], out: Path,
         by_task[r.task][r.method].append(r)
     tasks = sorted(by_task)
     colors = method_colors(runs)
-    fig, axes = plt.subplots(len(metrics), len(tasks), figsize=(4.5 * len(tasks), 3.4 * len(metrics)),
-                             squeeze=False)
+    across = min(len(tasks), columns or len(tasks))
+    down = -(-len(tasks) // across)  # rows of panels per metric
+    fig, axes = plt.subplots(len(metrics) * down, across,
+                             figsize=(4.5 * across, 3.4 * len(metrics) * down), squeeze=False)
+    for i in range(len(metrics)):  # the empty places after each metric's last task
+        for k in range(len(tasks), down * across):
+            axes[i * down + k // across][k % across].set_visible(False)
     for j, task in enumerate(tasks):
         grid, _ = _grid([r for m in by_task[task].values() for r in m], axis)
         for i, (key, label) in enumerate(metrics):
-            ax = axes[i][j]
+            ax = axes[i * down + j // across][j % across]
             for method, group in sorted(by_task[task].items()):
                 _, until = _grid(group, axis)
                 curves = np.stack([step_curve(r.rows, key, grid, end, AXES[axis].key)

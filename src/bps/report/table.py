@@ -81,6 +81,18 @@ def with_centers_only(runs: list[RunData]) -> list[RunData]:
     return [*runs, *(centers_only(r) for r in runs if r.measured != "centers")]
 
 
+def as_task_measures(run: RunData) -> RunData:
+    """`run` under the measurement its task's preset names (the task table's `measure`), where
+    it measured more: the one the task's curves are drawn with, so that no curve mixes seeds
+    measured differently. Runs of other tasks, or measured alike or less, stay as they are."""
+    from bps.presets import TASKS
+
+    preset = TASKS.get(run.task)
+    if preset is not None and preset.measure == "centers" and run.measured != "centers":
+        return centers_only(run)
+    return run
+
+
 def at(run: RunData, key: str, episodes: float) -> float:
     """`key` at `episodes` (NaN where a partial run has not got to yet)."""
     return float(step_curve(run.rows, key, np.array([episodes]), run.logged_until)[0])
