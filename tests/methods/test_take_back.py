@@ -12,6 +12,7 @@ from bps.methods.abs import ABS
 from bps.methods.base import CENTER, RECHECK
 from bps.methods.mpd import MPD
 from bps.run import RunInterrupted, Runner
+from bps.run.closing import Closer
 from bps.run.records import read_metrics
 from tests.methods.helpers import spec
 from tests.run.tiny import stop_after, strip_times, tiny_config
@@ -71,7 +72,7 @@ def test_abs_goes_on_from_the_kept_center_with_its_prior_mean_and_a_halved_cap(t
     measurement), the step is capped at b/2ᵏ after k take-backs in a row, and the runner
     re-evaluates the kept center."""
     config = with_take_back(tiny_config("abs", tmp_path / "r", episodes=60), 1e-6, recheck)
-    original_step, original_job = ABS.step, Runner._eval_job
+    original_step, original_job = ABS.step, Closer._eval_job
     seen, scored = [], []
 
     def step(self, gp, theta):
@@ -91,7 +92,7 @@ def test_abs_goes_on_from_the_kept_center_with_its_prior_mean_and_a_halved_cap(t
         return original_job(self, iteration, policy, index, first, stop)
 
     monkeypatch.setattr(ABS, "step", step)
-    monkeypatch.setattr(Runner, "_eval_job", eval_job)
+    monkeypatch.setattr(Closer, "_eval_job", eval_job)
     Runner(config).run()
     rows = [r for r in read_metrics(tmp_path / "r") if "partial" not in r]
     assert any(k > 0 for k in seen), "this tiny run should give up a center at least once"

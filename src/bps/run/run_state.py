@@ -46,6 +46,10 @@ class RunState:
     noise: list[tuple[float, float]] = field(default_factory=list)
     """Variances (return, objective) of the recent fresh groups: σ̂ of the screen."""
 
+    def add_time(self, key: str, seconds: float) -> None:
+        """Count `seconds` in the `key` time (`time/…`) of the iteration under way."""
+        self.times[key] = self.times.get(key, 0.0) + seconds
+
     def state_dict(self) -> State:
         """The method's state and the runner's (all but `records`, which the checkpoint keeps
         with the metrics.jsonl prefix it counts)."""

@@ -6,7 +6,7 @@ and its queries) on fresh episodes for the paper's best-so-far metric, and logs 
 object per iteration.
 
 The re-evaluation is a measurement: nothing in learning depends on it. So it runs in the
-background (`Evaluator.submit`) while the next iteration learns, and its record is written
+background (`bps.run.closing`) while the next iteration learns, and its record is written
 when it is done. A checkpoint does not wait for it: it keeps the iteration that is still being
 re-evaluated (`Closing`, with its episodes' seeds), and a resumed run plays those episodes again,
 with the same numbers. Only the end of the run waits.
@@ -25,20 +25,17 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from threadpoolctl import threadpool_limits
 
 from bps.config import Config, to_jsonable
-from bps.envs.evaluator import EvalJob, Evaluator, Pending, check_workers_can_start
+from bps.envs.evaluator import Evaluator, check_workers_can_start
 from bps.envs.make import inspect_env
-from bps.envs.rollout import Episode
-from bps.envs.seeds import EVALUATE, episode_seed
 from bps.errors import BPSError, ConfigError
 from bps.methods.registry import get_method
 from bps.policies.linear import LinearPolicy
-from bps.policies.saved import Policy
 from bps.processes import WorkerStartError
 from bps.run.checkpoint import save_checkpoint
+from bps.run.closing import Closer
 from bps.run.folder import (
     check_new_folder,
     default_out,
@@ -61,16 +58,8 @@ from bps.run.records import (
     write_config,
     write_policy,
 )
-from bps.run.reevaluation import (
-    NOISE_GROUPS,
-    Estimate,
-    Noise,
-    first_round,
-    group_variance,
-    second_round,
-)
-from bps.run.run_state import Closing, Record, RunState
-from bps.run.summary import split_times
+from bps.run.reevaluation import Estimate
+from bps.run.run_state import Record, RunState
 from bps.run.warm_start import start_policy
 
 log = logging.getLogger(__name__)
@@ -118,7 +107,6 @@ class Runner:
         self.stop_signals = stop_signals
         """The signals that make the run checkpoint and stop (a second one: stop at once)."""
         self._stop: str | None = None
-        self._pending: Pending | None = None  # the episodes of state.closing, being played
         self._saved = (self.state.records, self.state.episodes) if resume else None
         """(records, episodes) of the checkpoint now in the folder."""
         self._started = False
@@ -192,10 +180,9 @@ class Runner:
             with Evaluator(self.config.env, self.config.run.workers,
                            self.config.run.episode_timeout) as evaluator, \
                     threadpool_limits(limits=1, user_api="blas"):  # small GP algebra: see optim
-                if self.state.closing is not None:  # resumed while it was being re-evaluated
-                    self._pending = evaluator.submit(self.state.closing.jobs)
+                closer = Closer(self.state, self.config.run, evaluator, writer, self.on_record)
                 while not self.state.finished:
-                    self._step(evaluator, writer)
+                    self._step(evaluator, closer)
                     if self._stop and not self.state.finished:  # finished: write its policies
                         self._save()  # what is being re-evaluated is kept and played again
                         raise RunInterrupted(self._interrupted_message(self._stop))
@@ -219,7 +206,7 @@ class Runner:
             raise KeyboardInterrupt
         self._stop = signal.Signals(signum).name
 
-    def _step(self, evaluator: Evaluator, writer: MetricsWriter) -> None:
+    def _step(self, evaluator: Evaluator, closer: Closer) -> None:
         s, method, run = self.state, self.state.method, self.config.run
         start = time.perf_counter()
         if s.center is None:
@@ -228,7 +215,7 @@ class Runner:
         request = None
         if run.target_return is not None and s.best_return >= run.target_return:
             self.reached_target = True  # ends as at the budget: `bps resume` plays nothing more
-            self._end(evaluator, writer, iteration, start, drawn=False)
+            self._end(closer, iteration, start, drawn=False)
             return
         cost = method.upcoming_episodes()  # known before drawing the request: see _end
         if cost is None:
@@ -240,7 +227,7 @@ class Runner:
                 f"{self.config.method}, which plays {cost} episodes: the run would end without "
                 f"playing one. Raise --episodes to at least {cost}.")
         if s.episodes + cost > run.episodes:
-            self._end(evaluator, writer, iteration, start, drawn=request is not None)
+            self._end(closer, iteration, start, drawn=request is not None)
             return
         if request is None:
             request = method.ask()
@@ -249,7 +236,7 @@ class Runner:
             self._save()
         results, cost, simulation = play_request(request, method, evaluator, run.seed, iteration,
                                                  s.policies_asked, run.episodes - s.episodes)
-        self._add_time("time/simulation", simulation)
+        s.add_time("time/simulation", simulation)
         s.episodes += cost
         s.env_steps += sum(e.length for group in results for e in group)
         s.policies_asked += len(request.policies)
@@ -259,18 +246,17 @@ class Runner:
         metrics = method.tell(results)
         if request.plays_center:  # the center the iteration goes on from (--bo.take-back)
             s.center = method.center
-        self._add_time("time/loop", time.perf_counter() - start)
+        s.add_time("time/loop", time.perf_counter() - start)
         if cut:
-            self._close_iteration(evaluator, writer, iteration, {**metrics, "partial": 1.0}, None)
+            closer.close(iteration, {**metrics, "partial": 1.0}, None)
             s.finished = True
-            self._finish_closing(evaluator, writer, last=True)
+            closer.finish(last=True)
         elif request.ends_iteration:
-            self._close_iteration(evaluator, writer, iteration, metrics, None)
+            closer.close(iteration, metrics, None)
             if method.iteration % run.checkpoint_every == 0:
                 self._save()  # with the iteration being re-evaluated, if any: no waiting
 
-    def _end(self, evaluator: Evaluator, writer: MetricsWriter, iteration: int, start: float,
-             drawn: bool) -> None:
+    def _end(self, closer: Closer, iteration: int, start: float, drawn: bool) -> None:
         """The budget cannot pay for the next request: close the iteration part way and finish.
         If the request was not `drawn`, the checkpoint is the state before that closing, so a
         larger budget (`bps resume RUN --episodes N`) goes on exactly as if the run had had it
@@ -279,104 +265,11 @@ class Runner:
         if not drawn:
             self._save()
         if s.candidates or s.times:
-            self._close_iteration(evaluator, writer, iteration,
-                                  {"partial": 1.0, **s.method.time_so_far()}, start)
+            closer.close(iteration, {"partial": 1.0, **s.method.time_so_far()}, start)
         s.finished = True
-        self._finish_closing(evaluator, writer, last=True)
+        closer.finish(last=True)
         if drawn:
             self._save()
-
-    def _close_iteration(self, evaluator: Evaluator, writer: MetricsWriter, iteration: int,
-                         metrics: Record, start: float | None) -> None:
-        """Log the iteration's times, and start the re-evaluation of its candidates (the center
-        first, then the queries the schedule plays in its first round); the record is written
-        when the previous one is and this one's episodes are in."""
-        s, run = self.state, self.config.run
-        eval_start = time.perf_counter()
-        self._finish_closing(evaluator, writer)  # its best so far screens this one's queries
-        assert s.center is not None
-        counts = first_round(run.eval_candidates, s.estimates, (s.best_return, s.best_objective),
-                             Noise.pooled(s.noise), run.eval_z, run.eval_episodes)
-        candidates = [s.center, *s.candidates]
-        played = [(0, run.eval_episodes)] + [(i + 1, n) for i, n in enumerate(counts) if n]
-        jobs = [self._eval_job(iteration, candidates[i], i, 0, n) for i, n in played]
-        self._pending = evaluator.submit(jobs)
-        self._add_time("time/evaluation", time.perf_counter() - eval_start)
-        if start is not None:
-            self._add_time("time/loop", time.perf_counter() - start)
-        times = split_times(self.state.times, metrics)
-        s.elapsed += times["time/total"]
-        head = {"iteration": iteration, "episodes": s.episodes, "env_steps": s.env_steps}
-        rest = {k: v for k, v in metrics.items() if not k.startswith("time/")}
-        s.closing = Closing(head, rest, {**times, "time/elapsed": s.elapsed}, candidates,
-                            s.estimates, [i for i, _ in played], jobs)
-        s.center, s.candidates, s.estimates, s.policies_asked, s.times = None, [], [], 0, {}
-
-    def _eval_job(self, iteration: int, policy: Policy, index: int, first: int,
-                  stop: int) -> EvalJob:
-        """Fresh episodes `first` .. `stop` − 1 of candidate `index` (0: the center): the seeds
-        do not depend on the schedule, so every schedule measures a candidate alike."""
-        seed = self.config.run.seed
-        return EvalJob(policy, tuple(episode_seed(seed, EVALUATE, iteration, index, e)
-                                     for e in range(first, stop)), record=False)
-
-    def _finish_closing(self, evaluator: Evaluator, writer: MetricsWriter,
-                        last: bool = False) -> None:
-        """Wait for the re-evaluation in flight, play the screened queries' second round, update
-        the best so far and write its record. The `last` wait, at the end of the run, counts in
-        that record's own evaluation time (other waits count in the iteration under way)."""
-        s, run = self.state, self.config.run
-        closing, pending = s.closing, self._pending
-        if closing is None:
-            return
-        assert pending is not None, "a closing iteration's episodes are submitted with it"
-        wait = time.perf_counter()
-        fresh: list[list[Episode]] = [[] for _ in closing.candidates]
-        for i, group in zip(closing.played, pending.result(), strict=True):
-            fresh[i] = list(group)
-        full = run.eval_episodes
-        center = Estimate.of(fresh[0])
-        if full > 1:
-            s.noise.append(group_variance(fresh[0]))
-        bar = (max(s.best_return, center.ret), max(s.best_objective, center.objective))
-        more = second_round(run.eval_candidates, closing.estimates, fresh[1:], bar,
-                            Noise.pooled(s.noise), run.eval_z, full)
-        second = [(i + 1, n) for i, n in enumerate(more) if n]
-        if second:
-            jobs = [self._eval_job(closing.head["iteration"], closing.candidates[i], i, full - n,
-                                   full) for i, n in second]
-            for (i, _), group in zip(second, evaluator(jobs), strict=True):
-                fresh[i] += group
-                if full > 1:
-                    s.noise.append(group_variance(fresh[i]))
-        del s.noise[:-NOISE_GROUPS]
-        if last:
-            waited = time.perf_counter() - wait
-            s.elapsed += waited
-            for key in ("time/evaluation", "time/total"):
-                closing.times[key] = closing.times.get(key, 0.0) + waited
-            closing.times["time/elapsed"] = s.elapsed
-        s.closing, self._pending = None, None
-        measured = [i for i, f in enumerate(fresh) if len(f) == full]
-        estimates = [Estimate.of(fresh[i]) for i in measured]
-        best = int(np.argmax([f.ret for f in estimates]))
-        if estimates[best].ret > s.best_return:
-            s.best_return, s.best_policy = estimates[best].ret, closing.candidates[measured[best]]
-        s.best_objective = max(s.best_objective, max(f.objective for f in estimates))
-        episodes = sum(len(f) for f in fresh)
-        s.eval_episodes += episodes
-        record = {**closing.head, "eval_episodes": s.eval_episodes, "best_return": s.best_return,
-                  "best_objective": s.best_objective, "center_return": center.ret,
-                  "center_objective": center.objective, **closing.metrics,
-                  "eval/candidates": float(len(measured)), "eval/episodes": float(episodes),
-                  **closing.times}
-        writer.write(record)
-        s.records += 1
-        if self.on_record is not None:
-            self.on_record(record)
-
-    def _add_time(self, key: str, seconds: float) -> None:
-        self.state.times[key] = self.state.times.get(key, 0.0) + seconds
 
     def _policy_metadata(self) -> dict[str, str]:
         return {"env_id": self.config.env.env_id, "task": self.config.task,
