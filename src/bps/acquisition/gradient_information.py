@@ -13,7 +13,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from bps.gp.cholesky import cholesky, solve
-from bps.gp.kernel import inverse_squared_lengthscales
+from bps.gp.kernel import inverse_squared_lengthscales, rbf_from_squared_distance
 from bps.gp.model import GradientGP
 
 
@@ -42,11 +42,11 @@ class GradientInformation(ABC):
         """
         h, w = self.gp.hypers, np.sqrt(self.lam)
         D = (self.gp.X[None, :, :] - Z[:, None, :]) * w  # scaled differences, q x n x d
-        k = h.outputscale**2 * np.exp(-0.5 * np.maximum((D * D).sum(-1), 0.0))
+        k = rbf_from_squared_distance((D * D).sum(-1), h.outputscale**2)
         K_inv_k = np.stack([solve(self.gp.L, row[:, None])[:, 0] for row in k])
         delta = self.theta - Z
         E = delta * w
-        kappa = h.outputscale**2 * np.exp(-0.5 * np.maximum((E * E).sum(-1), 0.0))
+        kappa = rbf_from_squared_distance((E * E).sum(-1), h.outputscale**2)
         c = -kappa[:, None] * self.lam * delta - _matvec(self.B.T, k)  # ∂k(θ,z)/∂θ − Bᵀk
         s2 = self.prior_var - _dot(k, K_inv_k)
         return c, s2, k, K_inv_k, kappa

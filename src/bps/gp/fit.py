@@ -14,7 +14,7 @@ import numpy as np
 
 from bps.errors import NumericalError
 from bps.gp.cholesky import cholesky, solve
-from bps.gp.kernel import inverse_squared_lengthscales
+from bps.gp.kernel import inverse_squared_lengthscales, rbf_scaled
 from bps.optim import minimize_multistart
 
 FIT_FTOL = 1e-6
@@ -85,9 +85,7 @@ def negative_log_likelihood_batch(P: np.ndarray, X: np.ndarray,
     lam = inverse_squared_lengthscales(np.exp(P[:, :d]))
     w = np.sqrt(lam)[:, None, :]
     A, B = X * w, X * w  # two arrays, as before batching: A @ A.T would take another BLAS path
-    sq = (A * A).sum(-1)[:, :, None] + (B * B).sum(-1)[:, None, :] - 2.0 * A @ B.transpose(0, 2, 1)
-    K_f = np.array([h.outputscale**2 for h in hypers])[:, None, None] * np.exp(
-        -0.5 * np.maximum(sq, 0.0))
+    K_f = rbf_scaled(A, B, np.array([h.outputscale**2 for h in hypers])[:, None, None])
     K = K_f + np.array([h.noise**2 for h in hypers])[:, None, None] * np.eye(n)
     try:
         Ls: list[np.ndarray | None] = list(np.linalg.cholesky(K))
