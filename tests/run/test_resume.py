@@ -192,3 +192,22 @@ def test_bps_resume_gives_a_finished_run_more_episodes_and_an_interrupted_extens
     assert "already finished at its budget of 50 episodes" in capsys.readouterr().out
     assert strip_times(read_metrics(tmp_path / "r")) == \
         strip_times(read_metrics(tmp_path / "full"))
+
+
+def test_a_resume_may_change_only_the_run_fields_its_message_names():
+    from bps.configure import make_config
+    from bps.errors import ConfigError
+    from bps.run.folder import check_resume_config
+
+    stored = make_config("mpd", "inverted-pendulum", seed=2)
+    given = stored.replace(run=dataclasses.replace(
+        stored.run, episodes=7, workers=3, checkpoint_every=9, tensorboard=True,
+        episode_timeout=5.0))
+    resumed = check_resume_config(stored, given)
+    assert resumed.run == given.run and resumed.bo == stored.bo
+    with pytest.raises(ConfigError) as error:
+        check_resume_config(stored, given.replace(bo=dataclasses.replace(stored.bo, queries=3)))
+    message = str(error.value)
+    assert f"bo.queries: {stored.bo.queries} vs 3" in message and "run.episodes:" not in message
+    assert all(f"run.{name}" in message for name in ("episodes", "workers", "checkpoint_every",
+                                                      "episode_timeout", "tensorboard"))

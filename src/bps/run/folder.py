@@ -114,9 +114,9 @@ def check_resume_config(stored: Config, given: Config) -> Config:
     if diffs:
         raise ConfigError(
             f"--resume with options that differ from the stored run: {'; '.join(diffs)} (stored "
-            "vs given). A resumed run must use the options it started with (only run.episodes, "
-            "run.workers, run.checkpoint_every and run.episode_timeout may change); "
-            "`bps resume RUN_DIR` reads them from the folder, so there is nothing to retype.")
+            "vs given). A resumed run must use the options it started with (only "
+            f"{', '.join(RESUMABLE_FIELDS)} may change); `bps resume RUN_DIR` reads them from "
+            "the folder, so there is nothing to retype.")
     return stored.replace(run=dataclasses.replace(
         stored.run, **{name: getattr(given.run, name) for name in RESUMABLE_CHANGES}))
 
