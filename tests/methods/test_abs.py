@@ -210,11 +210,12 @@ def test_critic_options_run_and_repeat_with_one_seed(tmp_path, options):
         assert all("critics/offset" in r for r in scored)
         m, y, predictions = saved_window(tmp_path / "a")  # the GP's prior mean carries the offset
         assert m.offset != 0.0 and m.mean.offset == m.offset
-        assert m.mean(m.theta[None])[0] == pytest.approx(m.center_return + m.offset, abs=1e-12)
+        assert m.mean(m.theta[None])[0] == pytest.approx(m.center_data.objective + m.offset,
+                                                          abs=1e-12)
         # (w, b) is the joint least-squares fit to the window's scores, redone here from them
         from bps.critics.validation import fitted_aggregate
 
-        w, b = fitted_aggregate(y, predictions, m.center_return, m.aggregation, True)
+        w, b = fitted_aggregate(y, predictions, m.center_data.objective, m.aggregation, True)
         np.testing.assert_array_equal(m.weights, w)
         assert m.offset == b
         assert all(r["critics/r2_aggregate"] >= max(r["critics/r2_best"], 0.0) - 1e-9
@@ -270,9 +271,10 @@ def test_the_weight_gate_gives_a_flat_mean_when_held_out_r2_fails_and_changes_no
     from bps.run.checkpoint import load_checkpoint
 
     m = load_checkpoint(tmp_path / "offset").method
-    y = np.array(m.y[-m.config.bo.window:])
-    assert not m.weights.any() and m.offset == pytest.approx(np.mean(y - m.center_return), abs=1e-12)
-    assert m.mean(m.X[-1][None])[0] == pytest.approx(np.mean(y), abs=1e-12)
+    y = np.array([p.objective for p in m.window])
+    assert not m.weights.any()
+    assert m.offset == pytest.approx(np.mean(y - m.center_data.objective), abs=1e-12)
+    assert m.mean(m.window.last.theta[None])[0] == pytest.approx(np.mean(y), abs=1e-12)
 
 
 def test_gated_offset_none_gives_a_closed_gate_the_centers_flat_mean_and_an_open_one_nothing_new(
@@ -294,7 +296,7 @@ def test_gated_offset_none_gives_a_closed_gate_the_centers_flat_mean_and_an_open
     fitted, centered = run("fitted", gate_r2=1.0), run("centered", gate_r2=1.0, gated_offset="none")
     m = load_checkpoint(tmp_path / "centered").method
     assert not m.weights.any() and m.offset == 0.0
-    np.testing.assert_array_equal(m.mean(np.stack(m.X[-3:])), np.full(3, m.center_return))
+    np.testing.assert_array_equal(m.mean(m.window.X[-3:]), np.full(3, m.center_data.objective))
     judged = [r for r in centered if "critics/gated" in r]
     assert judged and all(r["critics/gated"] == 1.0 and r["critics/offset"] == 0.0 for r in judged)
     assert any(r.get("critics/offset", 0.0) != 0.0 for r in fitted)
@@ -326,7 +328,7 @@ def test_the_weight_gate_closes_at_its_threshold_and_not_below_and_without_a_hel
     assert np.isfinite(held_out)
     assert validate(held_out)[0] == 1.0 and not m.weights.any()
     assert validate(np.nextafter(held_out, -np.inf))[0] == 0.0
-    w, _ = fitted_aggregate(y, predictions, m.center_return, "stacked",
+    w, _ = fitted_aggregate(y, predictions, m.center_data.objective, "stacked",
                             m.config.abs.mean_offset == "fitted")
     np.testing.assert_array_equal(m.weights, w)
     # no held-out R² (a window too small to hold a point out): no evidence, so gated
@@ -349,7 +351,7 @@ def test_a_checkpoint_with_centre_returns_loads(tmp_path):
     options = {"minibatch_indices": "torch", "center_return_fraction": 0.25}
     Runner(config.replace(abs=dataclasses.replace(config.abs, **options))).run()
     method = load_checkpoint(tmp_path / "r").method
-    assert method.center_returns is not None and method.mean.advantages.policy.squash == "tanh"
+    assert method.center_data.returns is not None and method.mean.advantages.policy.squash == "tanh"
 
 
 def _advance(m, tells):
@@ -388,12 +390,14 @@ def test_within_an_iteration_whose_queries_do_not_train_the_critics_each_policy_
     # window, the next acquisition
     assert m.ensemble.version == version and scored == [1, 1, 1] and validated == [1]
     window = m.config.bo.window
-    X, y = np.stack(m.X[-window:]), np.array(m.y[-window:])
-    fresh = predict_returns(m.ensemble, X, m.validation_samples[-window:], m.theta,
-                            m.center_return, m.policy_form())
+    points = list(m.window)
+    assert len(points) == window
+    X, y = np.stack([p.theta for p in points]), np.array([p.objective for p in points])
+    fresh = predict_returns(m.ensemble, X, [p.validation_sample for p in points], m.theta,
+                            m.center_data.objective, m.policy_form())
     np.testing.assert_allclose(m.r2, r_squared(y, fresh), rtol=1e-5, atol=1e-6)
-    anew = AdvantageMean(m.ensemble, m.weights, m.theta, m.center_return, m.center_sample,
-                         m.policy_form(), offset=m.offset)
+    anew = AdvantageMean(m.ensemble, m.weights, m.theta, m.center_data.objective,
+                         m.center_data.sample, m.policy_form(), offset=m.offset)
     np.testing.assert_allclose(m.mean(X), anew(X), rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(m.mean.gradient(m.theta), anew.gradient(m.theta), rtol=1e-5)
 
@@ -445,9 +449,9 @@ def test_window_normalizer_measured_scores_each_datum_under_the_normalizer_it_wa
           for rule in ("current", "measured")]
     assert r2[0] != r2[1]
     m = load_checkpoint(tmp_path / "True-measured").method
-    assert len(m.measured_normalizers) == len(m.samples) == len(m.serials)
-    assert m.measured_normalizers[0].n < m.normalizer.n  # played before the last update
-    assert len({n.n for n in m.measured_normalizers}) > 1  # the window spans updates
+    measured = [p.normalizer for p in m.window]
+    assert measured[0].n < m.normalizer.n  # played before the last update
+    assert len({n.n for n in measured}) > 1  # the window spans updates
 
 
 @pytest.mark.parametrize("arm", ["abs-single", "abs-average", "abs-softmax", "abs-average-reset"])
@@ -482,7 +486,7 @@ class LinearMean:
 def test_critic_turn_compares_the_step_with_the_flat_prior_step_of_the_same_gp(g):
     """Against the oracle's dense re-derivation: the prior's and the data's parts of μ′, and
     the cosine between v* and the direction with the mean frozen at m(θ)."""
-    from bps.methods.abs import critic_turn
+    from bps.methods.critic_turn import critic_turn
     from tests.methods import oracle
 
     mean, theta = LinearMean(0.3, g), np.array([0.005, -0.004])
@@ -511,9 +515,9 @@ def test_recent_rows_window_are_the_windows_own_episodes(tmp_path):
     Runner(config.replace(abs=dataclasses.replace(
         config.abs, minibatch_indices="torch", recent_fraction=1.0, recent_rows="window"))).run()
     m = load_checkpoint(tmp_path).method
-    assert len(m.transitions) == m.config.bo.window
+    assert len(m.window) == m.config.bo.window
     # the newest rows: those of the window's own episodes
-    assert m.recent_transitions() == sum(m.transitions) < m.buffer.size
+    assert m.recent_transitions() == sum(p.transitions for p in m.window) < m.buffer.size
 
 
 def test_recent_rows_window_without_a_recent_share_is_refused():

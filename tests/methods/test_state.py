@@ -102,3 +102,39 @@ def test_a_state_of_another_method_or_task_is_refused():
     with pytest.raises(CheckpointError, match=r"theta is a float64 array of shape \(4,\), "
                                               r"expected a float64 array of shape \(3\)"):
         other.load_state_dict(m.state_dict())
+
+
+def test_a_window_or_take_back_that_does_not_fit_the_method_is_refused():
+    """Each window point and kept center is checked against the method's configuration: its
+    type, θ's shape, the count of points, and ABS's critics' extras."""
+    from bps.methods.take_back import Center
+    from bps.methods.window import Point
+
+    mpd, abs_ = build("mpd"), build("abs")
+    advance(mpd, 3)
+    advance(abs_, 3)
+
+    def refused(m, message, **changes):
+        state = {**m.state_dict(), **changes}
+        with pytest.raises(CheckpointError, match=message):
+            build(m.name).load_state_dict(state)
+
+    points, critic_points = mpd.window.points, abs_.window.points
+    first, critic = points[0], critic_points[0]
+    refused(mpd, r"window holds 12 points, expected at most 6 \(bo.window\)",
+            window=points + points)
+    refused(mpd, r"window\[0\].theta is a float64 array of shape \(3,\)",
+            window=[dataclasses.replace(first, theta=np.zeros(3)), *points[1:]])
+    refused(mpd, r"window\[0\] is a CriticPoint, expected a Point", window=critic_points[:1])
+    refused(abs_, r"window\[1\] is a Point, expected a CriticPoint",
+            window=[critic, Point(critic.theta, 1.0, None)])
+    refused(abs_, r"window\[0\].validation_sample is a StateSample, expected None",
+            window=[dataclasses.replace(critic, validation_sample=critic.sample)])
+    refused(abs_, r"window\[0\].sample.states is a float64 array of shape \(32, 3\)",
+            window=[dataclasses.replace(critic, sample=critic.sample._replace(
+                states=np.zeros((32, 3))))])
+    kept = abs_.take_back.kept
+    refused(abs_, r"take_back.kept.extra is a NoneType, expected CenterData",
+            take_back={**abs_.take_back.state_dict(), "kept": Center(kept.theta, 1.0)})
+    refused(mpd, r"take_back.kept.extra is a CenterData, expected None",
+            take_back={**mpd.take_back.state_dict(), "kept": kept})

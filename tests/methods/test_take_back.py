@@ -8,13 +8,17 @@ import signal
 import numpy as np
 import pytest
 
+from bps.errors import CheckpointError
 from bps.methods.abs import ABS
-from bps.methods.base import CENTER, RECHECK
+from bps.methods.base import CENTER, RECHECK, Request
 from bps.methods.mpd import MPD
+from bps.methods.take_back import Center, TakeBack
+from bps.methods.window import Point
 from bps.run import RunInterrupted, Runner
 from bps.run.records import read_metrics
-from tests.methods.helpers import spec
+from tests.methods.helpers import episode, spec
 from tests.run.tiny import stop_after, strip_times, tiny_config
+from tests.state_copy import through_checkpoint
 
 
 def with_take_back(config, kappa, recheck=False):
@@ -22,44 +26,106 @@ def with_take_back(config, kappa, recheck=False):
                                                  take_back_recheck=recheck))
 
 
-def test_a_fall_beyond_kappa_standard_errors_goes_back_and_a_smaller_one_is_kept(tmp_path):
-    config = with_take_back(tiny_config("mpd", tmp_path / "r"), 2.0)
-    method = MPD(config, spec(), seed=0)
-    E = config.bo.center_rollouts
-    method.center_noise = [0.1, None, 0.3]  # σ̂ = 0.2: the fall's standard error is 0.2·√(2/E)
-    error = 0.2 * np.sqrt(2 / E)
+def test_a_fall_beyond_kappa_standard_errors_goes_back_and_a_smaller_one_is_kept():
+    take_back, error = TakeBack(2.0, recheck=False, limit=1), 0.3
     kept, fallen, next_one = np.full(2, 0.5), np.full(2, 0.7), np.full(2, 0.9)
-    method.theta = kept.copy()
-    method.judge_center(1.0)  # the first center is always kept
-    assert method.kept_center is not None and method.taken_back == 0
-    method.theta = fallen.copy()
-    method.judge_center(1.0 - 2.5 * error)
-    assert np.array_equal(method.theta, kept) and method.taken_back == 1
-    assert method.center_was_taken_back
-    assert method.metrics["center/fall"] == pytest.approx(2.5)
-    method.metrics = {}
-    method.theta = next_one.copy()
-    method.judge_center(1.0 - 1.5 * error)  # within κ: kept, and it is the new reference
-    assert np.array_equal(method.theta, next_one) and method.taken_back == 0
-    assert not method.center_was_taken_back
-    assert method.kept_center[1] == pytest.approx(1.0 - 1.5 * error)
-    method.metrics = {}
-    method.judge_center(0.0)  # a fall of many errors: given up ...
-    assert method.center_was_taken_back and method.taken_back == 1
-    method.metrics = {}
-    method.theta = fallen.copy()
-    method.judge_center(-1.0)  # ... but at most take_back_limit = 1 in a row: this one stays
-    assert not method.center_was_taken_back and np.array_equal(method.theta, fallen)
-    assert method.taken_back == 0 and method.kept_center[1] == -1.0
+    verdict = take_back.judge_center(Center(kept, 1.0), error)  # the first center is kept
+    assert verdict.theta is None and verdict.metrics == {} and not verdict.recheck
+    assert np.array_equal(take_back.kept.theta, kept) and take_back.kept.theta is not kept
+    verdict = take_back.judge_center(Center(fallen, 1.0 - 2.5 * error), error)
+    assert np.array_equal(verdict.theta, kept) and take_back.taken_back
+    assert take_back.in_a_row == 1 and not verdict.recheck and take_back.fallen is None
+    assert verdict.metrics == {"center/fall": pytest.approx(2.5), "center/taken_back": 1.0}
+    verdict = take_back.judge_center(Center(next_one, 1.0 - 1.5 * error), error)  # within κ
+    assert verdict.theta is None and not take_back.taken_back  # kept: the new reference
+    assert verdict.metrics == {"center/fall": pytest.approx(1.5), "center/taken_back": 0.0}
+    assert take_back.kept.objective == pytest.approx(1.0 - 1.5 * error)
+    verdict = take_back.judge_center(Center(fallen, -1.0), error)  # many errors: given up ...
+    assert take_back.taken_back and np.array_equal(verdict.theta, next_one)
+    verdict = take_back.judge_center(Center(fallen, -2.0), error)
+    assert verdict.theta is None  # ... but at most limit = 1 in a row: this one stays
+    assert verdict.metrics["center/fall"] > 2.0
+    assert take_back.in_a_row == 0 and take_back.kept.objective == -2.0
+    assert np.array_equal(take_back.kept.theta, fallen)
 
 
-def test_kappa_zero_keeps_every_center_and_logs_nothing(tmp_path):
-    method = MPD(tiny_config("mpd", tmp_path / "r"), spec(), seed=0)
-    method.center_noise = [0.1]
-    method.judge_center(1.0)
-    method.theta = np.full(2, 0.7)
-    method.judge_center(-5.0)
-    assert np.array_equal(method.theta, np.full(2, 0.7)) and "center/fall" not in method.metrics
+def test_kappa_zero_keeps_every_center_and_logs_nothing():
+    take_back = TakeBack(0.0, recheck=False, limit=1)
+    for objective in (1.0, -5.0):
+        verdict = take_back.judge_center(Center(np.full(2, objective), objective, "data"), 0.1)
+        assert verdict.theta is None and verdict.metrics == {}
+        assert take_back.kept.objective == objective and take_back.kept.extra == "data"
+
+
+def test_a_method_judges_its_centers_with_the_fall_error_of_its_window(tmp_path):
+    """The fall's standard error is σ̂·√(2/E), σ̂ the mean spread of the window's centers; the
+    verdict moves the method's θ, its phase and its metrics."""
+    config = with_take_back(tiny_config("mpd", tmp_path / "r"), 2.0, recheck=True)
+    method = MPD(config, spec(), seed=0)
+    for noise in (0.1, None, 0.3):  # σ̂ = 0.2
+        method.window.add(Point(np.zeros(2), 0.0, noise))
+    E = config.bo.center_rollouts
+    error = 0.2 * np.sqrt(2 / E)
+    assert method.fall_error() == pytest.approx(error)
+    kept, fallen = np.full(2, 0.5), np.full(2, 0.7)
+    method.take_back.judge_center(Center(kept, 1.0), error)
+    method.theta, method.iteration = fallen.copy(), 1
+    method.pending = Request([method.policy(fallen)], E, CENTER, False)
+    assert E == 2  # two returns Ĵ ± 0.2: their spread keeps σ̂ at 0.2
+    method.tell([[episode(1.0 - 3 * error - 0.2), episode(1.0 - 3 * error + 0.2)]])
+    assert method.phase == RECHECK and np.array_equal(method.theta, kept)
+    assert method.window.last.noise == pytest.approx(0.2)
+    assert method.metrics["center/fall"] == pytest.approx(3.0)
+    assert method.metrics["center/taken_back"] == 1.0
+    assert np.array_equal(method.take_back.fallen.theta, fallen)
+
+
+def test_a_recheck_judges_the_fallen_center_against_the_kept_one_measured_again():
+    take_back, error = TakeBack(2.0, recheck=True, limit=1), 0.25
+    kept, fallen = np.full(2, 0.5), np.full(2, 0.7)
+    take_back.judge_center(Center(kept, 1.0, "kept"), error)
+    verdict = take_back.judge_center(Center(fallen, 1.0 - 2.5 * error, "fallen"), error)
+    assert verdict.recheck and np.array_equal(verdict.theta, kept)  # play the kept one again
+    assert take_back.taken_back and verdict.metrics["center/taken_back"] == 1.0
+    assert take_back.fallen.extra == "fallen"
+    # the kept one measured lower now: the fall is 0.5, and the fallen center is kept after all
+    verdict = take_back.judge_fallen(Center(kept, 1.0 - 2.0 * error, "again"), error)
+    assert verdict.metrics == {"center/fall_rechecked": pytest.approx(0.5),
+                               "center/taken_back": 0.0}
+    assert np.array_equal(verdict.theta, fallen) and not take_back.taken_back
+    assert take_back.kept.objective == pytest.approx(1.0 - 2.5 * error)
+    assert take_back.kept.extra == "fallen" and take_back.fallen is None
+
+    take_back.judge_center(Center(np.full(2, 0.9), take_back.kept.objective - 3 * error), error)
+    verdict = take_back.judge_fallen(Center(fallen, 1.0, "again"), error)
+    assert verdict.theta is None and take_back.in_a_row == 1  # still far above: given up
+    assert np.array_equal(take_back.kept.theta, fallen)
+    assert take_back.kept.objective == 1.0  # the bar is the kept center's new measurement
+    assert take_back.kept.extra == "again"  # and what is built on it, that measurement's
+    assert verdict.metrics["center/fall_rechecked"] > 2.0 and "center/taken_back" not in \
+        verdict.metrics
+
+
+def test_the_take_back_state_round_trips_and_a_bad_one_is_refused():
+    take_back = TakeBack(2.0, recheck=True, limit=1)
+    take_back.judge_center(Center(np.full(2, 0.5), 1.0), 0.1)
+    take_back.judge_center(Center(np.full(2, 0.7), 0.0), 0.1)
+    copy = TakeBack(2.0, recheck=True, limit=1)
+    copy.load_state_dict(through_checkpoint(take_back.state_dict()), 2, lambda v, owner: v)
+    assert copy.in_a_row == 1 and copy.kept.objective == 1.0 and copy.fallen.objective == 0.0
+    np.testing.assert_array_equal(copy.fallen.theta, take_back.fallen.theta)
+    state = take_back.state_dict()
+    for bad, message in [({**state, "in_a_row": 1.0}, "in_a_row is a float"),
+                         ({**state, "kept": (np.zeros(2), 1.0)}, "kept is a tuple"),
+                         ({**state, "fallen": Center(np.zeros(3), 0.0)},
+                          r"fallen.theta is a float64 array of shape \(3,\)"),
+                         ({**state, "kept": Center(np.zeros(2), 1)}, "objective is a int")]:
+        with pytest.raises(CheckpointError, match=message):
+            TakeBack(2.0, True, 1).load_state_dict(bad, 2, lambda v, owner: v)
+    mpd = MPD(tiny_config("mpd", None), spec(), 0)  # MPD keeps nothing with a center
+    with pytest.raises(CheckpointError, match="kept.extra is a str, expected None"):
+        mpd.take_back.load_state_dict({**state, "kept": Center(np.zeros(2), 1.0, "x")}, 2,
+                                      mpd.restored_center_extra)
 
 
 @pytest.mark.parametrize("recheck", [False, True])
@@ -75,19 +141,19 @@ def test_abs_goes_on_from_the_kept_center_with_its_prior_mean_and_a_halved_cap(t
     seen, scored = [], []
 
     def step(self, gp, theta):
-        assert np.array_equal(theta, self.kept_center[0])
-        assert self.center_return == pytest.approx(self.kept_center[1])
-        assert float(self.mean(theta[None])[0]) == pytest.approx(self.center_return + self.offset,
+        assert np.array_equal(theta, self.take_back.kept.theta)
+        assert self.center_data.objective == pytest.approx(self.take_back.kept.objective)
+        assert float(self.mean(theta[None])[0]) == pytest.approx(self.center_data.objective + self.offset,
                                                               abs=1e-9)
         new_theta, metrics = original_step(self, gp, theta)
-        cap = config.abs.step_cap * config.bo.lengthscale_bounds[1] / 2**self.taken_back
+        cap = config.abs.step_cap * config.bo.lengthscale_bounds[1] / 2**self.take_back.in_a_row
         assert np.mean(np.abs(new_theta - theta)) <= cap * (1 + 1e-9)
-        seen.append(self.taken_back)
+        seen.append(self.take_back.in_a_row)
         return new_theta, metrics
 
     def eval_job(self, iteration, policy, index, first, stop):
         if index == 0:  # the center the runner re-evaluates
-            scored.append((policy.theta.copy(), self.state.method.kept_center[0].copy()))
+            scored.append((policy.theta.copy(), self.state.method.take_back.kept.theta.copy()))
         return original_job(self, iteration, policy, index, first, stop)
 
     monkeypatch.setattr(ABS, "step", step)
@@ -118,39 +184,6 @@ def test_a_take_back_run_resumes_to_the_uninterrupted_numbers(tmp_path, monkeypa
     assert strip_times(read_metrics(tmp_path / "cut")) == rows
 
 
-def test_a_recheck_judges_the_fallen_center_against_the_kept_one_measured_again(tmp_path):
-    config = with_take_back(tiny_config("mpd", tmp_path / "r"), 2.0, recheck=True)
-    method = MPD(config, spec(), seed=0)
-    method.center_noise = [0.2]
-    error = 0.2 * np.sqrt(2 / config.bo.center_rollouts)
-    kept, fallen = np.full(2, 0.5), np.full(2, 0.7)
-    method.theta = kept.copy()
-    method.judge_center(1.0)
-    method.theta = fallen.copy()
-    method.judge_center(1.0 - 2.5 * error)  # fell against the old bar: play the kept one again
-    assert method.phase == RECHECK and np.array_equal(method.theta, kept)
-    assert method.center_was_taken_back and "center/taken_back" in method.metrics
-    request = method.ask()
-    assert request.role == RECHECK and request.plays_center
-    assert np.array_equal(request.policies[0].theta, kept)
-    assert request.episodes == config.bo.center_rollouts
-    method.judge_fallen(1.0 - 2.0 * error)  # the kept one measured lower now: the fall is 0.5
-    assert method.metrics["center/fall_rechecked"] == pytest.approx(0.5)
-    assert np.array_equal(method.theta, fallen) and not method.center_was_taken_back
-    assert method.kept_center[1] == pytest.approx(1.0 - 2.5 * error)
-    assert method.metrics["center/taken_back"] == 0.0
-
-    method.metrics = {}
-    method.theta = np.full(2, 0.9)
-    method.judge_center(method.kept_center[1] - 3 * error)
-    method.judge_fallen(1.0)  # measured again, the kept one is still far above: given up
-    assert np.array_equal(method.theta, fallen) and method.taken_back == 1
-    assert np.array_equal(method.kept_center[0], fallen)
-    assert method.kept_center[1] == 1.0  # the bar is the kept center's new measurement
-    assert method.metrics["center/fall_rechecked"] > 2.0
-    assert method.metrics["center/taken_back"] == 1.0
-
-
 def test_a_recheck_plays_the_kept_center_as_a_learning_datum(tmp_path, monkeypatch):
     """Each recheck plays the kept center's θ E times, counted in the budget, and the datum joins
     the window; the iteration then goes on from the center judge_fallen chose."""
@@ -162,16 +195,16 @@ def test_a_recheck_plays_the_kept_center_as_a_learning_datum(tmp_path, monkeypat
         request = original_ask(self)
         roles.append(request.role)
         if request.role == RECHECK:
-            rechecks.append(self.kept_center[0].copy())
-            assert np.array_equal(request.policies[0].theta, self.kept_center[0])
+            rechecks.append(self.take_back.kept.theta.copy())
+            assert np.array_equal(request.policies[0].theta, self.take_back.kept.theta)
         return request
 
     def tell(self, episodes):
         role = self.phase
         metrics = original_tell(self, episodes)
         if role == RECHECK:
-            assert np.array_equal(self.X[-1], rechecks[-1])
-            assert self.kept_center is not None and self.fallen is None
+            assert np.array_equal(self.window.last.theta, rechecks[-1])
+            assert self.take_back.kept is not None and self.take_back.fallen is None
             assert self.phase == "query"
         return metrics
 
@@ -200,7 +233,7 @@ def test_a_budget_that_ends_before_the_recheck_ends_at_the_kept_center(tmp_path,
     def tell(self, episodes):
         out = original_tell(self, episodes)
         if self.phase == RECHECK and not pending:
-            pending.append((before[0], self.kept_center[0].copy()))
+            pending.append((before[0], self.take_back.kept.theta.copy()))
         return out
 
     def step(self, evaluator, writer):  # the runner's episodes before each request

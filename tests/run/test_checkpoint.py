@@ -172,6 +172,8 @@ def hostile(case, data, marker):
             elapsed={"$scalar": "object", "value": 1})),
         "edited config": lambda: edited(data, lambda h: h["config"]["bo"].update(queries=5)),
         "other format": lambda: edited(data, lambda h: h.update(format=FORMAT + 1, bps="9.9")),
+        "older format": lambda: edited(data, lambda h: h.update(format=FORMAT - 1,
+                                                               bps="0.2.0.dev1")),
         "not a zip": lambda: b"not a zip file",
         "empty": lambda: b"",
         "cut zip": lambda: data[: len(data) // 2],
@@ -192,6 +194,8 @@ EXPECTED = {
     "edited config": "does not match its sha256",
     "other format": f"written by BPS 9.9 in checkpoint format {FORMAT + 1}; this BPS .* reads "
                     f"format {FORMAT}. Resume the run with BPS 9.9",
+    "older format": f"written by BPS 0.2.0.dev1 in checkpoint format {FORMAT - 1}; this BPS .* "
+                    f"reads format {FORMAT}. Resume the run with BPS 0.2.0.dev1, or start it again",
     "not a zip": "damaged", "empty": "damaged", "cut zip": "damaged",
     "zip without state": "not a BPS checkpoint", "compressed": "compressed member",
     "a pickle": "older BPS \\(checkpoint format 1, a pickle\\).* bps 0.1.0",

@@ -45,9 +45,9 @@ from bps.envs.rollout import Episode
 from bps.envs.seeds import LEARN_ONLINE, episode_seed
 from bps.envs.self_played import SelfPlayedEpisodes
 from bps.errors import CheckpointError, ConfigError
-from bps.methods.abs import torch_threads
 from bps.methods.base import SELF_PLAYED, Method, Metrics, Played, Request, mean_objective
 from bps.methods.sb3_state import GlobalRandomness, algorithm_state, load_algorithm_state
+from bps.methods.torch_threads import torch_threads
 from bps.policies.linear import LinearPolicy
 from bps.policies.mlp import MLPPolicy
 from bps.state import State, instance, load_rng_state, rng_state

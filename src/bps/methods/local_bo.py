@@ -7,11 +7,10 @@
                  step the center on this GP; update the normalizer with this iteration's
                  query states (so the next center is played with it)
 
-With --bo.take-back κ > 0 (not the paper) a center whose measured objective fell more than κ
-standard errors below the last kept center's is not kept: the iteration goes on from the kept
-center, with the fallen one's rollouts in the window as data. With --bo.take-back-recheck the
-kept center is played E more times first, and the fallen one is judged against that fresh
-measurement (under the current normalizer) instead of the kept center's old one.
+The GP is fitted on the window of the last n points (`bps.methods.window`). With
+--bo.take-back κ > 0 (not the paper) a center whose measured objective fell more than κ
+standard errors below the last kept center's is not kept (`bps.methods.take_back`): the
+iteration goes on from the kept center, with the fallen one's rollouts in the window as data.
 
 Subclasses give the mean function, the acquisition and the step.
 """
@@ -43,54 +42,51 @@ from bps.methods.base import (
     mean_objective,
     visited_states,
 )
+from bps.methods.take_back import Center, TakeBack
+from bps.methods.window import Point, Window, checked_point
 from bps.optim import Pruning
-from bps.state import State, array, instance, policy
+from bps.state import State, instance, policy
 
 PHASES = (CENTER, RECHECK, "design", "query")
 
 
 class LocalBO(Method):
     STATE_KEYS: tuple[str, ...] = (
-        "X", "y", "center_noise", "gp", "queries_done", "phase", "query_states", "metrics",
-        "pending", "kept_center", "taken_back", "fallen", "predictions")
+        "window", "gp", "queries_done", "phase", "query_states", "metrics", "pending",
+        "take_back", "predictions")
 
     def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
         super().__init__(config, spec, seed)
-        self.X: list[np.ndarray] = []
-        self.y: list[float] = []
-        self.center_noise: list[float | None] = []  # std of a center's E returns; None: query
+        bo = config.bo
+        self.window = Window(bo.window)
+        self.take_back = TakeBack(bo.take_back, bo.take_back_recheck, bo.take_back_limit)
         self.gp: GradientGP | None = None
         self.queries_done = 0
         self.phase = "center"  # center → design (iteration 0) | [recheck →] query × N
         self.query_states: list[list[Episode]] = []
         self.metrics: Metrics = {}
         self.pending: Request | None = None
-        self.kept_center: tuple[np.ndarray, float] | None = None  # θ and objective (take_back)
-        self.taken_back = 0  # take-backs in a row: the last centers that fell
-        self.fallen: tuple[np.ndarray, float] | None = None  # θ, objective: waits for a recheck
         self.predictions: list[tuple[float, float, float | None]] = []
         """This iteration's queries: (objective, GP posterior mean, prior mean), predicted
         before their episodes entered the window (the test R²)."""
 
     # --- state -------------------------------------------------------------------------
     def state_dict(self) -> State:
-        return {**super().state_dict(), "X": self.X, "y": self.y,
-                "center_noise": self.center_noise,
+        return {**super().state_dict(), "window": self.window.points,
                 "gp": None if self.gp is None else self.gp.state_dict(),
                 "queries_done": self.queries_done, "phase": self.phase,
                 "query_states": self.query_states, "metrics": self.metrics,
-                "pending": self.pending, "kept_center": self.kept_center,
-                "taken_back": self.taken_back, "fallen": self.fallen,
+                "pending": self.pending, "take_back": self.take_back.state_dict(),
                 "predictions": self.predictions}
 
     def _restore(self, state: State) -> None:
         super()._restore(state)
         d, spec = self.spec.policy_dim, self.spec
-        self.X = [array(x, (d,), f"X[{i}]") for i, x in enumerate(instance(state["X"], list, "X"))]
-        self.y = [instance(v, float, f"y[{i}]") for i, v in enumerate(instance(state["y"], list, "y"))]
-        self.center_noise = [v if v is None else instance(v, float, f"center_noise[{i}]")
-                             for i, v in enumerate(instance(state["center_noise"], list,
-                                                            "center_noise"))]
+        points = instance(state["window"], list, "window")
+        if len(points) > self.window.size:
+            raise CheckpointError(f"window holds {len(points)} points, expected at most "
+                                  f"{self.window.size} (bo.window)")
+        self.window.replace([self.restored_point(p, f"window[{i}]") for i, p in enumerate(points)])
         self.gp = None if state["gp"] is None else GradientGP.from_state_dict(
             state["gp"], self.restored_gp_mean(), d)
         self.queries_done = instance(state["queries_done"], int, "queries_done")
@@ -106,21 +102,20 @@ class LocalBO(Method):
             instance(self.pending, Request, "pending")
             for i, p in enumerate(instance(self.pending.policies, list, "pending.policies")):
                 policy(p, spec.obs_dim, spec.act_dim, f"pending.policies[{i}]")
-        self.kept_center = self._restored_center(state["kept_center"], "kept_center")
-        self.taken_back = instance(state["taken_back"], int, "taken_back")
-        self.fallen = self._restored_center(state["fallen"], "fallen")
+        self.take_back.load_state_dict(state["take_back"], d, self.restored_center_extra)
         self.predictions = [_prediction(p, f"predictions[{i}]") for i, p in
                             enumerate(instance(state["predictions"], list, "predictions"))]
 
-    def _restored_center(self, value: Any, owner: str) -> tuple[np.ndarray, float] | None:
-        """A (θ, objective) pair of a state, or None."""
-        if value is None:
-            return None
-        instance(value, tuple, owner)
-        if len(value) != 2:
-            raise CheckpointError(f"{owner} holds {len(value)} values, expected (θ, objective)")
-        return array(value[0], (self.spec.policy_dim,), f"{owner}[0]"), \
-            instance(value[1], float, f"{owner}[1]")
+    def restored_point(self, value: Any, owner: str) -> Point:
+        """A window point of a state, checked (ABS checks its critics' extras too)."""
+        return checked_point(value, Point, self.spec.policy_dim, owner)
+
+    def restored_center_extra(self, value: Any, owner: str) -> Any:
+        """What a restored center keeps besides θ and its objective: nothing (ABS: its center
+        data)."""
+        if value is not None:
+            raise CheckpointError(f"{owner} is a {type(value).__name__}, expected None")
+        return None
 
     def restored_gp_mean(self) -> MeanFunction:
         """The prior mean of a GP restored from a state: the method's own (stateless) one."""
@@ -138,6 +133,18 @@ class LocalBO(Method):
 
     def observe(self, role: str, policies: list[np.ndarray], episodes: list[list[Episode]]) -> None:
         """Hook: new learning data arrived (ABS trains its critics here)."""
+
+    def datum(self, theta: np.ndarray, episodes: list[Episode], role: str) -> Point:
+        """Hook: the window's point for θ played `episodes` in a request of `role` (ABS adds
+        what its critics score it on)."""
+        noise = (float(np.std([e.objective for e in episodes])) if role in (CENTER, RECHECK)
+                 else None)
+        return Point(theta, mean_objective(episodes), noise)
+
+    def center_extra(self, point: Point, episodes: list[Episode]) -> Any:
+        """Hook: what the take-back keeps with a center measured as `point` (ABS: the center
+        data its prior mean is built on); None by default."""
+        return None
 
     def prior_prediction(self, Z: np.ndarray) -> np.ndarray | None:
         """Hook: the prior mean's prediction at `Z` (`q x d`) when it is worth scoring (ABS's
@@ -184,23 +191,16 @@ class LocalBO(Method):
         if request_role == "query" and self.gp is not None:
             self._predict(np.stack(thetas), [mean_objective(g) for g in episodes])
         for theta, group in zip(thetas, episodes, strict=True):
-            self.X.append(theta)
-            self.y.append(mean_objective(group))
-            self.center_noise.append(float(np.std([e.objective for e in group]))
-                                     if request_role in (CENTER, RECHECK) else None)
-        for history in (self.X, self.y, self.center_noise):
-            del history[: -self.config.bo.window]
-        if request_role == CENTER:
-            self.judge_center(self.y[-1])
-        elif request_role == RECHECK:
-            self.judge_fallen(self.y[-1])
+            self.window.add(self.datum(theta, group, request_role))
+        if request_role in (CENTER, RECHECK):
+            self._judge(request_role, episodes[0])
         self.observe(request_role, thetas, episodes)
         if request_role not in (CENTER, RECHECK):
             self.query_states.extend(episodes)
         if request_role == CENTER and self.iteration == 0:
             self.phase = "design"  # no GP on θ₀ alone: the design comes first
             return {}
-        if request_role == CENTER and self.phase == RECHECK:  # judge_center: the kept one first
+        if request_role == CENTER and self.phase == RECHECK:  # the kept center is played first
             return {}
         self.gp = self._fit_gp(after_query=request_role == "query")
         if request_role in (CENTER, RECHECK):
@@ -212,53 +212,22 @@ class LocalBO(Method):
                 return {}
         return self._end_iteration()
 
-    def judge_center(self, objective: float) -> None:
-        """--bo.take-back: keep the center just measured, or go back to the last kept one if it
-        fell more than κ standard errors below it and fewer than `take_back_limit` centers in a
-        row were given up (the window keeps the fallen center's data). With
-        `take_back_recheck`, going back waits for a fresh measurement of the kept center
-        (`judge_fallen`); until then the iteration stands at the kept center."""
-        kappa, kept = self.config.bo.take_back, self.kept_center
-        if kappa > 0 and kept is not None:
-            fall = (kept[1] - objective) / self.fall_error()
-            self.metrics["center/fall"] = float(fall)
-            if fall > kappa and self.taken_back < self.config.bo.take_back_limit:
-                if self.config.bo.take_back_recheck:
-                    self.fallen, self.phase = (self.theta.copy(), objective), RECHECK
-                self.theta = kept[0].copy()
-                self.taken_back += 1
-                self.metrics["center/taken_back"] = 1.0
-                return
-            self.metrics["center/taken_back"] = 0.0
-        self._keep(objective)
-
-    def judge_fallen(self, kept_again: float) -> None:
-        """--bo.take-back-recheck: the kept center measured again (`kept_again`) is the bar the
-        fallen center is judged against; it stays given up only if it fell more than κ standard
-        errors below that too."""
-        assert self.fallen is not None and self.kept_center is not None, "a recheck has a fall"
-        (theta, objective), self.fallen = self.fallen, None
-        self.kept_center = (self.kept_center[0], kept_again)
-        fall = (kept_again - objective) / self.fall_error()
-        self.metrics["center/fall_rechecked"] = float(fall)
-        if not fall > self.config.bo.take_back:
-            self.theta = theta
-            self.metrics["center/taken_back"] = 0.0
-            self._keep(objective)
+    def _judge(self, role: str, episodes: list[Episode]) -> None:
+        """The take-back's verdict on the center just measured (the newest point): a center
+        (`judge_center`) or the kept one played again (`judge_fallen`)."""
+        point = self.window.last
+        center = Center(self.theta, point.objective, self.center_extra(point, episodes))
+        verdict = (self.take_back.judge_center if role == CENTER
+                   else self.take_back.judge_fallen)(center, self.fall_error())
+        if verdict.recheck:
+            self.phase = RECHECK
+        if verdict.theta is not None:
+            self.theta = verdict.theta
+        self.metrics.update(verdict.metrics)
 
     def fall_error(self) -> float:
         """The standard error of a fall between two centers' means of E rollouts, σ̂·√(2/E)."""
         return self.window_noise_std() * np.sqrt(2 / self.config.bo.center_rollouts)
-
-    def _keep(self, objective: float) -> None:
-        self.kept_center, self.taken_back = (self.theta.copy(), objective), 0
-
-    @property
-    def center_was_taken_back(self) -> bool:
-        """The center just measured fell and the iteration goes on from the last kept one (a
-        kept center resets the count of take-backs in a row); with a recheck pending, only
-        provisionally, until `judge_fallen`."""
-        return self.taken_back > 0
 
     # --- internals ---------------------------------------------------------------------
     def _fit_gp(self, after_query: bool) -> GradientGP:
@@ -281,9 +250,7 @@ class LocalBO(Method):
         `restarts` random starts plus `warm` (ALGORITHM §3). Learning calls it with the
         method's own mean; a diagnosis can ask what another mean would have fitted."""
         bo = self.config.bo
-        X = np.stack(self.X[-bo.window:])
-        y = np.array(self.y[-bo.window:])
-        return GradientGP.fit(X, y, mean,
+        return GradientGP.fit(self.window.X, self.window.y, mean,
                               FitOptions(bo.lengthscale_bounds, self.window_noise_std(), restarts,
                                          bo.noise_floor, self.fits_on_mean_average, warm),
                               rng)
@@ -291,8 +258,7 @@ class LocalBO(Method):
     def window_noise_std(self) -> float:
         """σ̂: the mean spread of the window's center rollouts (the noise floor before any),
         which sets the box [σ̂/3, 3σ̂] the GP's noise is fitted in."""
-        noises = [s for s in self.center_noise[-self.config.bo.window:] if s is not None]
-        return float(np.mean(noises)) if noises else self.config.bo.noise_floor
+        return self.window.noise_std(self.config.bo.noise_floor)
 
     def _predict(self, Z: np.ndarray, objectives: list[float]) -> None:
         """Record the GP's and the prior's predictions of new queries `Z` (`q x d`), made

@@ -32,7 +32,10 @@ from bps.run.records import (
 from bps.run.run_state import RunState
 
 LAST_PICKLING_VERSION = "0.1.0"
-FORMAT = 2
+FORMAT = 3
+"""The layout of the state tree this BPS writes and reads: 2 kept the local-BO window as
+parallel lists and the take-back's centers in the method; 3 keeps the window as points and
+the take-back as one component."""
 STATE_MEMBER = "state.json"
 _DATE = (1980, 1, 1, 0, 0, 0)  # members carry no time: the same state gives the same bytes
 CHECKPOINT_LIMIT = 16 * 1024 * files.MiB

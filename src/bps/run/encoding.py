@@ -35,6 +35,10 @@ VALUE_TYPES: dict[str, tuple[str, str]] = {
     "Estimate": ("bps.run.reevaluation", "Estimate"),
     "StateSample": ("bps.critics.state_sample", "StateSample"),
     "CenterReturns": ("bps.critics.targets", "CenterReturns"),
+    "Point": ("bps.methods.window", "Point"),
+    "CriticPoint": ("bps.methods.window", "CriticPoint"),
+    "Center": ("bps.methods.take_back", "Center"),
+    "CenterData": ("bps.methods.abs_state", "CenterData"),
 }
 """The value classes a state tree may hold, by the name stored in the file: NamedTuples and
 frozen dataclasses of values, whose constructors only store their fields."""
