@@ -12,6 +12,7 @@ from bps.commands.grid import _landscape, _report, _sweep
 from bps.commands.inspecting import _evaluate, _export, _list, _plot, _show
 from bps.commands.running import _rerun, _resume, _run
 from bps.errors import BPSError
+from bps.run.files import FULL
 from bps.run.runner import RunInterrupted
 from bps.run.sweep import SweepInterrupted
 
@@ -92,6 +93,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     except OSError as e:  # a path the user named: missing, read-only, a file for a folder
         where = f" {e.filename}" if e.filename else ""
+        if e.errno in FULL:  # a disk that filled up while BPS wrote (the system names no file)
+            print(f"error: cannot write{where}: {e.strerror} ({FULL[e.errno]}). Free space on "
+                  "that disk, or choose a path on another one.", file=sys.stderr)
+            return 1
         print(f"error: cannot use{where}: {e.strerror or e}. Check that the path exists, is of "
               "the kind asked for (file or folder) and that you may write there; or choose "
               "another path.", file=sys.stderr)

@@ -23,12 +23,28 @@ class RolloutError(BPSError):
     """An episode produced something unusable (NaN observation or reward)."""
 
 
+class EnvironmentContractError(RolloutError):
+    """An environment returned what Gymnasium's API and its own declared spaces rule out: an
+    observation of another shape or type than its observation space, a reward that is not a
+    number. Replaying the episode gives the same error: it is a bug of the environment."""
+
+
+class ObservationScaleError(RolloutError):
+    """Observations too large in magnitude for one of BPS's own components (the observation
+    normalizer's spread, the critics' float32 storage) to hold."""
+
+
 class NumericalError(BPSError):
     """Linear algebra failed even after the jitter retries."""
 
 
 class CheckpointError(BPSError):
     """A run folder or checkpoint that cannot be used as asked."""
+
+
+class WriteError(CheckpointError):
+    """A file could not be written: the disk is full, the quota is reached, the disk is
+    read-only. The message names the file."""
 
 
 class RunFileError(CheckpointError):

@@ -187,3 +187,55 @@ def test_a_regular_folder_still_resumes_to_the_same_numbers(tmp_path, finished):
     Runner(tiny_config("ars", copy, episodes=40), resume=True).run()
     Runner(tiny_config("ars", tmp_path / "whole", episodes=40)).run()
     assert strip_times(read_metrics(copy)) == strip_times(read_metrics(tmp_path / "whole"))
+
+
+def test_a_full_disk_names_the_file_keeps_the_last_checkpoint_and_the_run_resumes(
+        tmp_path, monkeypatch, capsys):
+    """The disk fills up while the third checkpoint is written: one line names the file, says
+    that the run keeps its last checkpoint and how to resume; no temporary file is left, and
+    the resumed run ends with the numbers of an uninterrupted one."""
+    import errno
+    import zipfile
+
+    from bps.run.checkpoint import STATE_MEMBER
+
+    args = ["ars", "inverted-pendulum", "--episodes", "40", "--env.max-episode-steps", "30",
+            "--eval-episodes", "1", "--workers", "1", "--no-progress", "--checkpoint-every", "1"]
+    assert main(["run", *args, "--out", str(tmp_path / "full")]) == 0
+    real, checkpoints = zipfile.ZipFile.writestr, [0]
+
+    def writestr(self, info, data, *rest, **kwargs):
+        if getattr(info, "filename", info) == STATE_MEMBER:
+            checkpoints[0] += 1
+            if checkpoints[0] == 3:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))  # no file name, as a disk
+        return real(self, info, data, *rest, **kwargs)
+
+    monkeypatch.setattr(zipfile.ZipFile, "writestr", writestr)
+    folder = tmp_path / "cut"
+    capsys.readouterr()
+    assert main(["run", *args, "--out", str(folder)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert f"Cannot write {folder / CHECKPOINT_FILE}: No space left on device (the disk is " \
+           "full)" in err
+    assert "keeps its checkpoint at" in err and f"`bps resume {folder}`" in err
+    assert not [p.name for p in folder.iterdir() if "tmp" in p.name]
+    monkeypatch.undo()
+    assert main(["resume", str(folder), "--no-progress"]) == 0
+    assert strip_times(read_metrics(folder)) == strip_times(read_metrics(tmp_path / "full"))
+
+
+def test_a_full_disk_outside_a_run_folder_says_the_disk_is_full(monkeypatch, capsys):
+    import errno
+
+    from bps import cli
+
+    def export(argv):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setitem(cli.COMMANDS, "export", export)
+    assert main(["export", "run", "--out", "p.onnx"]) == 1
+    err = capsys.readouterr().err
+    assert "No space left on device (the disk is full). Free space" in err
+    assert "Check that the path exists" not in err

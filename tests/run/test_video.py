@@ -100,3 +100,46 @@ def test_an_environment_that_cannot_render_is_named(tmp_path, monkeypatch):
     run = bps.load_run(folder, trust_env_entry_point=True)
     with pytest.raises(BPSError, match="Cannot make tests.fixtures.nan_env:NanEnv for rendering"):
         record_video(run, tmp_path / "v.mp4")
+
+
+def test_an_odd_size_is_refused_before_anything_is_written(finished_run, tmp_path):
+    out = tmp_path / "v.mp4"
+    out.write_bytes(b"an older video")
+    with pytest.raises(BPSError, match="needs an even width and height, got 641×240. Use "
+                                       "--width 640 --height 240"):
+        record_video(bps.load_run(finished_run), out, VideoSettings(width=641, max_steps=2))
+    assert out.read_bytes() == b"an older video"
+
+
+def test_a_failing_encoder_leaves_the_existing_video_and_no_temporary_file(
+        finished_run, tmp_path, egl, monkeypatch):
+    out = tmp_path / "v.mp4"
+    out.write_bytes(b"an older video")
+    real = imageio.get_writer
+
+    def writer_that_fails(*args, **kwargs):
+        writer = real(*args, **kwargs)
+
+        def append_data(frame):
+            raise OSError("[Errno 32] Broken pipe\n\nFFMPEG COMMAND: ...")
+
+        writer.append_data = append_data
+        return writer
+
+    monkeypatch.setattr(imageio, "get_writer", writer_that_fails)
+    with pytest.raises(BPSError, match=f"Cannot encode the video {out} .*Broken pipe. {out} was "
+                                       "left as it was"):
+        record_video(bps.load_run(finished_run), out, VideoSettings(max_steps=2))
+    assert out.read_bytes() == b"an older video"
+    assert [p.name for p in tmp_path.iterdir()] == ["v.mp4"]
+
+
+def test_a_size_beyond_the_renderer_s_framebuffer_says_so_not_to_install_egl(
+        finished_run, tmp_path, egl):
+    with pytest.raises(BPSError) as error:
+        record_video(bps.load_run(finished_run), tmp_path / "v.mp4",
+                     VideoSettings(width=20000, height=20000, max_steps=1))
+    message = str(error.value)
+    assert "20000×20000" in message and "exceeds what the renderer can allocate" in message
+    assert "--width" in message and "install" not in message
+    assert not (tmp_path / "v.mp4").exists()

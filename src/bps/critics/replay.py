@@ -14,9 +14,11 @@ import torch
 from torch import Tensor
 
 from bps.envs.rollout import Transitions
-from bps.errors import CheckpointError
+from bps.errors import CheckpointError, ObservationScaleError
 from bps.policies.normalizer import Normalizer
 from bps.state import State, check_keys, instance, tensor
+
+F32_MAX = float(np.finfo(np.float32).max)
 
 
 class Batch(NamedTuple):
@@ -40,6 +42,18 @@ def _normalize(states: Tensor, normalizer: Normalizer) -> Tensor:
     shift = torch.as_tensor(normalizer.shift, dtype=states.dtype)
     scale = torch.as_tensor(normalizer.std, dtype=states.dtype)
     return (states - shift) / scale
+
+
+def _beyond_float32(t: Transitions) -> ObservationScaleError:
+    largest = max(float(np.abs(t.observations).max(initial=0.0)),
+                  float(np.abs(t.next_observations).max(initial=0.0)))
+    what = (f"observations reached magnitude {largest:.3g}" if largest > F32_MAX
+            else f"rewards reached magnitude {np.abs(t.rewards).max(initial=0.0):.3g}")
+    return ObservationScaleError(
+        f"The environment's {what}, beyond the float32 numbers (at most {F32_MAX:.3g}) in "
+        "which the critics' replay buffer stores transitions. Scale the environment's "
+        "observations and rewards down (e.g. gymnasium.wrappers.TransformObservation and "
+        "TransformReward in a module:Class task), or use a method without critics (mpd, ars).")
 
 
 class ReplayBuffer:
@@ -81,8 +95,11 @@ class ReplayBuffer:
     def add(self, t: Transitions, action_low: np.ndarray, action_high: np.ndarray) -> None:
         """Store an episode's transitions (actions mapped back to the squashed space)."""
         u = 2.0 * (t.actions - action_low) / (action_high - action_low) - 1.0
-        rows = [np.asarray(v, np.float32)
-                for v in (t.observations, u, t.rewards, t.next_observations, t.terminated)]
+        with np.errstate(over="ignore"):  # an overflow is reported below
+            rows = [np.asarray(v, np.float32)
+                    for v in (t.observations, u, t.rewards, t.next_observations, t.terminated)]
+        if not all(np.isfinite(r).all() for r in rows):
+            raise _beyond_float32(t)
         n = len(t.rewards)
         needed = min(self.capacity, self.size + n)
         if needed > len(self._arrays.rewards):

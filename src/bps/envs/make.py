@@ -10,6 +10,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from bps.config import EnvConfig
+from bps.envs.contract import check_spaces
 from bps.errors import EnvironmentSpecError, UntrustedEntryPointError
 
 V4_WALKER_XML = "walker2d.xml"
@@ -144,11 +145,13 @@ def make_env(config: EnvConfig) -> Any:
 
 
 def inspect_env(config: EnvConfig) -> EnvSpec:
-    """Make the environment once and check that a linear tanh policy can drive it."""
+    """Make the environment once and check that a linear tanh policy can drive it (its spaces:
+    Gymnasium's passive checks, then a flat Box of observations and a bounded Box of actions)."""
     import gymnasium as gym
 
     env = make_env(config)
     try:
+        check_spaces(env)
         obs_space, act_space = env.observation_space, env.action_space
     finally:
         _close_quietly(env)

@@ -9,6 +9,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from bps.envs.contract import check_observation, env_name, non_finite_reward, step_values
 from bps.envs.time_limit import EpisodeTimeout
 from bps.errors import RolloutError
 from bps.policies.saved import Policy
@@ -44,10 +45,6 @@ API = {"reset": "(observation, info)", "step": "(observation, reward, terminated
 ARITY = {what: returns.count(",") + 1 for what, returns in API.items()}
 
 
-def _name(env: Any) -> str:
-    return getattr(getattr(env, "spec", None), "id", None) or type(env.unwrapped).__name__
-
-
 def _call_env(env: Any, what: str, seed: int, t: int, call: Callable[..., Any],
               *args: Any) -> tuple[Any, ...]:
     """`call(*args)`, with any exception of the user's environment, or a result of the wrong
@@ -57,41 +54,39 @@ def _call_env(env: Any, what: str, seed: int, t: int, call: Callable[..., Any],
         out = call(*args)
     except EpisodeTimeout as e:
         raise RolloutError(
-            f"The environment {_name(env)!r} did not return from {what}() at step {t} (episode "
+            f"The environment {env_name(env)!r} did not return from {what}() at step {t} (episode "
             f"seed {seed}) within the episode's limit of {e.seconds:g} s: it hangs, or needs "
             f"more time. Fix the environment's {what}(), or raise --episode-timeout "
             "(run.episode_timeout; 0: no limit).") from None
     except Exception as e:  # environments are user code: they may raise anything
         raise RolloutError(
-            f"The environment {_name(env)!r} raised {type(e).__name__} in {what}() at step {t} "
+            f"The environment {env_name(env)!r} raised {type(e).__name__} in {what}() at step {t} "
             f"(episode seed {seed}): {e}. Fix the environment's {what}().") from e
     if not isinstance(out, tuple) or len(out) != ARITY[what]:
         raise RolloutError(
-            f"The environment {_name(env)!r} returned {type(out).__name__} from {what}() at step {t}; "
+            f"The environment {env_name(env)!r} returned {type(out).__name__} from {what}() at step {t}; "
             f"Gymnasium's API returns {API[what]}. Fix the environment's {what}().")
     return out
 
 
 def play_episode(env: Any, policy: Policy, seed: int, gamma: float, reward_scale: float,
                  survival_bonus: float = 0.0, record: bool = True) -> Episode:
-    """Run `policy` from `env.reset(seed=seed)` until termination or truncation."""
+    """Run `policy` from `env.reset(seed=seed)` until termination or truncation; what the
+    environment returns is checked on every step (`bps.envs.contract`)."""
     act = policy.actor()
+    shape = env.observation_space.shape
     obs, _ = _call_env(env, "reset", seed, 0, partial(env.reset, seed=seed))
+    check_observation(env, obs, shape, "reset", 0, seed)
     observations, actions, rewards, next_obs, terminated_flags = [], [], [], [], []
     objective, ret, discount, t = 0.0, 0.0, 1.0, 0
     while True:
-        if not math.isfinite(obs.sum()):
-            raise RolloutError(
-                f"The environment returned a non-finite observation at step {t} "
-                f"(seed {seed}): {obs}. Check the environment; BPS cannot learn from NaN or inf.")
         action = act(obs)
         next_o, reward, terminated, truncated, _ = _call_env(env, "step", seed, t, env.step,
                                                              action)
-        reward = float(reward)
-        if not np.isfinite(reward):
-            raise RolloutError(
-                f"The environment returned a non-finite reward {reward} at step {t} "
-                f"(seed {seed}). Check the environment's reward function.")
+        check_observation(env, next_o, shape, "step", t, seed)
+        reward, done = step_values(env, reward, terminated, truncated, t, seed)
+        if not math.isfinite(reward):
+            raise non_finite_reward(env, reward, obs, action, t, seed)
         if record:
             observations.append(obs)
             actions.append(action)
@@ -103,7 +98,7 @@ def play_episode(env: Any, policy: Policy, seed: int, gamma: float, reward_scale
         discount *= gamma
         t += 1
         obs = next_o
-        if terminated or truncated:
+        if done:
             break
     if not record:
         return Episode(objective, ret, t, None, None)

@@ -20,8 +20,8 @@ import gymnasium as gym
 import numpy as np
 
 from bps.config import EnvConfig
+from bps.envs.contract import check_observation, non_finite_reward, step_values
 from bps.envs.rollout import Episode
-from bps.errors import RolloutError
 
 
 class SelfPlayedEpisodes(gym.Wrapper):
@@ -35,6 +35,8 @@ class SelfPlayedEpisodes(gym.Wrapper):
         """Seconds spent in the environment's step and reset, so far."""
         self._finished: list[Episode] = []
         self._seed = 0
+        self._last_obs: np.ndarray = np.zeros(0)
+        """The observation the learner acts on (for the message of a non-finite reward)."""
         self._objective, self._ret, self._discount, self._t = 0.0, 0.0, 1.0, 0
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -46,21 +48,26 @@ class SelfPlayedEpisodes(gym.Wrapper):
         start = time.perf_counter()
         obs, info = self.env.reset(seed=self._seed, options=options)
         self.simulation += time.perf_counter() - start
-        self._check(obs, 0.0)
+        check_observation(self.env, obs, self.observation_space.shape, "reset", 0, self._seed)
+        self._last_obs = obs
         return obs, info
 
     def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         start = time.perf_counter()
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.simulation += time.perf_counter() - start
-        reward = float(reward)
-        self._check(obs, reward)
+        check_observation(self.env, obs, self.observation_space.shape, "step", self._t,
+                          self._seed)
+        reward, done = step_values(self.env, reward, terminated, truncated, self._t, self._seed)
+        if not math.isfinite(reward):
+            raise non_finite_reward(self.env, reward, self._last_obs, action, self._t, self._seed)
         c = self.config
         self._objective += self._discount * (reward - c.survival_bonus) / c.reward_scale
         self._ret += reward
         self._discount *= c.gamma
         self._t += 1
-        if terminated or truncated:
+        self._last_obs = obs
+        if done:
             self._finished.append(Episode(self._objective, self._ret, self._t, None, None))
         return obs, reward, terminated, truncated, info
 
@@ -68,10 +75,3 @@ class SelfPlayedEpisodes(gym.Wrapper):
         """The episodes finished since the last call, in order."""
         done, self._finished = self._finished, []
         return done
-
-    def _check(self, obs: np.ndarray, reward: float) -> None:
-        if not (math.isfinite(float(np.sum(obs))) and math.isfinite(reward)):
-            raise RolloutError(
-                f"The environment returned a non-finite observation or reward at step {self._t} "
-                f"(seed {self._seed}): {obs}, {reward}. Check the environment; BPS cannot learn "
-                "from NaN or inf.")

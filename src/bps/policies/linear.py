@@ -7,7 +7,6 @@ simulator clips a raw linear action.
 from __future__ import annotations
 
 import io
-import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,8 +14,8 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
+from bps.archives import READ_ERRORS, unreadable_policy
 from bps.config import Squash
-from bps.errors import CheckpointError
 from bps.policies.normalizer import Normalizer
 
 
@@ -93,10 +92,7 @@ class LinearPolicy:
                 policy = cls(f["theta"], Normalizer(float(f["n"]), f["mean"], f["m2"]),
                              f["action_low"], f["action_high"], squash)  # type: ignore[arg-type]
                 meta = {k[5:]: str(f[k]) for k in f.files if k.startswith("meta_")}
-        except (OSError, EOFError, KeyError, ValueError, TypeError, AttributeError,
-                zipfile.BadZipFile) as e:
-            raise CheckpointError(
-                f"Cannot read a policy from {path}: {e}. Expected a .npz written by "
-                "LinearPolicy.save (a run folder's final_policy.npz or best_policy.npz)."
-            ) from e
+        except (*READ_ERRORS, KeyError, TypeError, AttributeError) as e:
+            raise unreadable_policy(path, data, e, "a .npz written by LinearPolicy.save (a run "
+                                    "folder's final_policy.npz or best_policy.npz)") from e
         return policy, meta

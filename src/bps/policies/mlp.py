@@ -9,7 +9,6 @@ so the episodes of `bps evaluate` need neither torch nor Stable-Baselines3.
 from __future__ import annotations
 
 import io
-import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +16,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from bps.errors import CheckpointError
+from bps.archives import READ_ERRORS, unreadable_policy
 
 KIND = "mlp"
 """The `kind` a policy file of this class holds (linear policy files have none)."""
@@ -99,11 +98,10 @@ class MLPPolicy:
                              np.asarray(f["action_low"], np.float64),
                              np.asarray(f["action_high"], np.float64))
                 meta = {k[5:]: str(f[k]) for k in f.files if k.startswith("meta_")}
-        except (OSError, EOFError, KeyError, ValueError, TypeError, zipfile.BadZipFile) as e:
-            raise CheckpointError(
-                f"Cannot read an MLP policy from {path}: {e}. Expected a .npz written by "
-                "MLPPolicy.save (the final_policy.npz or best_policy.npz of a sac or td3 run)."
-            ) from e
+        except (*READ_ERRORS, KeyError, TypeError) as e:
+            raise unreadable_policy(path, data, e, "a .npz written by MLPPolicy.save (the "
+                                    "final_policy.npz or best_policy.npz of a sac or td3 run)"
+                                    ) from e
         return policy, meta
 
 

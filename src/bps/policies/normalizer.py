@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
+
+from bps.errors import ObservationScaleError
 
 STD_FLOOR = 1e-6
 
@@ -40,14 +43,30 @@ class Normalizer(NamedTuple):
         n_b = float(states.shape[0])
         if n_b == 0:
             return self
-        mean_b = states.mean(axis=0)
-        m2_b = ((states - mean_b) ** 2).sum(axis=0)
-        total = self.n + n_b
-        delta = mean_b - self.mean
-        mean = self.mean + delta * (n_b / total)
-        m2 = self.m2 + m2_b + delta**2 * (self.n * n_b / total)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below
+            mean_b = states.mean(axis=0)
+            m2_b = ((states - mean_b) ** 2).sum(axis=0)
+            total = self.n + n_b
+            delta = mean_b - self.mean
+            mean = self.mean + delta * (n_b / total)
+            m2 = self.m2 + m2_b + delta**2 * (self.n * n_b / total)
+        if not (np.isfinite(mean).all() and np.isfinite(m2).all()):
+            raise _overflow(states)
         return Normalizer(total, mean, m2)
 
     def __call__(self, states: np.ndarray) -> np.ndarray:
         """ŝ = (s − μ)/σ for `states` of shape `... x o`."""
         return (states - self.shift) / self.std
+
+
+def _overflow(states: np.ndarray) -> ObservationScaleError:
+    finite = states[np.isfinite(states)]
+    largest = float(np.abs(finite).max()) if finite.size else math.inf
+    return ObservationScaleError(
+        f"The environment's observations reached magnitude {largest:.3g}, and BPS's observation "
+        "normalizer overflowed computing their running spread (squares and sums beyond "
+        f"float64's largest number, {np.finfo(np.float64).max:.3g}); the NaN or inf would reach "
+        "the policy's actions. Turn normalization off (--env.no-normalize-observations; for "
+        "ARS, a variant without v2, e.g. --ars.variant v1-t), or scale the environment's "
+        "observations down (e.g. gymnasium.wrappers.TransformObservation in a module:Class "
+        "task).")

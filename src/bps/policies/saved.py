@@ -9,11 +9,11 @@ kind it holds by its `kind` entry (linear policy files have none).
 from __future__ import annotations
 
 import io
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from bps.archives import READ_ERRORS, unreadable_policy
 from bps.errors import CheckpointError
 from bps.policies.linear import LinearPolicy
 from bps.policies.mlp import KIND as MLP_KIND
@@ -28,10 +28,9 @@ def load_policy(path: str | Path, data: bytes | None = None) -> tuple[Policy, di
     try:
         with np.load(path if data is None else io.BytesIO(data), allow_pickle=False) as f:
             kind = str(f["kind"]) if "kind" in f.files else "linear"
-    except (OSError, EOFError, ValueError, zipfile.BadZipFile) as e:
-        raise CheckpointError(
-            f"Cannot read a policy from {path}: {e}. Expected a .npz written by BPS (a run "
-            "folder's final_policy.npz or best_policy.npz).") from e
+    except READ_ERRORS as e:
+        raise unreadable_policy(path, data, e, "a .npz written by BPS (a run folder's "
+                                "final_policy.npz or best_policy.npz)") from e
     if kind == MLP_KIND:
         return MLPPolicy.load(path, data)
     if kind != "linear":

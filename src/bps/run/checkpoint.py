@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple, TypeVar
 
+from bps.archives import READ_ERRORS, damage
 from bps.config import Config, to_jsonable
 from bps.errors import CheckpointError
 from bps.run import files
@@ -84,7 +85,8 @@ def save_checkpoint(folder: Path, config: Config, metrics: MetricsPrefix, state:
     tree, arrays = encode(state)
     head = {"format": FORMAT, "bps": bps_version(), "config": to_jsonable(config),
             "config_sha256": config_digest(config), "metrics": metrics._asdict(), "state": tree}
-    with files.replace_with(folder / CHECKPOINT_FILE, sync=True) as f, \
+    path = folder / CHECKPOINT_FILE
+    with files.writing(path), files.replace_with(path, sync=True) as f, \
             zipfile.ZipFile(f, "w", zipfile.ZIP_STORED) as z:
         z.writestr(zipfile.ZipInfo(STATE_MEMBER, _DATE), json.dumps(head))
         for name, data in arrays.items():
@@ -127,13 +129,16 @@ def read_checkpoint(path: Path) -> Checkpoint:
             state = _read_zip(path, f)
     except CheckpointError:
         raise
-    except (OSError, zipfile.BadZipFile, EOFError, KeyError, UnicodeDecodeError,
-            json.JSONDecodeError, RecursionError) as e:
-        raise CheckpointError(
-            f"The checkpoint {path} is damaged and cannot be read ({type(e).__name__}: {e}); "
-            "it was probably cut by a crash or a full disk. Delete the run folder and start "
-            "again, or use another --out.") from e
+    except (*READ_ERRORS, KeyError, UnicodeDecodeError, RecursionError) as e:
+        raise _damaged(path, f"{type(e).__name__}: {e}") from e
     return state
+
+
+def _damaged(path: Path, detail: str) -> CheckpointError:
+    return CheckpointError(
+        f"The checkpoint {path} is damaged and cannot be read ({detail}); it was probably cut "
+        "by a crash or a full disk. Delete the run folder and start again, or use another "
+        "--out.")
 
 
 def _read_zip(path: Path, f: Any) -> Checkpoint:
@@ -146,6 +151,10 @@ def _read_zip(path: Path, f: Any) -> Checkpoint:
                     "checkpoints uncompressed, so it was not written by BPS. Delete it and "
                     "start the run again.")
         if STATE_MEMBER not in z.namelist():
+            f.seek(0)
+            found = damage(f.read())
+            if found is not None:  # a garbled name in the zip's directory
+                raise _damaged(path, found)
             raise CheckpointError(
                 f"{path} is a zip file but not a BPS checkpoint: it holds no {STATE_MEMBER}. "
                 "Point at a folder written by `bps run`, or delete this file and start the run "

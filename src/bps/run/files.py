@@ -18,7 +18,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
 
-from bps.errors import RunFileError
+from bps.errors import RunFileError, WriteError
 
 MiB = 1 << 20
 READ_FLAGS = os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC
@@ -152,6 +152,23 @@ def replace_with(path: Path, sync: bool = False) -> Iterator[BinaryIO]:
         raise
     if sync:
         sync_folder(path.parent)
+
+
+FULL = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is used up"}
+"""The errors of a disk that has no room left, and what they mean."""
+
+
+@contextmanager
+def writing(path: Path) -> Iterator[None]:
+    """The OSErrors of the block, which writes `path`, as a WriteError that names it (the
+    system names no file when a disk fills up)."""
+    try:
+        yield
+    except OSError as e:
+        why = FULL.get(e.errno or 0)
+        fix = (f" ({why}). Free space on its disk." if why else
+               ". Check that its disk is still there and writable.")
+        raise WriteError(f"Cannot write {path}: {e.strerror or e}{fix}") from e
 
 
 def write_bytes(path: Path, data: bytes, sync: bool = False) -> None:

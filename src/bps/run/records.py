@@ -80,7 +80,7 @@ def read_policy(path: Path) -> tuple[Policy, dict[str, str]]:
 
 
 def write_policy(path: Path, policy: Policy, **metadata: str) -> None:
-    with files.replace_with(path) as f:
+    with files.writing(path), files.replace_with(path) as f:
         policy.save(f, **metadata)
 
 
@@ -118,7 +118,8 @@ def source_revision() -> dict[str, Any]:
 def write_config(folder: Path, config: Config) -> None:
     payload = {"config": to_jsonable(config), "versions": package_versions(),
                "source": source_revision()}
-    files.write_text(folder / CONFIG_FILE, json.dumps(payload, indent=2) + "\n")
+    with files.writing(folder / CONFIG_FILE):
+        files.write_text(folder / CONFIG_FILE, json.dumps(payload, indent=2) + "\n")
 
 
 def _section(cls: type, values: dict[str, Any]) -> Any:
@@ -310,7 +311,7 @@ class MetricsWriter:
 
     def write(self, record: dict[str, Any]) -> None:
         line = (json.dumps(record) + "\n").encode()
-        with files.open_append(self.path) as f:
+        with files.writing(self.path), files.open_append(self.path) as f:
             f.write(line)
         self._hash.update(line)
         self.records += 1
@@ -322,5 +323,5 @@ class MetricsWriter:
 
     def sync(self) -> None:
         """Flush the file to disk, so that a checkpoint never names records the disk lost."""
-        with files.open_append(self.path, create=False) as f:
+        with files.writing(self.path), files.open_append(self.path, create=False) as f:
             os.fsync(f.fileno())

@@ -3,11 +3,12 @@
 Every run lives in OUT/METHOD-TASK-sSEED. Finished runs are skipped (those finished at a smaller
 budget than the sweep's go on to it, as `bps resume RUN --episodes N`), unfinished ones resume
 from their checkpoints, so rerunning the same sweep after a crash, a killed worker or a lost
-node completes it with nothing recomputed. A failing run is retried `retries` times; if it
-keeps failing it is reported with its error while the others go on. SIGTERM to the sweep
-stops its runs as Ctrl-C does: each checkpoints, and no worker is left running; a second
-signal kills the workers at once (their runs resume from their last periodic checkpoint). The
-workers end with the sweep, however it ends (`bps.processes`).
+node completes it with nothing recomputed. A failing run is retried `retries` times (not one
+whose environment breaks its contract: a retry replays the same episodes); if it keeps failing
+it is reported with its error while the others go on. SIGTERM to the sweep stops its runs as
+Ctrl-C does: each checkpoints, and no worker is left running; a second signal kills the
+workers at once (their runs resume from their last periodic checkpoint). The workers end with
+the sweep, however it ends (`bps.processes`).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from bps.errors import BPSError
+from bps.errors import BPSError, EnvironmentContractError, ObservationScaleError
 from bps.processes import WorkerPids, is_alive, require_main_guard, send_signal, start_worker
 from bps.run.checkpoint import has_checkpoint
 from bps.run.records import is_finished, read_config, read_metrics_checked
@@ -111,6 +112,15 @@ def _execute_catching(run: SweepRun, options: list[str],
         return _error_text(e)
 
 
+REPEATED = (EnvironmentContractError, ObservationScaleError)
+"""Errors that a retry would only repeat: the same episodes break the same way."""
+
+
+def _worth_retrying(error: str) -> bool:
+    """The error text (`_error_text`: it crosses processes and Ray as text) is not REPEATED."""
+    return not error.startswith(tuple(f"{kind.__name__}: " for kind in REPEATED))
+
+
 def _error_text(e: BaseException) -> str:
     detail = str(e) if isinstance(e, BPSError) else traceback.format_exc(limit=5)
     return f"{type(e).__name__}: {detail}"
@@ -157,7 +167,7 @@ def sweep(runs: list[SweepRun], options: list[str], parallel: int = 2, retries: 
                 run = pending.pop(handle)
                 if error is None:
                     outcomes[run] = RunOutcome(run, "finished", attempts=attempts[run])
-                elif attempts[run] <= retries:
+                elif attempts[run] <= retries and _worth_retrying(error):
                     log.warning("run %s failed (attempt %d), retrying: %s", run.folder.name,
                                 attempts[run], error)
                     start(run)

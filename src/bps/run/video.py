@@ -51,8 +51,29 @@ def _require_imageio() -> Any:
     return imageio
 
 
-def _render_error(env_id: str, error: BaseException) -> BPSError:
+def _largest_framebuffer() -> int | None:
+    """The GL driver's largest renderbuffer side in pixels, asked of the context that the
+    failed render left current (None where there is none or PyOpenGL cannot ask)."""
+    try:
+        from OpenGL import GL
+
+        return int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE))
+    except Exception:  # no current context, no PyOpenGL: the message goes without the number
+        return None
+
+
+def _render_error(env_id: str, error: BaseException,
+                  size: tuple[int, int] | None = None) -> BPSError:
     backend = os.environ.get("MUJOCO_GL", "")
+    if size is not None and "framebuffer" in str(error).lower():
+        # the GL backend works; the off-screen buffer of this size could not be allocated
+        largest = _largest_framebuffer()
+        limit = (f" (its largest is {largest}×{largest} pixels)" if largest
+                 else " (its maximum framebuffer size, or its memory)")
+        return BPSError(
+            f"Cannot render {env_id} at {size[0]}×{size[1]} pixels with MUJOCO_GL={backend!r}: "
+            f"the size exceeds what the renderer can allocate{limit}; MuJoCo reports "
+            f"{type(error).__name__}: {error}. Choose a smaller --width and --height.")
     return BPSError(
         f"Cannot render {env_id} off-screen with MUJOCO_GL={backend!r}: {type(error).__name__}: "
         f"{error}. BPS renders MuJoCo tasks headless with EGL: install an EGL driver (Mesa's "
@@ -73,6 +94,12 @@ def record_video(run: LoadedRun, out: Path, settings: VideoSettings | None = Non
     if settings.fps < 1 or settings.width < 16 or settings.height < 16:
         raise BPSError(f"Video settings must have fps ≥ 1 and a size of at least 16×16 pixels, got "
                        f"fps={settings.fps}, {settings.width}×{settings.height}.")
+    if settings.width % 2 or settings.height % 2:  # yuv420p stores colour per 2×2 block
+        raise BPSError(
+            f"An MP4 video (H.264 in yuv420p, which every player reads) needs an even width and "
+            f"height, got {settings.width}×{settings.height}. Use --width "
+            f"{settings.width - settings.width % 2} --height "
+            f"{settings.height - settings.height % 2}.")
     if out.suffix.lower() != ".mp4":
         raise BPSError(f"The video is written as MP4: name the file FILE.mp4, got {out}.")
     files.check_regular(out)  # a link or a FIFO in its place is refused, never written through
@@ -95,7 +122,7 @@ def record_video(run: LoadedRun, out: Path, settings: VideoSettings | None = Non
         try:
             first = env.render()
         except Exception as e:
-            raise _render_error(env_id, e) from e
+            raise _render_error(env_id, e, (settings.width, settings.height)) from e
         stride = frame_stride(env, settings.fps)
         tmp = out.with_name(f".{out.stem}.tmp.mp4")  # replaces `out` once it is whole
         try:
@@ -118,6 +145,12 @@ def record_video(run: LoadedRun, out: Path, settings: VideoSettings | None = Non
                         break
             files.check_regular(out)
             os.replace(tmp, out)
+        except OSError as e:  # ffmpeg stopped (it prints why), or the disk is full
+            detail = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise BPSError(
+                f"Cannot encode the video {out} ({settings.width}×{settings.height}, "
+                f"{settings.fps} fps): {detail}. {out} was left as it was. Check the free space "
+                "there, or try another size.") from e
         finally:
             tmp.unlink(missing_ok=True)
     finally:
