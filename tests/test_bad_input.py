@@ -49,6 +49,8 @@ def numeric_fields():
             hint = hints[f.name]
             if typing.get_origin(hint) is tuple:
                 hint = typing.get_args(hint)[0]
+            if set(typing.get_args(hint)) in ({int, type(None)}, {float, type(None)}):
+                hint = next(a for a in typing.get_args(hint) if a is not type(None))  # None: unset
             if hint in (int, float):
                 yield section.name, f.name, hint
 

@@ -149,6 +149,9 @@ def _field_problem(key: str, value: Any, hint: Any, choices: bool = True) -> str
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if hint is bool:
         return None if isinstance(value, bool) else "true or false"
+    if set(args) in ({int, type(None)}, {float, type(None)}):  # an optional number
+        number = next(a for a in args if a is not type(None))
+        return None if value is None else _field_problem(key, value, number)
     if hint in (int, float):
         wrong = _number_problem(value, hint)
         if wrong is not None:

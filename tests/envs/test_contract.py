@@ -68,7 +68,8 @@ def test_a_sweep_reports_a_broken_environment_once_without_a_traceback(tmp_path)
     runs = plan(["ars"], [TASK + "GrowingObservation"], 1, tmp_path)
     (outcome,) = sweep(runs, FAST[:6], parallel=1, retries=2, poll_seconds=0.2)
     assert outcome.status == "failed" and outcome.attempts == 1  # a retry replays the same step
-    assert outcome.error.startswith("EnvironmentContractError: ") and "Traceback" not in outcome.error
+    assert outcome.error.startswith("EnvironmentContractError: ")
+    assert "Traceback" not in outcome.error
     assert "an array of shape (4,)" in outcome.error
 
 

@@ -54,18 +54,18 @@ def _call_env(env: Any, what: str, seed: int, t: int, call: Callable[..., Any],
         out = call(*args)
     except EpisodeTimeout as e:
         raise RolloutError(
-            f"The environment {env_name(env)!r} did not return from {what}() at step {t} (episode "
-            f"seed {seed}) within the episode's limit of {e.seconds:g} s: it hangs, or needs "
-            f"more time. Fix the environment's {what}(), or raise --episode-timeout "
+            f"The environment {env_name(env)!r} did not return from {what}() at step {t} "
+            f"(episode seed {seed}) within the episode's limit of {e.seconds:g} s: it hangs, or "
+            f"needs more time. Fix the environment's {what}(), or raise --episode-timeout "
             "(run.episode_timeout; 0: no limit).") from None
     except Exception as e:  # environments are user code: they may raise anything
         raise RolloutError(
-            f"The environment {env_name(env)!r} raised {type(e).__name__} in {what}() at step {t} "
-            f"(episode seed {seed}): {e}. Fix the environment's {what}().") from e
+            f"The environment {env_name(env)!r} raised {type(e).__name__} in {what}() at step "
+            f"{t} (episode seed {seed}): {e}. Fix the environment's {what}().") from e
     if not isinstance(out, tuple) or len(out) != ARITY[what]:
         raise RolloutError(
-            f"The environment {env_name(env)!r} returned {type(out).__name__} from {what}() at step {t}; "
-            f"Gymnasium's API returns {API[what]}. Fix the environment's {what}().")
+            f"The environment {env_name(env)!r} returned {type(out).__name__} from {what}() at "
+            f"step {t}; Gymnasium's API returns {API[what]}. Fix the environment's {what}().")
     return out
 
 
