@@ -32,10 +32,10 @@ def damage(data: bytes) -> str | None:
     return None if bad is None else f"its member {bad} fails its CRC-32 check"
 
 
-def unreadable_policy(path: str | Path, data: bytes | None, error: Exception,
-                      expected: str) -> CheckpointError:
+def unreadable_policy(path: str | Path, data: bytes | None, error: Exception, expected: str,
+                      kind: str = "a policy") -> CheckpointError:
     """The error for a policy file that `np.load` could not read (`error`): damaged, or a file
-    that is not a policy of this kind (`expected` says which files are)."""
+    that is not `kind` of policy (`expected` says which files are)."""
     if data is None:
         try:
             data = Path(path).read_bytes()
@@ -51,4 +51,4 @@ def unreadable_policy(path: str | Path, data: bytes | None, error: Exception,
             f"The policy file {path} is damaged: {found}. Its bytes changed after BPS wrote it "
             "(a cut or failed copy, a full or failing disk, an edit): copy it again from where "
             "it came from, or take the run folder's other policy file.")
-    return CheckpointError(f"Cannot read a policy from {path}: {error}. Expected {expected}.")
+    return CheckpointError(f"Cannot read {kind} from {path}: {error}. Expected {expected}.")

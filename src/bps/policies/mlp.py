@@ -100,8 +100,8 @@ class MLPPolicy:
                 meta = {k[5:]: str(f[k]) for k in f.files if k.startswith("meta_")}
         except (*READ_ERRORS, KeyError, TypeError) as e:
             raise unreadable_policy(path, data, e, "a .npz written by MLPPolicy.save (the "
-                                    "final_policy.npz or best_policy.npz of a sac or td3 run)"
-                                    ) from e
+                                    "final_policy.npz or best_policy.npz of a sac or td3 run)",
+                                    "an MLP policy") from e
         return policy, meta
 
 
