@@ -181,12 +181,6 @@ def _field_problem(key: str, value: Any, hint: Any, choices: bool = True) -> str
             if wrong is not None:
                 return f"{len(args)} numbers, each {wrong}"
         return None
-    numbers = [a for a in args if a in (int, float)]
-    if type(None) in args and len(args) == 2 and numbers:  # float | None: a number, or none
-        if value is None:
-            return None
-        wrong = _field_problem(key, value, numbers[0], choices)
-        return None if wrong is None else f"{wrong} or None"
     if hint is str:
         return None if isinstance(value, str) else "text"
     if origin is dict:
