@@ -123,8 +123,8 @@ def test_workers_that_die_while_starting_fail_at_once_and_leave_no_folder(tmp_pa
 
 
 def start_hanging(tmp_path, command, workers="2"):
-    """`bps run` (or `bps sweep`) of an environment that hangs with no episode limit, in a
-    session of its own, once a worker hangs."""
+    """`bps run` (or `bps sweep`) of an environment that hangs with no episode limit, started
+    with start_new_session (its own process group), once a worker hangs."""
     mark = tmp_path / "hangs"
     task = "tests.fixtures.hanging_env:HangsInStep"
     options = ["--episode-timeout", "0", "--checkpoint-every", "1", "--episodes", "2000"]
