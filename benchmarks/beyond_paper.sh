@@ -20,3 +20,9 @@ for first in 0 105; do
         --seeds 5 --first-seed $first --parallel 1 --out results/crn/runs --no-progress \
         -- --workers 1
 done
+# The deep-RL references under the same protocol (extra: deeprl): Hopper 1,000 episodes, 3 seeds;
+# Swimmer 1,000 episodes, 1 seed (docs/references.md gives their cost: hours per run here).
+$BPS sweep --methods sac td3 --tasks hopper --seeds 3 --first-seed 100 --parallel 1 \
+    --out results/references/runs --no-progress -- --episodes 1000 --workers 1
+$BPS sweep --methods sac td3 --tasks swimmer --seeds 1 --first-seed 100 --parallel 1 \
+    --out results/references/runs --no-progress -- --episodes 1000 --workers 1
