@@ -66,10 +66,15 @@ class EnvConfig:
 
 @dataclass(frozen=True)
 class PolicyConfig:
-    """The policy: a squashed linear function of the observation, stretched to the action range."""
+    """The policy: a squashed linear function of the observation (or of a tanh hidden layer's
+    output), stretched to the action range."""
 
     squash: Squash = "tanh"
     """tanh (the ABS paper) or clip to [−1, 1] (the original ARS paper's). ABS needs tanh."""
+    hidden: int = 0
+    """Units of a tanh hidden layer between the observation and the action (0: the linear
+    policy of the paper). Its d = H·obs + H + act·H parameters start at W₁ ~ N(0, 1/obs),
+    b₁ = 0, W₂ = 0, drawn from the run seed: the first action is 0, as the linear policy's."""
 
 
 @dataclass(frozen=True)
@@ -121,6 +126,9 @@ class MethodRequirements(NamedTuple):
     initial_design: bool = False
     """Iteration 0 plays E center rollouts and n_max − 1 random design points (local BO): the
     budget must hold them."""
+    own_networks: bool = False
+    """It trains networks of its own instead of searching the policy's θ (deep RL): it takes no
+    policy.hidden."""
 
 
 @dataclass(frozen=True)
@@ -191,6 +199,10 @@ class Config:
              f"{self.method} needs policy.squash=tanh (got {self.policy.squash!r}): its critics "
              "differentiate through the policy, and a clipped action has no gradient where it "
              "clips; drop --policy.squash")
+        need(not requires.own_networks or self.policy.hidden == 0,
+             f"{self.method} trains its own actor network (--deeprl.net-arch), so it takes no "
+             f"policy.hidden (got {self.policy.hidden}); drop --policy.hidden, or give the "
+             "widths of its layers with --deeprl.net-arch")
         need(_is_entropy_coefficient(config.deeprl.ent_coef),
              f"deeprl.ent_coef must be a number > 0, auto or auto_X with X > 0, got "
              f"{config.deeprl.ent_coef!r}")

@@ -54,6 +54,7 @@ RANGES: dict[str, Range] = {
     "env.action_noise": NON_NEGATIVE,
     "env.observation_noise": NON_NEGATIVE,
     "env.reset_noise_scale": NON_NEGATIVE,
+    "policy.hidden": NON_NEGATIVE,  # 0: the linear policy
     "bo.sigma": POSITIVE,
     "bo.queries": AT_LEAST_ONE,
     "bo.window": Range(2),

@@ -21,6 +21,7 @@ if TYPE_CHECKING:
 
     from bps.policies.normalizer import Normalizer
     from bps.policies.saved import Policy
+    from bps.policies.shape import PolicyShape
 
 State = dict[str, Any]
 
@@ -94,15 +95,19 @@ def normalizer(value: Any, obs_dim: int, owner: str) -> Normalizer:
     return value
 
 
-def policy(value: Any, obs_dim: int, act_dim: int, owner: str) -> Policy:
-    """`value`, checked to be a policy (linear, or a deep-RL run's MLP actor) from `obs_dim`
-    observations to `act_dim` actions."""
+def policy(value: Any, shape: PolicyShape, owner: str) -> Policy:
+    """`value`, checked to be a policy of `shape` (a linear one, or with its hidden layer), or a
+    deep-RL run's MLP actor from `shape.obs` observations to `shape.act` actions."""
     from bps.policies.linear import LinearPolicy
     from bps.policies.mlp import MLPPolicy
 
+    obs_dim, act_dim = shape.obs, shape.act
     instance(value, (LinearPolicy, MLPPolicy), owner)
     if isinstance(value, LinearPolicy):
-        array(value.theta, (obs_dim * act_dim,), f"{owner}.theta")
+        if instance(value.hidden, int, f"{owner}.hidden") != shape.hidden:
+            raise CheckpointError(f"{owner} has {value.hidden} hidden units, expected "
+                                  f"{shape.hidden} (policy.hidden)")
+        array(value.theta, (shape.dim,), f"{owner}.theta")
         normalizer(value.normalizer, obs_dim, f"{owner}.normalizer")
     elif (value.obs_dim, value.act_dim) != (obs_dim, act_dim):
         raise CheckpointError(f"{owner} maps {value.obs_dim} observations to {value.act_dim} "

@@ -80,7 +80,8 @@ def edited(tmp_path, change):
 
 @pytest.mark.parametrize("change,message", [
     (lambda v: v.update(format="other"), "is not a policy exported by `bps export`"),
-    (lambda v: v.update(version=2), "layout version 2; this BPS reads version 1"),
+    (lambda v: v.update(version=3), "layout version 3; this BPS reads versions 1, 2"),
+    (lambda v: v.update(version=2), "lacks W1, b1, W2, hidden"),
     (lambda v: v.pop("normalizer_m2"), "lacks normalizer_m2"),
     (lambda v: v.update(obs_mean=[0.0] * 4), "inconsistent shapes .*obs_mean has shape \\(4,\\)"),
     (lambda v: v.update(obs_std=[1.0] * 5), "obs_mean and obs_std disagree"),

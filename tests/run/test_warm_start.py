@@ -89,7 +89,7 @@ def test_a_deep_rl_reference_refuses_a_start_policy_and_its_actor_starts_no_run(
     assert main(["run", "mpd", "inverted-pendulum", "--no-progress", "--init-policy",
                  str(tmp_path / "deep"), "--out", str(tmp_path / "from-deep")]) == 1
     assert "MLP actor of a deep-RL run" in capsys.readouterr().err
-    with pytest.raises(BPSError, match="writes linear policies"):
+    with pytest.raises(BPSError, match="writes the policies BPS searches"):
         export_run(tmp_path / "deep", tmp_path / "actor.npz")
 
 

@@ -19,6 +19,7 @@ from torch import Tensor
 
 from bps.critics.ensemble import CriticEnsemble
 from bps.critics.state_sample import StateSample
+from bps.errors import CheckpointError
 from bps.policies.torch_form import PolicyForm
 from bps.state import State, array, check_keys, instance, normalizer, tensor
 
@@ -68,6 +69,10 @@ class CenterAdvantages:
         dtype, K = ensemble.dtype, ensemble.critics
         form = instance(s["policy"], PolicyForm, "center advantages policy")
         normalizer(form.normalizer, form.obs_dim, "center advantages policy normalizer")
+        instance(form.hidden, int, "center advantages policy hidden")
+        if form.shape.dim != dim:
+            raise CheckpointError(f"center advantages policy has {form.shape.dim} parameters "
+                                  f"({form.hidden} hidden units), expected {dim}")
         b = tensor(s["obs"], (None, form.obs_dim), "center advantages obs", dtype).shape[0]
         tensor(s["center"], (dim,), "center advantages center", dtype)
         tensor(s["omega"], (b,), "center advantages omega", dtype)

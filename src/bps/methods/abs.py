@@ -121,7 +121,7 @@ class ABS(LocalBO):
         critics = self.config.abs.critics
         self.ensemble.load_state_dict(state["ensemble"])
         self.buffer.load_state_dict(state["buffer"])
-        shared = restored_advantage_means(state, self.ensemble, self.spec.policy_dim)
+        shared = restored_advantage_means(state, self.ensemble, self.shape.dim)
         self.mean, self.advantages = shared.mean, shared.advantages
         super()._restore(state)
         if self.gp is not None:
@@ -146,7 +146,7 @@ class ABS(LocalBO):
         self.window_advantages = dict(zip(serials, values, strict=True))
 
     def restored_point(self, value: Any, owner: str) -> Point:
-        return critic_point(value, self.spec.policy_dim, self.spec.obs_dim,
+        return critic_point(value, self.shape.dim, self.spec.obs_dim,
                             self.config.abs.validation_states > 0, owner)
 
     def restored_center_extra(self, value: Any, owner: str) -> CenterData:
@@ -268,7 +268,7 @@ class ABS(LocalBO):
     def policy_form(self) -> PolicyForm:
         """The policies' squashed action as the critics see it, under the current normalizer."""
         return PolicyForm(self.spec.act_dim, self.spec.obs_dim, self.normalizer,
-                          self.config.policy.squash, self.ensemble.dtype)
+                          self.config.policy.squash, self.ensemble.dtype, self.shape.hidden)
 
     def _reset(self) -> None:
         """Primacy bias (§6): fresh Adam states for all; re-initialize the worst if R² < 0 (R² as

@@ -26,7 +26,7 @@ class ARS(Method):
         super()._restore(state)
         deltas = state["deltas"]
         self.deltas = None if deltas is None else array(
-            deltas, (self.config.ars.directions, self.spec.policy_dim), "deltas")
+            deltas, (self.config.ars.directions, self.shape.dim), "deltas")
 
     def upcoming_episodes(self) -> int:
         return 2 * self.config.ars.directions  # ± each direction, once

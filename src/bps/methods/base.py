@@ -13,6 +13,7 @@ from bps.envs.rollout import Episode
 from bps.policies.linear import LinearPolicy
 from bps.policies.normalizer import Normalizer
 from bps.policies.saved import Policy
+from bps.policies.shape import PolicyShape
 from bps.state import State, array, check_keys, instance, load_rng_state, normalizer, rng_state
 
 Metrics = dict[str, float]
@@ -68,13 +69,15 @@ class Method(ABC):
 
     def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
         self.config, self.spec = config, spec
+        self.shape = PolicyShape(spec.obs_dim, spec.act_dim, config.policy.hidden)
+        """θ's layout; `shape.dim` is d."""
         self.rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(99,)))
         self.iteration = 0
-        self.theta = np.zeros(spec.policy_dim)  # θ₀ = 0 for every method, unless start_at
+        self.theta = self.shape.initial(seed)  # θ₀ (0 for the linear policy), unless start_at
         self.normalizer = Normalizer.identity(spec.obs_dim)
 
     def start_at(self, policy: LinearPolicy) -> None:
-        """Start from `policy` instead of θ₀ = 0: its θ and its normalizer (which the method
+        """Start from `policy` instead of θ₀: its θ and its normalizer (which the method
         goes on updating where it updates one). Only before the first `ask`."""
         assert self.iteration == 0, "a warm start is given before the first iteration"
         self.theta = np.array(policy.theta, dtype=np.float64)
@@ -83,7 +86,8 @@ class Method(ABC):
     def policy(self, theta: np.ndarray) -> LinearPolicy:
         """The policy with parameters θ and the current (frozen) normalizer."""
         return LinearPolicy(np.asarray(theta, dtype=np.float64), self.normalizer,
-                            self.spec.action_low, self.spec.action_high, self.config.policy.squash)
+                            self.spec.action_low, self.spec.action_high, self.config.policy.squash,
+                            self.shape.hidden)
 
     @property
     def center(self) -> Policy:
@@ -111,7 +115,7 @@ class Method(ABC):
         """Take each class's part of a checked `state` (subclasses restore theirs and call this)."""
         load_rng_state(self.rng, state["rng"], "rng")
         self.iteration = instance(state["iteration"], int, "iteration")
-        self.theta = array(state["theta"], (self.spec.policy_dim,), "theta")
+        self.theta = array(state["theta"], (self.shape.dim,), "theta")
         self.normalizer = normalizer(state["normalizer"], self.spec.obs_dim, "normalizer")
 
     @abstractmethod

@@ -60,9 +60,9 @@ class CMAES(Method):
     def __init__(self, config: Config, spec: EnvSpec, seed: int) -> None:
         super().__init__(config, spec, seed)
         self.seed = seed
-        self.x0 = np.zeros(spec.policy_dim)
-        """The initial mean m₀: θ₀ = 0, or the policy of a warm start."""
-        self.told_x = np.zeros((0, self.popsize, spec.policy_dim))
+        self.x0 = self.theta.copy()
+        """The initial mean m₀: θ₀, or the policy of a warm start."""
+        self.told_x = np.zeros((0, self.popsize, self.shape.dim))
         """The candidates of every generation told so far, `g x λ x d`."""
         self.told_f = np.zeros((0, self.popsize))
         """What pycma was told they scored, f = −J (it minimizes), `g x λ`."""
@@ -72,7 +72,7 @@ class CMAES(Method):
     @property
     def popsize(self) -> int:
         """λ: `--cma.popsize`, or pycma's default for the dimension d."""
-        d = self.spec.policy_dim
+        d = self.shape.dim
         return self.config.cma.popsize or 4 + int(3 * np.log(d))
 
     # --- pycma -----------------------------------------------------------------------------
@@ -153,7 +153,7 @@ class CMAES(Method):
         super()._restore(state)
         if self.iteration < 0:
             raise CheckpointError(f"iteration is {self.iteration}, expected a whole number ≥ 0")
-        d, lam = self.spec.policy_dim, self.popsize
+        d, lam = self.shape.dim, self.popsize
         self.x0 = _array(state["x0"], (d,), "x0")
         self.told_x = _array(state["told_x"], (self.iteration, lam, d), "told_x")
         self.told_f = _array(state["told_f"], (self.iteration, lam), "told_f")

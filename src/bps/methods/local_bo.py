@@ -1,7 +1,7 @@
 """The iteration of local Bayesian optimization shared by MPD, GIBO and ABS (ALGORITHM §7).
 
-    iteration 0: evaluate θ₀ = 0 with E rollouts; evaluate n_max − 1 random policies
-                 θ + σ·N(0, I) once each; fit the GP
+    iteration 0: evaluate θ₀ (0, or with a hidden layer `bps.policies.shape`'s start) with E
+                 rollouts; evaluate n_max − 1 random policies θ + σ·N(0, I) once each; fit the GP
     iteration i: evaluate the center with E rollouts; fit the GP
                  N times: z = argmax acquisition; evaluate z once; fit the GP
                  step the center on this GP; update the normalizer with this iteration's
@@ -81,7 +81,7 @@ class LocalBO(Method):
 
     def _restore(self, state: State) -> None:
         super()._restore(state)
-        d, spec = self.spec.policy_dim, self.spec
+        d = self.shape.dim
         points = instance(state["window"], list, "window")
         if len(points) > self.window.size:
             raise CheckpointError(f"window holds {len(points)} points, expected at most "
@@ -101,14 +101,14 @@ class LocalBO(Method):
         if self.pending is not None:
             instance(self.pending, Request, "pending")
             for i, p in enumerate(instance(self.pending.policies, list, "pending.policies")):
-                policy(p, spec.obs_dim, spec.act_dim, f"pending.policies[{i}]")
+                policy(p, self.shape, f"pending.policies[{i}]")
         self.take_back.load_state_dict(state["take_back"], d, self.restored_center_extra)
         self.predictions = [_prediction(p, f"predictions[{i}]") for i, p in
                             enumerate(instance(state["predictions"], list, "predictions"))]
 
     def restored_point(self, value: Any, owner: str) -> Point:
         """A window point of a state, checked (ABS checks its critics' extras too)."""
-        return checked_point(value, Point, self.spec.policy_dim, owner)
+        return checked_point(value, Point, self.shape.dim, owner)
 
     def restored_center_extra(self, value: Any, owner: str) -> Any:
         """What a restored center keeps besides θ and its objective: nothing (ABS: its center

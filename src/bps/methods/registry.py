@@ -43,7 +43,7 @@ class MethodSpec:
 
     def build(self, config: Config, spec: EnvSpec, seed: int,
               start: LinearPolicy | None = None) -> Method:
-        """The method on `spec`, from θ₀ = 0 or, given a `start` policy, from that."""
+        """The method on `spec`, from θ₀ or, given a `start` policy, from that."""
         method = self.factory()(config, spec, seed)
         if start is not None:
             method.start_at(start)
@@ -66,6 +66,8 @@ LOCAL_BO = MethodRequirements(initial_design=True)
 """MPD and GIBO: a local BO iteration 0 with its random design."""
 LOCAL_BO_WITH_CRITICS = MethodRequirements(initial_design=True, differentiable_squash=True)
 """ABS: local BO whose critics differentiate through the policy."""
+DEEP_RL = MethodRequirements(own_networks=True)
+"""SAC and TD3: their own actor and critic networks, no θ of the policy searched."""
 
 
 def _ars_original(config: Config, preset: TaskPreset) -> Config:
@@ -205,7 +207,8 @@ _SPECS = [
                reference=True),
     MethodSpec(name="td3", summary="TD3 from Stable-Baselines3 (extra: deeprl), rl-zoo's tuned "
                "hyperparameters; its actor measured every --deeprl.iteration-episodes learning "
-               "episodes", factory=_td3, adapt=_deeprl_adapt("td3"), reference=True),
+               "episodes", factory=_td3, adapt=_deeprl_adapt("td3"), requires=DEEP_RL,
+               reference=True),
 ]
 
 METHODS: dict[str, MethodSpec] = {spec.name: spec for spec in _SPECS}

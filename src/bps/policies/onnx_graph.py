@@ -1,9 +1,9 @@
-"""The linear policy as one ONNX graph, built by torch's exporter and run by onnxruntime.
+"""The policy as one ONNX graph, built by torch's exporter and run by onnxruntime.
 
 The graph maps observations `b x o` (float64, any batch size b) to actions `b x a`:
-normalizer, linear map, squash and rescale to the action box, as `LinearPolicy.__call__`
-computes them. It needs the extra `export` (onnx, onnxruntime and onnxscript, which torch's
-exporter uses).
+normalizer, linear map (or hidden layer and linear map), squash and rescale to the action box,
+as `LinearPolicy.__call__` computes them. It needs the extra `export` (onnx, onnxruntime and
+onnxscript, which torch's exporter uses).
 """
 
 from __future__ import annotations
@@ -40,25 +40,34 @@ def require_onnx() -> None:
 
 
 class PolicyGraph(torch.nn.Module):
-    """a = low + (high − low)/2 · (squash(W (s − μ)/σ) + 1) for observations `b x o`."""
+    """a = low + (high − low)/2 · (squash(W (s − μ)/σ) + 1) for observations `b x o`; with a
+    hidden layer, squash(W₂ tanh(W₁ (s − μ)/σ + b₁)) in place of squash(W (s − μ)/σ)."""
 
     shift: torch.Tensor  # μ and σ as the normalizer applies them: `o`
     std: torch.Tensor
-    W: torch.Tensor  # `a x o`
+    W: torch.Tensor  # `a x o` (the linear policy)
+    W1: torch.Tensor  # `H x o`, `H` and `a x H` (with a hidden layer)
+    b1: torch.Tensor
+    W2: torch.Tensor
     low: torch.Tensor  # `a`
     scale: torch.Tensor  # (high − low)/2: `a`
 
     def __init__(self, policy: LinearPolicy) -> None:
         super().__init__()
         n = policy.normalizer
-        for name, value in (("shift", n.shift), ("std", n.std), ("W", policy.W),
+        theta = np.asarray(policy.theta, np.float64)
+        maps = (dict(zip(("W1", "b1", "W2"), policy.shape.layers(theta), strict=True))
+                if policy.hidden else {"W": policy.W})
+        for name, value in (("shift", n.shift), ("std", n.std), *maps.items(),
                             ("low", policy.action_low),
                             ("scale", (policy.action_high - policy.action_low) / 2.0)):
             self.register_buffer(name, torch.as_tensor(np.asarray(value, np.float64)))
+        self.hidden = policy.hidden
         self.squash = TORCH_SQUASH[policy.squash]
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        z = ((obs - self.shift) / self.std) @ self.W.T
+        s = (obs - self.shift) / self.std
+        z = torch.tanh(s @ self.W1.T + self.b1) @ self.W2.T if self.hidden else s @ self.W.T
         return self.low + self.scale * (self.squash(z) + 1.0)
 
 
@@ -83,11 +92,14 @@ def policy_to_onnx(policy: LinearPolicy, metadata: dict[str, Any]) -> bytes:
         exporter_log.setLevel(level)
     assert program is not None, "the dynamo exporter returns the program"
     model = program.model_proto
-    model.doc_string = ("BPS linear policy: action = low + (high - low)/2 * (squash(W (obs - "
-                        "mean)/std) + 1); input 'observation' float64 [batch, obs], output "
-                        "'action' float64 [batch, act].")
-    box = {"action_low": policy.action_low, "action_high": policy.action_high,
-           "squash": policy.squash}
+    inner = ("W2 tanh(W1 (obs - mean)/std + b1)" if policy.hidden else "W (obs - mean)/std")
+    model.doc_string = (f"BPS {'MLP' if policy.hidden else 'linear'} policy: action = low + "
+                        f"(high - low)/2 * (squash({inner}) + 1); input 'observation' float64 "
+                        "[batch, obs], output 'action' float64 [batch, act].")
+    box: dict[str, Any] = {"action_low": policy.action_low, "action_high": policy.action_high,
+                           "squash": policy.squash}
+    if policy.hidden:
+        box["hidden"] = policy.hidden
     for key, value in {**metadata, **box}.items():
         entry = model.metadata_props.add()
         text = value if isinstance(value, str) else json.dumps(json_value(value), allow_nan=False)

@@ -53,7 +53,12 @@ def bps_version() -> str:
 
 def config_digest(config: Config) -> str:
     """The sha256 of the configuration's canonical JSON (sorted keys, no spaces)."""
-    text = json.dumps(to_jsonable(config), sort_keys=True, separators=(",", ":"))
+    return json_digest(to_jsonable(config))
+
+
+def json_digest(value: Any) -> str:
+    """The sha256 of the canonical JSON text of `value` (sorted keys, no spaces)."""
+    text = json.dumps(value, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -186,7 +191,8 @@ def _checked(path: Path, head: Any) -> Checkpoint:
             raise CheckpointError(f"{STATE_MEMBER} has the keys {sorted(head)}, expected "
                                   f"{sorted(expected)}")
         config = config_from_json(head["config"])
-        if config_digest(config) != head["config_sha256"]:
+        # the configuration as written: a field added since reads as its default
+        if json_digest(head["config"]) != head["config_sha256"]:
             raise CheckpointError(f"its configuration does not match its sha256 "
                                   f"{head['config_sha256']!r} (edited)")
         metrics = MetricsPrefix(**head["metrics"])

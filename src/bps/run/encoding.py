@@ -43,6 +43,14 @@ VALUE_TYPES: dict[str, tuple[str, str]] = {
 """The value classes a state tree may hold, by the name stored in the file: NamedTuples and
 frozen dataclasses of values, whose constructors only store their fields."""
 
+ADDED_FIELDS: dict[str, dict[str, Any]] = {
+    "LinearPolicy": {"hidden": 0},
+    "PolicyForm": {"hidden": 0},
+}
+"""Fields that a value class gained after the checkpoints of this format were first written,
+with the value that a checkpoint without them means (0 hidden units: the linear policy). Any
+other missing field is refused."""
+
 SCALAR_TYPES = ("float64", "float32", "int64", "int32", "uint64", "uint32", "bool")
 """The NumPy scalar types a state tree may hold (they differ from Python's in arithmetic)."""
 
@@ -199,6 +207,9 @@ class _Decoder:
         cls = value_type(name if isinstance(name, str) else repr(name))
         expected = ([f.name for f in dataclasses.fields(cls)] if dataclasses.is_dataclass(cls)
                     else list(cls._fields))  # type: ignore[attr-defined]
+        if isinstance(fields, dict):
+            fields = {**{k: v for k, v in ADDED_FIELDS.get(name, {}).items() if k not in fields},
+                      **fields}
         if not isinstance(fields, dict) or sorted(fields) != sorted(expected):
             found = sorted(fields) if isinstance(fields, dict) else type(fields).__name__
             raise CheckpointError(f"the {name} in the state has the fields {found}, expected "

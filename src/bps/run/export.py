@@ -119,8 +119,9 @@ def export_run(folder: Path, out: Path, policy: PolicyChoice = "best", kind: For
     run = load_run(folder, policy, trust_env_entry_point)
     if not isinstance(run.policy, LinearPolicy):
         raise BPSError(
-            f"{folder} is a {config.method} run, whose policy is an MLP actor: `bps export` "
-            "writes linear policies. Its final_policy.npz and best_policy.npz already hold the "
+            f"{folder} is a {config.method} run, whose policy is a deep-RL actor: `bps export` "
+            "writes the policies BPS searches (linear, or with --policy.hidden a hidden layer). "
+            "Its final_policy.npz and best_policy.npz already hold the "
             "actor as plain arrays (`bps.policies.MLPPolicy.load`).")
     low, high = observation_box(config.env)
     if low.shape != (run.policy.obs_dim,):

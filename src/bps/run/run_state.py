@@ -64,7 +64,6 @@ class RunState:
         after `records` logged records."""
         names = [f.name for f in dataclasses.fields(cls) if f.name != "records"]
         s = check_keys(state, names, "the run")
-        obs, act = method.spec.obs_dim, method.spec.act_dim
         for name in ("episodes", "env_steps", "eval_episodes", "policies_asked"):
             instance(s[name], int, name)
         for name in ("best_return", "best_objective", "elapsed"):
@@ -72,9 +71,9 @@ class RunState:
         instance(s["finished"], bool, "finished")
         for name in ("center", "best_policy"):
             if s[name] is not None:
-                policy(s[name], obs, act, name)
+                policy(s[name], method.shape, name)
         for i, p in enumerate(instance(s["candidates"], list, "candidates")):
-            policy(p, obs, act, f"candidates[{i}]")
+            policy(p, method.shape, f"candidates[{i}]")
         _estimates(s["estimates"], "estimates")
         times = instance(s["times"], dict, "times")
         for key, value in times.items():
@@ -109,12 +108,11 @@ class Closing:
     @classmethod
     def from_state_dict(cls, state: State, method: Method) -> Closing:
         s = check_keys(state, [f.name for f in dataclasses.fields(cls)], "the closing")
-        obs, act = method.spec.obs_dim, method.spec.act_dim
         for name in ("head", "metrics", "times"):
             instance(s[name], dict, f"closing.{name}")
         candidates = instance(s["candidates"], list, "closing.candidates")
         for i, p in enumerate(candidates):
-            policy(p, obs, act, f"closing.candidates[{i}]")
+            policy(p, method.shape, f"closing.candidates[{i}]")
         _estimates(s["estimates"], "closing.estimates")
         for i, index in enumerate(instance(s["played"], list, "closing.played")):
             if not 0 <= instance(index, int, f"closing.played[{i}]") < len(candidates):
@@ -126,7 +124,7 @@ class Closing:
                                   f"{len(s['played'])} played candidates")
         for i, job in enumerate(jobs):
             instance(job, EvalJob, f"closing.jobs[{i}]")
-            policy(job.policy, obs, act, f"closing.jobs[{i}].policy")
+            policy(job.policy, method.shape, f"closing.jobs[{i}].policy")
         return cls(**s)
 
 

@@ -1,4 +1,4 @@
-"""Warm starts (`--init-policy`): a run that starts from a given policy instead of θ₀ = 0.
+"""Warm starts (`--init-policy`): a run that starts from a given policy instead of θ₀.
 
 The policy comes from a run folder (its best policy), a policy file of one (`best_policy.npz`,
 `final_policy.npz`) or a `bps export` in npz or json. It brings its observation normalizer,
@@ -24,6 +24,7 @@ from bps.errors import CheckpointError, ConfigError
 from bps.policies.linear import LinearPolicy
 from bps.policies.plain import read_plain
 from bps.policies.saved import Policy
+from bps.policies.shape import PolicyShape
 from bps.run import files
 from bps.run.records import BEST_POLICY, read_config, read_policy, resume_command
 
@@ -107,17 +108,28 @@ def check_start(start: StartPolicy, config: Config, spec: EnvSpec) -> LinearPoli
     n = p.normalizer
     shapes_ok = (p.theta.ndim == 1 and n.mean.ndim == 1 and n.m2.shape == n.mean.shape
                  and p.action_low.ndim == 1 and p.action_high.shape == p.action_low.shape
-                 and p.theta.size == p.obs_dim * p.act_dim)
+                 and p.hidden >= 0 and p.theta.size == p.shape.dim)
     if not shapes_ok:
         raise ConfigError(
             f"{where} has inconsistent arrays (θ of shape {p.theta.shape}, normalizer of "
-            f"{n.mean.shape}, action box of {p.action_low.shape}); expected θ of "
-            "observations × actions numbers. Export the policy again with `bps export`.")
+            f"{n.mean.shape}, action box of {p.action_low.shape}, {p.hidden} hidden units); "
+            "expected θ of observations × actions numbers (with a hidden layer of H units, "
+            "H·observations + H + actions·H). Export the policy again with `bps export`.")
+    ours = PolicyShape(spec.obs_dim, spec.act_dim, config.policy.hidden)
     if (p.obs_dim, p.act_dim) != (spec.obs_dim, spec.act_dim):
         raise ConfigError(
             f"{where} maps {p.obs_dim} observations to {p.act_dim} actions (d = {p.theta.size}), "
             f"but {config.task} ({task}) has {spec.obs_dim} observations and {spec.act_dim} "
-            f"actions (d = {spec.policy_dim}): it is a policy of another task. {GIVE}")
+            f"actions (d = {ours.dim}): it is a policy of another task. {GIVE}")
+    if p.hidden != ours.hidden:
+        def form(h: int) -> str:
+            return f"a hidden layer of {h} units" if h else "no hidden layer (linear)"
+
+        raise ConfigError(
+            f"{where} has {form(p.hidden)} (d = {p.theta.size}), but this run's policy has "
+            f"{form(ours.hidden)} (d = {ours.dim}): it would start from another policy than "
+            f"the file's. Add --policy.hidden {p.hidden}, or give a policy of {ours.hidden} "
+            "hidden units.")
     if not (np.array_equal(p.action_low, spec.action_low)
             and np.array_equal(p.action_high, spec.action_high)):
         raise ConfigError(
@@ -137,7 +149,7 @@ def check_start(start: StartPolicy, config: Config, spec: EnvSpec) -> LinearPoli
 
 
 def start_policy(config: Config, spec: EnvSpec) -> LinearPolicy | None:
-    """The policy `config.run.init_policy` names, checked against the task (None: θ₀ = 0)."""
+    """The policy `config.run.init_policy` names, checked against the task (None: θ₀)."""
     if config.run.init_policy is None:
         return None
     return check_start(read_start(Path(config.run.init_policy)), config, spec)
