@@ -198,13 +198,13 @@ _SPECS = [
                        "survival bonus, clipped linear action)",
                factory=_ars, adapt=_ars_original),
     MethodSpec(name="cma-es",
-               summary="CMA-ES (pycma) on the linear policy: a baseline black-box optimizer "
+               summary="CMA-ES (pycma) on the policy's θ: a baseline black-box optimizer "
                        "(σ₀ = the task's ARS noise, pycma's population, one episode each)",
                factory=_cmaes, adapt=_cma_es),
     MethodSpec(name="sac", summary="SAC from Stable-Baselines3 (extra: deeprl), rl-zoo's tuned "
                "hyperparameters; its deterministic actor measured every --deeprl.iteration-"
                "episodes learning episodes", factory=_sac, adapt=_deeprl_adapt("sac"),
-               reference=True),
+               requires=DEEP_RL, reference=True),
     MethodSpec(name="td3", summary="TD3 from Stable-Baselines3 (extra: deeprl), rl-zoo's tuned "
                "hyperparameters; its actor measured every --deeprl.iteration-episodes learning "
                "episodes", factory=_td3, adapt=_deeprl_adapt("td3"), requires=DEEP_RL,

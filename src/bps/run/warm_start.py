@@ -128,8 +128,8 @@ def check_start(start: StartPolicy, config: Config, spec: EnvSpec) -> LinearPoli
         raise ConfigError(
             f"{where} has {form(p.hidden)} (d = {p.theta.size}), but this run's policy has "
             f"{form(ours.hidden)} (d = {ours.dim}): it would start from another policy than "
-            f"the file's. Add --policy.hidden {p.hidden}, or give a policy of {ours.hidden} "
-            "hidden units.")
+            f"the file's. Add --policy.hidden {p.hidden}, or give a policy with "
+            f"{form(ours.hidden)}.")
     if not (np.array_equal(p.action_low, spec.action_low)
             and np.array_equal(p.action_high, spec.action_high)):
         raise ConfigError(
