@@ -1,3 +1,3 @@
 """Shared test settings."""
 
-from tests.run.finished import finished_run  # noqa: F401  (a fixture for every test folder)
+from tests.run.finished import finished_mlp_run, finished_run  # noqa: F401  (fixtures for every test folder)

@@ -21,7 +21,9 @@ def code_blocks(heading):
 
 
 @pytest.mark.parametrize("suffix", [".npz", ".json"])
-def test_the_numpy_controller_gives_bps_actions(finished_run, tmp_path, monkeypatch, suffix):
+@pytest.mark.parametrize("folder", ["finished_run", "finished_mlp_run"])
+def test_the_numpy_controller_gives_bps_actions(request, folder, tmp_path, monkeypatch, suffix):
+    finished_run = request.getfixturevalue(folder)  # a linear policy, or a hidden layer's
     controller_code, episode_code = code_blocks("A NumPy controller")
     assert len(controller_code.strip().splitlines()) <= 15
     export_run(finished_run, tmp_path / f"policy{suffix}")
@@ -31,7 +33,7 @@ def test_the_numpy_controller_gives_bps_actions(finished_run, tmp_path, monkeypa
     controller = namespace["load_controller"](f"policy{suffix}")
     run = bps.load_run(finished_run)
     env = run.make_env()
-    episodes = [play_episode(env, run.policy, s, 0.99, 1.0) for s in range(20)]
+    episodes = [play_episode(env, run.policy, s, 0.99, 1.0) for s in range(40)]
     states = np.concatenate([e.transitions.observations for e in episodes])
     assert len(states) >= 500
     mine = np.stack([controller(s) for s in states])
@@ -42,7 +44,9 @@ def test_the_numpy_controller_gives_bps_actions(finished_run, tmp_path, monkeypa
         assert namespace["episode_return"] == pytest.approx(bps_episode.ret, rel=1e-9)
 
 
-def test_the_onnx_controller_runs_as_written(finished_run, tmp_path, monkeypatch):
+@pytest.mark.parametrize("folder", ["finished_run", "finished_mlp_run"])
+def test_the_onnx_controller_runs_as_written(request, folder, tmp_path, monkeypatch):
+    finished_run = request.getfixturevalue(folder)
     (code,) = code_blocks("An ONNX controller")
     export_run(finished_run, tmp_path / "policy.onnx")
     monkeypatch.chdir(tmp_path)

@@ -44,6 +44,20 @@ def test_a_clipped_policy_is_refused_exactly_where_critics_need_a_gradient(name)
         spec.validate(config)
 
 
+@pytest.mark.parametrize("name", sorted(METHODS))
+def test_a_hidden_layer_is_refused_exactly_where_the_method_trains_its_own_networks(name):
+    spec = get_method(name)
+    config = make_config(name, "inverted-pendulum").replace(policy=PolicyConfig(hidden=8))
+    if spec.reference:  # sac, td3
+        with pytest.raises(ConfigError, match=f"{name} trains its own actor network .* takes no "
+                           "policy.hidden \\(got 8\\); drop --policy.hidden"):
+            spec.validate(config)
+    else:
+        assert spec.validate(config).policy.hidden == 8
+    with pytest.raises(ConfigError, match="policy.hidden \\(--policy.hidden\\) must be ≥ 0, got -1"):
+        spec.validate(config.replace(policy=PolicyConfig(hidden=-1)))
+
+
 def test_a_method_registered_in_one_place_is_validated_and_reported(monkeypatch):
     abs_spec = get_method("abs")
     toys = {"toy-bo": MethodSpec(name="toy-bo", summary="a toy", factory=abs_spec.factory,

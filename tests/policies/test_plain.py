@@ -8,13 +8,14 @@ import pytest
 from bps.errors import CheckpointError
 from bps.policies import LinearPolicy, Normalizer
 from bps.policies.plain import FORMAT, plain_actions, read_plain, read_values, write_plain
+from bps.policies.shape import PolicyShape
 
 
-def a_policy(squash="tanh", obs=5, act=3, seed=0):
+def a_policy(squash="tanh", obs=5, act=3, seed=0, hidden=0):
     rng = np.random.default_rng(seed)
     normalizer = Normalizer.identity(obs).update(rng.normal(2.0, 3.0, size=(40, obs)))
-    return LinearPolicy(rng.normal(size=obs * act), normalizer, -rng.uniform(1, 2, act),
-                        rng.uniform(0.5, 3, act), squash)
+    return LinearPolicy(rng.normal(size=PolicyShape(obs, act, hidden).dim), normalizer,
+                        -rng.uniform(1, 2, act), rng.uniform(0.5, 3, act), squash, hidden)
 
 
 META = {"env_id": "Toy-v0", "env_kwargs": {"xml_file": "toy.xml", "frame_skip": 4},
@@ -24,15 +25,24 @@ META = {"env_id": "Toy-v0", "env_kwargs": {"xml_file": "toy.xml", "frame_skip": 
 
 @pytest.mark.parametrize("kind", ["npz", "json"])
 @pytest.mark.parametrize("squash", ["tanh", "clip"])
-def test_the_arrays_give_the_policys_actions_and_read_back_as_the_same_policy(tmp_path, kind, squash):
-    policy = a_policy(squash)
+@pytest.mark.parametrize("hidden", [0, 3])
+def test_the_arrays_give_the_policys_actions_and_read_back_as_the_same_policy(tmp_path, kind,
+                                                                              squash, hidden):
+    policy = a_policy(squash, hidden=hidden)
     path = tmp_path / f"p.{kind}"
     write_plain(path, policy, META, kind)
     states = np.random.default_rng(1).normal(2.0, 6.0, size=(1000, 5))
     # what the file's arrays compute, written out here by hand, is the policy's own action
     v = read_values(path)
-    W, mu, sd = (np.asarray(v[k], float) for k in ("W", "obs_mean", "obs_std"))
-    z = (states - mu) / sd @ W.T
+    mu, sd = (np.asarray(v[k], float) for k in ("obs_mean", "obs_std"))
+    if hidden:
+        W1, b1, W2 = (np.asarray(v[k], float) for k in ("W1", "b1", "W2"))
+        assert W1.shape == (3, 5) and b1.shape == (3,) and W2.shape == (3, 3) and "W" not in v
+        assert v["version"] == 2 and v["hidden"] == 3
+        z = np.tanh((states - mu) / sd @ W1.T + b1) @ W2.T
+    else:
+        assert v["version"] == 1 and "hidden" not in v and "W1" not in v
+        z = (states - mu) / sd @ np.asarray(v["W"], float).T
     u = np.tanh(z) if squash == "tanh" else np.clip(z, -1, 1)
     low, high = np.asarray(v["action_low"]), np.asarray(v["action_high"])
     by_hand = low + (high - low) * (u + 1) / 2
@@ -43,6 +53,7 @@ def test_the_arrays_give_the_policys_actions_and_read_back_as_the_same_policy(tm
     back, meta = read_plain(path)
     np.testing.assert_array_equal(back.theta, policy.theta)
     assert back.normalizer.n == policy.normalizer.n and back.squash == squash
+    assert back.hidden == hidden and "hidden" not in meta
     for a, b in zip(back.normalizer[1:], policy.normalizer[1:], strict=True):
         np.testing.assert_array_equal(a, b)
     assert meta["env_id"] == "Toy-v0" and meta["env_kwargs"] == META["env_kwargs"]
@@ -91,6 +102,22 @@ def edited(tmp_path, change):
 def test_edited_or_foreign_files_are_refused_with_the_fix(tmp_path, change, message):
     with pytest.raises(CheckpointError, match=message):
         read_plain(edited(tmp_path, change))
+
+
+@pytest.mark.parametrize("change,message", [
+    (lambda v: v.update(hidden=0), "hidden 0; expected a whole number ≥ 1"),
+    (lambda v: v.update(hidden=4), "W1 has shape \\(3, 5\\); b1 has shape \\(3,\\); W2 has shape"),
+    (lambda v: v.update(b1=[0.0] * 2), "b1 has shape \\(2,\\)"),
+    (lambda v: v.pop("W2"), "lacks W2"),
+])
+def test_an_edited_hidden_layer_is_refused_with_the_fix(tmp_path, change, message):
+    path = tmp_path / "p.json"
+    write_plain(path, a_policy(hidden=3), META, "json")
+    values = json.loads(path.read_text())
+    change(values)
+    path.write_text(json.dumps(values))
+    with pytest.raises(CheckpointError, match=message):
+        read_plain(path)
 
 
 def test_a_file_that_is_not_an_export(tmp_path):

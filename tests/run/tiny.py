@@ -55,3 +55,8 @@ def runnable(names):
 
     return [pytest.param(name, marks=DEEPRL) if METHODS[name].reference else name
             for name in names]
+
+
+def with_hidden(config, hidden):
+    """`config` with a policy of `hidden` tanh units (--policy.hidden)."""
+    return config.replace(policy=dataclasses.replace(config.policy, hidden=hidden))
