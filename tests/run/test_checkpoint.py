@@ -3,6 +3,7 @@ resumes to the uninterrupted numbers, and a hostile or damaged one is refused be
 runs."""
 
 import dataclasses
+import hashlib
 import io
 import json
 import os
@@ -28,7 +29,7 @@ from bps.run.checkpoint import (
 )
 from bps.run.records import FINAL_POLICY, METRICS_FILE, read_metrics
 from bps.run.runner import Runner
-from tests.run.tiny import runnable, strip_times, tiny_config
+from tests.run.tiny import DEEPRL, strip_times, tiny_config, with_hidden
 
 
 def run_keeping_checkpoints(monkeypatch, config):
@@ -54,11 +55,14 @@ def crashed_copy(full, cut, checkpoint):
     (cut / CHECKPOINT_FILE).write_bytes(checkpoint)
 
 
-@pytest.mark.parametrize("method", runnable(sorted(METHODS)))
+@pytest.mark.parametrize("method,hidden", [
+    *[pytest.param(name, 0, marks=DEEPRL) if METHODS[name].reference else (name, 0)
+      for name in sorted(METHODS)], ("mpd", 4), ("abs", 4)])  # 4: a hidden layer
 def test_every_checkpoint_of_every_method_reads_back_to_its_bytes_and_resumes_exactly(
-        tmp_path, monkeypatch, method):
+        tmp_path, monkeypatch, method, hidden):
     full = tmp_path / "full"
-    written = run_keeping_checkpoints(monkeypatch, tiny_config(method, full, episodes=30))
+    written = run_keeping_checkpoints(
+        monkeypatch, with_hidden(tiny_config(method, full, episodes=30), hidden))
     assert len(written) >= 3
     for data in written:  # the start, each iteration, the end
         (tmp_path / "one").mkdir(exist_ok=True)
@@ -74,10 +78,45 @@ def test_every_checkpoint_of_every_method_reads_back_to_its_bytes_and_resumes_ex
     middle = written[len(written) // 2]
     crashed_copy(full, tmp_path / "cut", middle)
     assert len(read_metrics(tmp_path / "cut")) > read_checkpoint(tmp_path / "cut").metrics.records
-    Runner(tiny_config(method, tmp_path / "cut", episodes=30), resume=True).run()
+    Runner(with_hidden(tiny_config(method, tmp_path / "cut", episodes=30), hidden),
+           resume=True).run()
     assert strip_times(read_metrics(tmp_path / "cut")) == strip_times(read_metrics(full))
     assert load_checkpoint(tmp_path / "cut").method.iteration == load_checkpoint(
         full).method.iteration
+
+
+def without_hidden_fields(node):
+    """A state tree as a BPS without --policy.hidden wrote it: its policies and policy forms
+    have no `hidden` field. Returns how many it changed."""
+    changed = 0
+    if isinstance(node, dict):
+        if node.get("$value") in ("LinearPolicy", "PolicyForm"):
+            assert node["fields"].pop("hidden") == 0
+            changed += 1
+        return changed + sum(without_hidden_fields(v) for v in node.values())
+    if isinstance(node, list):
+        return sum(without_hidden_fields(v) for v in node)
+    return 0
+
+
+def test_a_checkpoint_written_before_the_hidden_layer_resumes_exactly(tmp_path, monkeypatch):
+    """The same format without the fields added for --policy.hidden (in the configuration, the
+    policies and ABS's policy forms) reads as the linear policy and resumes to the same numbers."""
+    full = tmp_path / "full"
+    written = run_keeping_checkpoints(monkeypatch, tiny_config("abs", full, episodes=30))
+    files = members(written[len(written) // 2])
+    head = json.loads(files[STATE_MEMBER])
+    assert without_hidden_fields(head["state"]) >= 2
+    kinds = json.dumps(head["state"])
+    assert '"$value": "PolicyForm"' in kinds and '"$value": "LinearPolicy"' in kinds
+    del head["config"]["policy"]["hidden"]
+    head["config_sha256"] = hashlib.sha256(json.dumps(
+        head["config"], sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    files[STATE_MEMBER] = json.dumps(head).encode()
+    crashed_copy(full, tmp_path / "cut", zipped(files))
+    assert load_checkpoint(tmp_path / "cut").method.center.hidden == 0
+    Runner(tiny_config("abs", tmp_path / "cut", episodes=30), resume=True).run()
+    assert strip_times(read_metrics(tmp_path / "cut")) == strip_times(read_metrics(full))
 
 
 def layers(policy):
