@@ -20,3 +20,9 @@ for first in 0 105; do
         --seeds 5 --first-seed $first --parallel 1 --out results/crn/runs --no-progress \
         -- --workers 1
 done
+# A hidden layer of 16 tanh units (--policy.hidden 16) at the paper's budgets, on the six-task
+# campaign's first three seeds: its linear counterparts are results/paper/runs, seeds 100-102
+# (the same budgets and measurement). The two folders hold runs of the same method names, so
+# report them apart (`bps report results/mlp/runs`) and pair the seeds.
+$BPS sweep --methods abs mpd ars --tasks swimmer hopper --seeds 3 --first-seed 100 --parallel 1 \
+    --out results/mlp/runs --no-progress -- --policy.hidden 16 --workers 1

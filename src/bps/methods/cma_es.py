@@ -1,4 +1,4 @@
-"""CMA-ES (Hansen & Ostermeier, 2001) from pycma, on the linear policy: a black-box baseline.
+"""CMA-ES (Hansen & Ostermeier, 2001) from pycma, on the policy's θ: a black-box baseline.
 
 One iteration is one generation of pycma's ask/tell interface. `ask` samples λ candidates
 x_k = m + σ y_k, y_k ~ N(0, C), each played for one learning episode; `tell` hands pycma
