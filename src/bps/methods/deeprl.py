@@ -165,7 +165,8 @@ class DeepRL(Method):
 
     def start_at(self, policy: LinearPolicy) -> None:
         raise ConfigError(f"{self.name} trains an MLP actor from its own initial weights: "
-                          "--init-policy (a linear policy) cannot start it. Leave it out.")
+                          "--init-policy (a policy of θ that BPS searches) cannot start it. Leave "
+                          "it out.")
 
     # --- state --------------------------------------------------------------------------------
     STATE_KEYS = ("rng", "iteration", "episodes", "model", "randomness")

@@ -1,5 +1,6 @@
-"""Deterministic policies (linear, and the deep-RL references' MLP actor) and the observation
-normalizer that linear policies carry."""
+"""Deterministic policies (the searched one, linear or with a tanh hidden layer, and the deep-RL
+references' MLP actor), θ's layout, and the observation normalizer that searched policies
+carry."""
 
 from bps.policies.linear import LinearPolicy
 from bps.policies.mlp import MLPPolicy

@@ -1,9 +1,10 @@
 """Every kind of policy a run produces, and reading a saved one back whatever its kind.
 
-Local BO and ARS search linear policies (`LinearPolicy`); the deep-RL references train an MLP
-actor (`MLPPolicy`). Both are deterministic maps from the raw observation to an action in the
-box, with `actor()` for the step loop and `save` to a `.npz` of plain arrays; a file says which
-kind it holds by its `kind` entry (linear policy files have none).
+Local BO, ARS and CMA-ES search `LinearPolicy`'s θ (a linear policy, or one with a tanh hidden
+layer); the deep-RL references train an MLP actor (`MLPPolicy`). Both are deterministic maps
+from the raw observation to an action in the box, with `actor()` for the step loop and `save`
+to a `.npz` of plain arrays; a file says which kind it holds by its `kind` entry (the searched
+policy's files have none).
 """
 
 from __future__ import annotations

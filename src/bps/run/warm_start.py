@@ -101,7 +101,8 @@ def check_start(start: StartPolicy, config: Config, spec: EnvSpec) -> LinearPoli
     p, where, task = start.policy, f"--init-policy {start.source}", config.env.env_id
     if not isinstance(p, LinearPolicy):
         raise ConfigError(f"{where} is the MLP actor of a deep-RL run (sac, td3); --init-policy "
-                          f"starts a run from a linear policy. {GIVE}")
+                          "starts a run from a policy that BPS searches (linear, or with a hidden "
+                          f"layer: --policy.hidden). {GIVE}")
     if start.env_id is not None and start.env_id != task:
         raise ConfigError(f"{where} was trained on {start.env_id}, but this run's task is "
                           f"{config.task} ({task}). {GIVE}")
