@@ -83,14 +83,6 @@ class ABSConfig:
     td_steps_query: int = 20
     """Training steps for each policy tried (the paper: 5,000), spent when query_training
     says."""
-    td_samples_per_transition: float = 0.0
-    """0 (the paper): each datum buys the fixed td_steps_center or td_steps_query. > 0 (not the
-    paper): every datum after the first fit buys ceil(this × its transitions / batch_size) TD
-    steps, an update-to-data ratio counted in sampled transitions: the critics' training then
-    grows with what was simulated, so it costs about the same multiple of the simulation on a
-    task of 1,000-step episodes (Swimmer) as on one whose episodes end early (Hopper), and it
-    grows as a Hopper policy learns to stay up. `abs-gated`'s fixed steps are about 2 on Swimmer and
-    3–12 on Hopper, less as its episodes lengthen."""
     query_training: Literal["each-query", "last-query"] = "each-query"
     """When the critics take the training steps of an iteration's queries: after each query
     (the paper), or all after the last query, before the step. With last-query the critics stay
@@ -148,10 +140,6 @@ class ABSConfig:
     trained afresh for the current center alone, fewer that carry over from earlier ones.
     Measured (docs/findings.md): 2 lifted Hopper's held-out R² on 2 of 3 seeds and left
     Swimmer's unchanged; with no reset at all Swimmer's R² fell."""
-    reset_grace: int = 0
-    """A critic re-initialized at a center is not judged by the reset rule at the next
-    `reset_grace` centers, so a fresh critic gets a fair trial (the worst of the others is reset
-    instead). The paper: 0 (the worst critic is judged, and reset if R² < 0, at every center)."""
     critic_score: CriticScore = "anchored"
     """What each critic's R² on the window measures, for the reset rule and the R²-weighted
     rules (softmax, max): anchored (the paper): its prediction Ĵ(θ) + A_k(x) as it is, pinned at

@@ -87,7 +87,6 @@ RANGES: dict[str, Range] = {
     "abs.td_steps_first": NON_NEGATIVE,
     "abs.td_steps_center": NON_NEGATIVE,
     "abs.td_steps_query": NON_NEGATIVE,
-    "abs.td_samples_per_transition": NON_NEGATIVE,  # 0: the fixed steps
     "abs.max_states": NON_NEGATIVE,  # 0: all states
     "abs.replay_capacity": AT_LEAST_ONE,
     "abs.step_lr": POSITIVE,
@@ -96,7 +95,6 @@ RANGES: dict[str, Range] = {
     "abs.recent_fraction": Range(0, 1),
     "abs.recent_transitions": AT_LEAST_ONE,
     "abs.center_return_fraction": Range(0, 1),
-    "abs.reset_grace": NON_NEGATIVE,
     "abs.reset_count": AT_LEAST_ONE,  # none: --abs.no-reset-worst
     "abs.validation_states": NON_NEGATIVE,  # 0: all kept states
     "abs.gate_r2": Range(high=1),  # an R²: never above 1

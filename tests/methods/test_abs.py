@@ -1,7 +1,6 @@
 """ABS's own pieces: the capped step, the new-center reset, and the behaviour modes."""
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
@@ -114,22 +113,14 @@ def reinitialized(m, scores):
     return [k for k in range(5) if not torch.equal(before[2 * k], after[2 * k])]
 
 
-def test_reset_grace_spares_a_fresh_critic_for_that_many_centers():
-    m = build_with(reset_grace=2)
-    # critic 1 stays the worst
-    resets = [reinitialized(m, [0.3, -0.5, -0.2, 0.2, 0.4]) for _ in range(4)]
-    # 1 is fresh at the 2nd and 3rd center, so the worst of the others (2) goes; then 2 is fresh
-    assert resets == [[1], [2], [], [1]]
-
-
 def test_reset_count_re_initializes_the_worst_critics_below_zero_up_to_that_many():
     m = build_with(reset_count=2)
     assert reinitialized(m, [0.3, -0.5, -0.2, -0.1, 0.4]) == [1, 2]
     assert reinitialized(m, [0.3, 0.5, -0.2, 0.1, 0.4]) == [2]  # only one below 0
     assert reinitialized(m, [0.3, 0.5, 0.2, 0.1, 0.4]) == []
-    m = build_with(reset_count=5, reset_grace=1)
+    m = build_with(reset_count=5)
     assert reinitialized(m, [-0.3, -0.5, -0.2, 0.1, -0.4]) == [0, 1, 2, 4]
-    assert reinitialized(m, [-0.3, -0.5, -0.2, -0.1, -0.4]) == [3]  # the others are fresh
+    assert reinitialized(m, [-0.3, -0.5, -0.2, -0.1, -0.4]) == [0, 1, 2, 3, 4]  # judged again
 
 
 def test_paper_reset_judges_the_same_worst_critic_every_time():
@@ -179,7 +170,7 @@ def saved_window(folder):
 @pytest.mark.parametrize("options", [
     {"minibatch_indices": "torch", "center_return_fraction": 0.25, "recent_fraction": 0.25},
     {"minibatch_indices": "torch", "recent_fraction": 1.0, "recent_rows": "window"},
-    {"validation_states": 8, "reset_grace": 1, "tau": 1.0, "target_every": 5},
+    {"validation_states": 8, "reset_count": 2, "tau": 1.0, "target_every": 5},
     {"aggregation": "stacked"},
     {"aggregation": "flat"},
     {"aggregation": "stacked", "mean_offset": "fitted"},
@@ -531,14 +522,14 @@ def test_recent_rows_window_without_a_recent_share_is_refused():
 
 
 @pytest.mark.parametrize("query_training", ["each-query", "last-query"])
-def test_td_samples_per_transition_buys_steps_in_proportion_to_each_datums_transitions(
-        query_training):
-    """Every datum but the first fit trains ceil(r · its transitions / batch) TD steps, r the
-    samples per transition, whatever its role, instead of the fixed center and query steps."""
+def test_each_datum_buys_the_fixed_td_steps_of_its_role(query_training):
+    """The first center trains td_steps_first TD steps, every later center td_steps_center and
+    every query td_steps_query, however long its episodes (with last-query, all the queries'
+    steps after the last one)."""
     from bps.envs.evaluator import EvalJob, Evaluator
 
-    r = 3.5
-    m = build_with(td_samples_per_transition=r, query_training=query_training)
+    m = build_with(td_steps_first=30, td_steps_center=20, td_steps_query=5,
+                   query_training=query_training)
     a = m.config.abs
     expected, bought, deferred = [], [], 0
     with Evaluator(m.config.env, 1) as evaluator:
@@ -549,26 +540,15 @@ def test_td_samples_per_transition_buys_steps_in_proportion_to_each_datums_trans
                                  for p in request.policies])
             first = t == 0
             m.tell(results)
-            transitions = sum(e.length for group in results for e in group)
-            wanted = a.td_steps_first if first else math.ceil(r * transitions / a.batch_size)
+            wanted = (a.td_steps_first if first else
+                      a.td_steps_query if request.role == "query" else a.td_steps_center)
             if query_training == "last-query" and request.role == "query":
                 deferred += wanted
                 wanted, deferred = (deferred, 0) if request.ends_iteration else (0, deferred)
             expected.append(wanted)
             bought.append(m.ensemble.steps - steps)
-    assert bought == expected and sum(bought) > a.td_steps_first
-    assert len({b for b in bought if b}) > 2  # the episodes' lengths vary: so do the steps
-
-
-def test_td_samples_per_transition_is_off_by_default_and_refuses_a_negative_ratio():
-    from bps.configure import make_config
-    from bps.errors import ConfigError
-
-    config = make_config("abs", "hopper")
-    assert config.abs.td_samples_per_transition == 0
-    bad = config.replace(abs=dataclasses.replace(config.abs, td_samples_per_transition=-1.0))
-    with pytest.raises(ConfigError, match="abs.td_samples_per_transition"):
-        bad.validate(get_method("abs").requires)
+    assert bought == expected and {30, 20} <= set(bought)
+    assert (5 in bought) == (query_training == "each-query")  # else 2 queries' 10 at once
 
 
 def test_a_flat_acquisition_mean_scores_queries_as_the_same_gp_with_its_mean_frozen_at_theta():

@@ -8,7 +8,6 @@ their Adam states are reset and the worst one is re-initialized if its R² < 0.
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
@@ -54,22 +53,10 @@ from bps.policies.torch_form import PolicyForm
 from bps.state import State, array, check_keys, instance, tensor
 
 
-def td_steps_for(episodes: list[list[Episode]], samples_per_transition: float,
-                 batch_size: int) -> int:
-    """TD steps that sample `samples_per_transition` transitions (in minibatches of
-    `batch_size`) for each transition the episodes added: --abs.td-samples-per-transition."""
-    transitions = sum(e.length for group in episodes for e in group)
-    return math.ceil(samples_per_transition * transitions / batch_size)
-
-
-NEVER_RESET = 1 << 40
-"""The age of a critic that was never re-initialized (larger than any grace)."""
-
-
 class ABS(LocalBO):
     name = "abs"
     STATE_KEYS: tuple[str, ...] = (
-        "ensemble", "buffer", "reset_age", "r2", "scores", "weights", "offset",
+        "ensemble", "buffer", "r2", "scores", "weights", "offset",
         "center_advantages", "advantage_means", "mean", "gp_mean", "advantages", "next_serial",
         "deferred_steps", "computed_for", "window_advantages")
 
@@ -83,7 +70,6 @@ class ABS(LocalBO):
         self.ensemble = CriticEnsemble(a.critics, spec.obs_dim, spec.act_dim, a.hidden, a.dropout,
                                        a.critic_lr, critic_seed)
         self.buffer = ReplayBuffer(spec.obs_dim, spec.act_dim, a.replay_capacity)
-        self.reset_age = np.full(a.critics, NEVER_RESET)  # centers since each was re-initialized
         self.r2 = np.zeros(a.critics)  # each critic's R² on the window (the paper's)
         self.scores = np.zeros(a.critics)  # the same as critic_score measures it (reset rule)
         self.weights = aggregation_weights(self.r2, "mean" if self.aggregation == "stacked"
@@ -107,7 +93,6 @@ class ABS(LocalBO):
         return {
             **super().state_dict(),
             "ensemble": self.ensemble.state_dict(), "buffer": self.buffer.state_dict(),
-            "reset_age": self.reset_age,
             "r2": self.r2, "scores": self.scores, "weights": self.weights, "offset": self.offset,
             **advantage_means_state(AdvantageMeans(
                 self.mean, None if self.gp is None else self.gp.mean, self.advantages)),
@@ -128,7 +113,6 @@ class ABS(LocalBO):
             if shared.gp_mean is None:
                 raise CheckpointError("gp_mean is None, but the state holds a GP")
             self.gp.mean = shared.gp_mean
-        self.reset_age = array(state["reset_age"], (critics,), "reset_age", np.int64)
         for name in ("r2", "scores", "weights"):
             setattr(self, name, array(state[name], (critics,), name))
         self.offset = instance(state["offset"], float, "offset")
@@ -244,7 +228,7 @@ class ABS(LocalBO):
             self.computed_for = None  # the center may have changed within the iteration
         if role == CENTER and self.iteration > 0:
             self._reset()
-        steps = self._steps_bought(role, episodes)
+        steps = self._steps_bought(role)
         if role == "query" and a.query_training == "last-query":  # all after the last query
             assert self.pending is not None, "observe() answers the pending request"
             self.deferred_steps += steps
@@ -255,14 +239,11 @@ class ABS(LocalBO):
         self._train(steps)
         self._validate()
 
-    def _steps_bought(self, role: str, episodes: list[list[Episode]]) -> int:
-        """The TD steps a datum buys: the first fit's, else, with td_samples_per_transition, in
-        proportion to its transitions, else the fixed steps of its role."""
+    def _steps_bought(self, role: str) -> int:
+        """The TD steps a datum buys: the first fit's, else the fixed steps of its role."""
         a = self.config.abs
         if role == CENTER and self.iteration == 0:
             return a.td_steps_first
-        if a.td_samples_per_transition > 0:
-            return td_steps_for(episodes, a.td_samples_per_transition, a.batch_size)
         return a.td_steps_query if role == "query" else a.td_steps_center
 
     def policy_form(self) -> PolicyForm:
@@ -272,19 +253,14 @@ class ABS(LocalBO):
 
     def _reset(self) -> None:
         """Primacy bias (§6): fresh Adam states for all; re-initialize the worst if R² < 0 (R² as
-        critic_score measures it; with reset_count = c, the c worst that are). With
-        reset_grace = g, a critic re-initialized in the last g centers is not judged."""
+        critic_score measures it; with reset_count = c, the c worst that are)."""
         self.ensemble.reset_optimizer()
-        self.reset_age = np.minimum(self.reset_age + 1, NEVER_RESET)
         if not self.reset_worst:
             return
-        judged = self.reset_age > self.config.abs.reset_grace
-        scores = np.where(judged, self.scores, np.inf)
-        for worst in np.argsort(scores, kind="stable")[: self.config.abs.reset_count]:
-            if not scores[worst] < 0:
+        for worst in np.argsort(self.scores, kind="stable")[: self.config.abs.reset_count]:
+            if not self.scores[worst] < 0:
                 break
             self.ensemble.reinitialize(int(worst))
-            self.reset_age[worst] = 0
             self.metrics["critics/reinitialized"] = self.metrics.get("critics/reinitialized", 0) + 1
 
     def _train(self, steps: int) -> None:

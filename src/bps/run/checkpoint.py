@@ -33,10 +33,11 @@ from bps.run.records import (
 from bps.run.run_state import RunState
 
 LAST_PICKLING_VERSION = "0.1.0"
-FORMAT = 3
+FORMAT = 4
 """The layout of the state tree this BPS writes and reads: 2 kept the local-BO window as
 parallel lists and the take-back's centers in the method; 3 keeps the window as points and
-the take-back as one component."""
+the take-back as one component; 4 drops ABS's per-critic reset ages (the removed
+--abs.reset-grace)."""
 STATE_MEMBER = "state.json"
 _DATE = (1980, 1, 1, 0, 0, 0)  # members carry no time: the same state gives the same bytes
 CHECKPOINT_LIMIT = 16 * 1024 * files.MiB

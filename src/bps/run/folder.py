@@ -160,7 +160,7 @@ def open_resumed(folder: Path, given: Config, build: Callable[[Config], Method])
                     f"(`rm -r {folder}`) and start it there.")
         raise CheckpointError(f"Cannot resume {folder}: {where}, so there is nothing to "
                               f"continue. {fix}")
-    stored = read_config(folder)
+    stored = read_config(folder, to_repeat=True)
     checkpoint = read_checkpoint(folder)
     check_folder_config(folder, checkpoint.config, stored)
     config = check_resume_config(stored, given)
@@ -207,7 +207,7 @@ def resume_config(folder: Path, trust_env_entry_point: bool = False,
     if unknown:
         raise ConfigError(f"A resumed run can change only {sorted(RESUMABLE_CHANGES)}, not "
                           f"{sorted(unknown)}; start a new run to change the others.")
-    stored = read_config(folder)
+    stored = read_config(folder, to_repeat=True)
     require_trusted_env(stored.env, folder, trust_env_entry_point)
     changes = {k: v for k, v in run_changes.items() if v is not None}
     return stored.replace(run=dataclasses.replace(stored.run, **{**changes, "out": folder}))

@@ -23,6 +23,7 @@ from bps.config import ARSConfig, BOConfig, Config, EnvConfig, RunConfig, to_jso
 from bps.errors import BPSError, CheckpointError, ConfigError
 from bps.option_ranges import check_fields
 from bps.policies.saved import Policy, load_policy
+from bps.removed_options import check_repeatable
 from bps.run import files
 
 log = logging.getLogger(__name__)
@@ -137,21 +138,27 @@ def _section(cls: type, values: dict[str, Any]) -> Any:
     return cls(**kwargs)
 
 
-def read_config(folder: Path) -> Config:
+def read_config(folder: Path, to_repeat: bool = False) -> Config:
     """The configuration stored in a run folder (not validated: an old folder may predate a
-    check; callers that run it validate it)."""
+    check; callers that run it validate it). Options this BPS no longer has are dropped; with
+    `to_repeat` (the run is to go on or be played again), one set to another value than its
+    default is refused (ConfigError, `bps.removed_options`)."""
     path = folder / CONFIG_FILE
     if not folder.is_dir():
         raise CheckpointError(
             f"{folder} {'is a file' if folder.exists() else 'does not exist'}; expected a run "
             "folder written by `bps run` (with config.json and metrics.jsonl).")
     try:
-        return config_from_json(json.loads(files.read_text(path, CONFIG_LIMIT))["config"])
+        payload = json.loads(files.read_text(path, CONFIG_LIMIT))
+        config = config_from_json(payload["config"])
     except (OSError, KeyError, TypeError, ValueError, AttributeError) as e:
         why = str(e) if isinstance(e, BPSError) else f"{type(e).__name__}: {e}"
         raise CheckpointError(
             f"{folder} is not a readable BPS run folder ({path}: {why}). Expected the folder "
             "that `bps run` wrote, with config.json and metrics.jsonl.") from e
+    if to_repeat:
+        check_repeatable(payload, path)
+    return config
 
 
 def config_from_json(d: dict[str, Any]) -> Config:
