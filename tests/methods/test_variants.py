@@ -14,6 +14,7 @@ from bps.config import to_jsonable
 from bps.configure import make_config
 from bps.errors import ConfigError
 from bps.methods.registry import METHODS
+from bps.removed_options import REMOVED
 from bps.variants import load_variant
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -39,6 +40,15 @@ CHANGED = {("run", "eval_candidates"), ("run", "eval_margin")}
 """The re-evaluation schedule, which changes no learning number, is today set by the protocol."""
 
 
+def today(config: dict, section: str, name: str) -> object:
+    """A field of a configuration today; a removed option reads as its default, which is what
+    this BPS does."""
+    removed = REMOVED.get(f"{section}.{name}")
+    if name not in config[section] and removed is not None:
+        return removed.default
+    return config[section].get(name, "absent")
+
+
 def test_every_old_method_is_a_method_or_a_variant_file_today():
     assert sorted(OLD) == sorted(TODAY)
     assert len(METHODS) <= 15
@@ -52,7 +62,7 @@ def test_the_same_options_as_before_on_every_task(old):
             continue  # 0.1.0 keyed this override by Gymnasium id; variant files key it by preset
         new = to_jsonable(make_config(method, task, protocol))
         diffs = [(s, f) for s, fields in sections.items() for f, v in fields.items()
-                 if (s, f) not in CHANGED and new[s].get(f, "absent") != v]
+                 if (s, f) not in CHANGED and today(new, s, f) != v]
         assert not diffs, f"{old} on {task}: {diffs}"
 
 
