@@ -16,9 +16,10 @@ from bps.run.encoding import encode
 from tests.run.tiny import tiny_config
 from tests.state_copy import through_checkpoint
 
-DERIVED = {"config", "spec", "aggregation", "reset_worst", "seed", "_es", "_asked"}
-"""Attributes that the constructor derives from the configuration, the task and the seed (CMA-ES:
-its seed, and pycma's strategy and asked generation, which the told history replays)."""
+DERIVED = {"config", "spec", "shape", "aggregation", "reset_worst", "seed", "_es", "_asked"}
+"""Attributes that the constructor derives from the configuration, the task and the seed (θ's
+layout; CMA-ES: its seed, and pycma's strategy and asked generation, which the told history
+replays)."""
 VARIANTS = Path(__file__).resolve().parents[2] / "benchmarks" / "variants"
 SHARED = {"advantage_means", "center_advantages", "gp_mean"}
 """ABS's state keys that are no attributes: the advantage means and their computed advantages,
@@ -77,6 +78,8 @@ def test_the_state_dict_holds_every_attribute_but_what_the_constructor_derives(m
     ("abs", {"bo": {"take_back": 0.01, "take_back_recheck": True}}, 6),
     ("abs-paper", {}, 5), ("abs-released", {}, 4), ("abs-softmax", {}, 5),
     (str(VARIANTS / "abs-stacked.toml"), {}, 6), (str(VARIANTS / "abs-fast.toml"), {}, 5),
+    ("mpd", {"policy": {"hidden": 4}}, 4), ("abs", {"policy": {"hidden": 4}}, 5),
+    ("ars", {"policy": {"hidden": 4}}, 2),
 ], ids=lambda v: Path(v).stem if isinstance(v, str) else None)
 def test_a_method_restored_part_way_through_an_iteration_goes_on_bit_for_bit(method, changes,
                                                                             tells):
